@@ -256,13 +256,7 @@ def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLik
             continue
         if renderer is None:
             renderer = factory(describe_scene(component, rig), settings, variant)
-        trial = truth["trials"][t]
-        grip = GripPose(**trial["grip"])
-        linear = _render_view(renderer, part_to_axis(grip, trial["shaft_angles_rad"][k], trial["runout_mm"][k]),
-                              window, _view_rngs(seed, t, k)[1], f"trial {t} view {k}")
-        if has_distortion(rig.sensor):
-            linear = distort_image(linear, camera, rig.sensor.distortion, window)
-        dn = to_digital(linear, rig.sensor, _view_rngs(seed, t, k)[0])
+        dn, linear = render_view(renderer, rig, camera, truth["trials"][t], window, seed, t, k)
         _store(out, names[0], _pngs(dn))
         if exr:
             _write_exr(out / names[1], linear)
@@ -272,6 +266,22 @@ def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLik
     manifest["complete"] = True
     write_json_atomic(manifest_path, manifest)
     return manifest_path
+
+
+def render_view(renderer, rig: RigSpec, camera: Camera, truth_trial: dict, window, seed: int, trial: int,
+                view: int) -> tuple[np.ndarray, np.ndarray]:
+    """One view of one trial as the camera delivers it: (digital numbers uint16, linear float image).
+
+    ``truth_trial`` is the trial's entry of :func:`truth_payload` (as read back from JSON); the
+    render and the sensor noise draw from the streams of (seed, trial, view) only, so a view comes
+    out the same whichever process renders it and in whatever order."""
+    grip = GripPose(**truth_trial["grip"])
+    pose = part_to_axis(grip, truth_trial["shaft_angles_rad"][view], truth_trial["runout_mm"][view])
+    noise_rng, render_seed = _view_rngs(seed, trial, view)
+    linear = _render_view(renderer, pose, window, render_seed, f"trial {trial} view {view}")
+    if has_distortion(rig.sensor):
+        linear = distort_image(linear, camera, rig.sensor.distortion, window)
+    return to_digital(linear, rig.sensor, noise_rng), linear
 
 
 def _render_view(renderer, pose, window, render_seed: int, label: str) -> np.ndarray:
@@ -316,5 +326,5 @@ def verify_dataset(folder: str | os.PathLike) -> list[str]:
     return problems
 
 
-__all__ = ["render_dataset", "verify_dataset", "truth_payload", "draw_trial", "read_png", "read_exr",
+__all__ = ["render_dataset", "render_view", "verify_dataset", "truth_payload", "draw_trial", "read_png", "read_exr",
            "image_path", "DatasetError", "sha256_file"]

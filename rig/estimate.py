@@ -116,16 +116,8 @@ def estimate_dataset(folder: str | Path, method: str, *, options: FeatureOptions
     trials = []
     for entry in manifest["views"]:
         images = [read_png(folder / name) for name in entry["files"]]
-        start = time.perf_counter()
-        feats = view_features(images, manifest, calibration, model, options)
-        features_ms = (time.perf_counter() - start) * 1e3
-        obs = np.stack([f.tips_uv for f in feats])
-        valid = np.stack([f.valid for f in feats])
-        record = {"trial": entry["trial"], "valid": valid, "hidden": np.stack([f.hidden for f in feats]),
-                  "merged": np.stack([f.merged for f in feats]), "tips_uv": obs,
-                  "edges_L_uv": [f.edges_L_uv for f in feats], "features_ms": features_ms}
-        record.update(fit_trial(method, scenario, obs, valid, commanded_deg, calibration, model, outer_iterations))
-        trials.append(record)
+        record = estimate_trial(images, method, manifest, calibration, model, scenario, options, outer_iterations)
+        trials.append({"trial": entry["trial"], **record})
     return {"dataset": str(folder), "method": method, "pins": list(model.names),
             "commanded_deg": commanded_deg.tolist(), "feature_options": {
                 "operator": options.edge.operator, "half_window_px": options.edge.half_window_px,
@@ -133,6 +125,32 @@ def estimate_dataset(folder: str | Path, method: str, *, options: FeatureOptions
             "failures": sum(t["tips_mm"] is None for t in trials),
             "median_ms_per_part": float(np.median([t["features_ms"] + t["fit_ms"] for t in trials])),
             "trials": trials}
+
+
+def estimate_trial(images: list[np.ndarray], method: str, manifest: dict, calibration: Calibration,
+                   model: PartModel, scenario: Scenario, options: FeatureOptions = FeatureOptions(),
+                   outer_iterations: int = 10) -> dict:
+    """Features of one trial's views, then one pose estimator: the record of a trial in
+    :func:`estimate_dataset` (without its ``trial`` number).
+
+    Parameters
+    ----------
+    images : the trial's K images as stored (digital numbers), in view order
+    manifest : the dataset's manifest (or one built in memory with the same ``image`` and
+        ``commanded_deg`` entries)
+    scenario : :meth:`rig.simulate.Scenario.from_specs` of the manifest's specs (the MAP prior)
+    """
+    commanded_deg = np.asarray(manifest["commanded_deg"], float)
+    start = time.perf_counter()
+    feats = view_features(images, manifest, calibration, model, options)
+    features_ms = (time.perf_counter() - start) * 1e3
+    obs = np.stack([f.tips_uv for f in feats])
+    valid = np.stack([f.valid for f in feats])
+    record = {"valid": valid, "hidden": np.stack([f.hidden for f in feats]),
+              "merged": np.stack([f.merged for f in feats]), "tips_uv": obs,
+              "edges_L_uv": [f.edges_L_uv for f in feats], "features_ms": features_ms}
+    record.update(fit_trial(method, scenario, obs, valid, commanded_deg, calibration, model, outer_iterations))
+    return record
 
 
 def fit_trial(method: str, scenario: Scenario, obs: np.ndarray, valid: np.ndarray, commanded_deg: np.ndarray,

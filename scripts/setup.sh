@@ -33,6 +33,15 @@ else
     echo "setup: using libLLVM at $llvm"
 fi
 
+# headless Chromium for the HTML report's browser test (rig report works without it)
+if ! command -v chromium >/dev/null 2>&1; then
+    echo "setup: installing Debian's chromium (for the report's browser test)"
+    SUDO=""
+    [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+    $SUDO apt-get update -q
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends chromium
+fi
+
 if [ ! -x "$VENV/bin/python" ]; then
     "$PYTHON" -m venv "$VENV"
 fi
