@@ -7,7 +7,6 @@ multi-trial dataset run), the truth computation time, and the process's peak res
 from __future__ import annotations
 
 import argparse
-import math
 import resource
 import time
 

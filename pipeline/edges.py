@@ -244,10 +244,16 @@ def sample_line(normalised: np.ndarray, start_uv, end_uv, step_px: float = 1.0):
     -------
     profile : (L,) float samples, sample i centred at start + (i + 0.5) step along the segment
     points : (2, L) their (u, v) positions
+
+    Raises
+    ------
+    ValueError : the ends coincide or are not finite
     """
     start = np.asarray(start_uv, float)
     end = np.asarray(end_uv, float)
     length = float(np.hypot(*(end - start)))
+    if not (np.isfinite(length) and length > 0):  # a point or non-finite ends: no direction to sample along
+        raise ValueError(f"sample_line needs two distinct finite ends, got {start.tolist()} and {end.tolist()}")
     n = max(int(length / step_px), 2)
     t = (np.arange(n) + 0.5) * (length / n)
     direction = (end - start) / length

@@ -108,6 +108,8 @@ class ViewWedges:
 
     def wedge_of(self, points_xz: np.ndarray) -> np.ndarray:
         """Index of the wedge holding each point (...,), -1 outside every wedge."""
+        if len(self.s_left) == 0:  # a view without silhouettes (a blank image): every point is outside
+            return np.full(np.shape(points_xz)[:-1], -1)
         s, front = self.slopes(points_xz)
         idx = np.searchsorted(self.s_left, np.where(front, s, -np.inf), side="right") - 1
         inside = front & (idx >= 0) & (s <= self.s_right[np.clip(idx, 0, None)])

@@ -112,6 +112,10 @@ def tangent_occluded_arcs(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, ca
     Returns
     -------
     (M, 2) arcs (start, end), rad, start in [0, 2 pi), end > start; two per pair and grip case.
+
+    Raises
+    ------
+    ValueError when the camera circle does not enclose the part over the grip bounds.
     """
     h, beta, alpha = _pair_wedges(layout_xz_mm, diameters_mm)
     if len(h) == 0:
@@ -136,6 +140,9 @@ def tangent_occluded_arcs(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, ca
         origin = np.broadcast_to(h[None, :, None, None, :] + shift[:, None, None, None, :],
                                  (len(poses),) + ray.shape + (2,))
     psi = _ray_hit_angle(origin, np.broadcast_to(ray, origin.shape[:-1]), camera_radius_mm)
+    if not np.all(np.isfinite(psi)):  # a tangent's origin outside the circle: the camera is among the pins
+        raise ValueError(f"the camera circle (Lz = {camera_radius_mm:g} mm) does not enclose the part over the "
+                         f"grip bounds")
     # commanded angle: phi = psi + pi/2 is the camera's angle on its circle, theta = phi - rho
     theta = psi + np.pi / 2 - rho[:, None, None, None]
     start, end = theta[..., 0], theta[..., 1]
@@ -145,7 +152,7 @@ def tangent_occluded_arcs(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, ca
         hi = centre + np.mod(end - centre + np.pi, TWO_PI) - np.pi
         start, end = lo.min(0, keepdims=True), hi.max(0, keepdims=True)
     width = np.mod(end - start, TWO_PI)
-    start = np.mod(start, TWO_PI)
+    start = _wrap(start)
     return np.stack((start.ravel(), (start + width).ravel()), -1)
 
 
@@ -161,16 +168,16 @@ def free_complement(arcs: np.ndarray) -> np.ndarray:
     end = start + np.clip(arcs[:, 1] - arcs[:, 0], 0.0, None)
     if np.any(end - start >= TWO_PI):
         return np.zeros((0, 2))
-    # unroll onto [0, 4 pi) and take the gaps between merged arcs in [a, a + 2 pi), a = first start
-    order = np.argsort(start)
-    start, end = start[order], end[order]
-    reach = np.maximum.accumulate(np.concatenate((end, end + TWO_PI)))
-    starts = np.concatenate((start, start + TWO_PI))
+    # unroll onto three turns, so that an arc wrapping through 0 also covers the start of the next
+    # turn, and keep each gap between merged arcs once: the copy that starts in [0, 2 pi)
+    starts = np.concatenate((start - TWO_PI, start, start + TWO_PI))
+    ends = np.concatenate((end - TWO_PI, end, end + TWO_PI))
+    order = np.argsort(starts, kind="stable")
+    starts, ends = starts[order], ends[order]
+    reach = np.maximum.accumulate(ends)
     gap_lo, gap_hi = reach[:-1], starts[1:]
-    keep = (gap_hi > gap_lo) & (gap_lo < start[0] + TWO_PI) & (gap_hi > start[0]) & (gap_hi <= start[0] + TWO_PI)
+    keep = (gap_hi > gap_lo) & (gap_lo >= 0.0) & (gap_lo < TWO_PI)
     free = np.stack((gap_lo[keep], gap_hi[keep]), -1)
-    shift = np.floor(free[:, :1] / TWO_PI) * TWO_PI
-    free = free - shift
     return free[np.argsort(free[:, 0])]
 
 
@@ -195,6 +202,10 @@ def silhouette_gap_px(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera
     Returns
     -------
     (M, P) gap in px (+inf for a single pin)
+
+    Raises
+    ------
+    ValueError when a pin reaches the camera at some angle and pose.
     """
     p = np.asarray(layout_xz_mm, float)
     radius = np.asarray(diameters_mm, float) / 2
@@ -204,6 +215,8 @@ def silhouette_gap_px(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera
     c, s = np.cos(angles)[:, None, None], np.sin(angles)[:, None, None]
     gx, gz = gripped[..., 0], gripped[..., 1]
     x, z = c * gx + s * gz, -s * gx + c * gz + camera_radius_mm  # (M, P, N) in the camera's frame
+    if np.any(z <= radius):  # the perspective below needs every pin in front of the optical centre
+        raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
     # tan(phi -+ alpha) with tan phi = x / z and tan alpha = r / sqrt(x^2 + z^2 - r^2), without trig
     t = radius / np.sqrt(np.maximum(x * x + z * z - radius ** 2, 1e-300))
     lo = focal_length_px * (x - z * t) / (z + x * t)
@@ -273,7 +286,7 @@ def in_intervals(angles_rad: np.ndarray, intervals: np.ndarray) -> np.ndarray:
     """Boolean mask: which angles lie inside (closed) some interval."""
     a = np.mod(np.asarray(angles_rad, float), TWO_PI)[..., None]
     iv = np.asarray(intervals, float).reshape(-1, 2)
-    rel = np.mod(a - iv[:, 0], TWO_PI)
+    rel = np.mod(a - iv[:, 0] + 1e-12, TWO_PI) - 1e-12  # the same rounding margin at both ends
     return np.any(rel <= iv[:, 1] - iv[:, 0] + 1e-12, axis=-1)
 
 
@@ -364,13 +377,20 @@ def choose_angles(intervals: np.ndarray, k: int, min_separation_rad: float) -> n
             nxt = points[(i + 1) % k] + (TWO_PI if i == k - 1 else 0.0)
             a, b = prev + gap, nxt - gap
             if not whole:  # stay inside the interval that holds the angle
-                rel = np.mod(points[i] - iv[:, 0], TWO_PI)
+                # an angle a rounding error before its interval's start is at the start, not a turn later
+                rel = np.mod(points[i] - iv[:, 0] + 1e-9, TWO_PI) - 1e-9
                 m = int(np.flatnonzero(rel <= iv[:, 1] - iv[:, 0] + 1e-9)[0])
                 start = points[i] - rel[m]
                 a, b = max(a, start), min(b, start + iv[m, 1] - iv[m, 0])
             if b >= a:
                 points[i] = 0.5 * (a + b)
-    return np.sort(np.mod(points, TWO_PI))
+    return np.sort(_wrap(points))
+
+
+def _wrap(angles_rad: np.ndarray) -> np.ndarray:
+    """Angles onto [0, 2 pi): np.mod of a tiny negative angle rounds to 2 pi itself."""
+    a = np.mod(np.asarray(angles_rad, float), TWO_PI)
+    return np.where(a >= TWO_PI, 0.0, a)
 
 
 def refine_angles(angles_rad: np.ndarray, intervals: np.ndarray, min_separation_rad: float, objective,
@@ -395,7 +415,7 @@ def refine_angles(angles_rad: np.ndarray, intervals: np.ndarray, min_separation_
     (K,) angles in [0, 2 pi), ascending, with objective no larger than at the start
     """
     iv = np.asarray(intervals, float).reshape(-1, 2)
-    points = np.sort(np.mod(np.asarray(angles_rad, float), TWO_PI))
+    points = np.sort(_wrap(angles_rad))
     candidates = np.concatenate([np.arange(a, b + 1e-12, step_rad) for a, b in iv] + [points])
     candidates = np.unique(np.mod(candidates, TWO_PI))
     best = objective(points)

@@ -12,7 +12,8 @@ the calibration, and returns the tips in the axis frame R at the first view's po
 Observations are ``(K, N, 2)`` arrays of (u, v) in pixels (the conventions of
 :mod:`pipeline.camera`); ``valid`` (K, N) marks which observations to use (withheld ones, such as
 occluded pins, may hold NaN).  View angles are measured from the first view, so
-``view_angles_rad[0] == 0``.
+``view_angles_rad[0] == 0``.  An estimator raises ValueError, saying why, when the observations
+cannot determine the tips or the fit diverges; a fit it returns is finite.
 """
 from __future__ import annotations
 
@@ -141,6 +142,14 @@ def _prepare(observations_uv, commanded_rad, valid, unknowns_per_pin: int, rows_
     return obs, cmd - cmd[0], mask
 
 
+def _checked(fit: PoseFit) -> PoseFit:
+    """A fit is returned only when finite: one that diverged (on a wild observation, say) is refused."""
+    if not (np.all(np.isfinite(fit.tips_mm)) and np.all(np.isfinite(fit.view_angles_rad))
+            and np.isfinite(fit.rms_px)):
+        raise ValueError(f"{fit.method} fit diverged: non-finite tips, angles or residuals (an outlying observation?)")
+    return fit
+
+
 def _shaft_matrices(angles_rad: np.ndarray) -> np.ndarray:
     """(K, 3, 3) rotations about +Y (paper 000, eq. 2) acting on column vectors."""
     c, s = np.cos(angles_rad), np.sin(angles_rad)
@@ -209,7 +218,7 @@ def fit_noniterative(calibration: Calibration, observations_uv, commanded_rad, v
     """Triangulate every pin with the commanded shaft angles (paper 000, eq. 4)."""
     obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 3, 2, angle_unknowns=False)
     tips = triangulate(calibration, obs, angles, mask)
-    return PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), True, 1, "noniterative")
+    return _checked(PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), True, 1, "noniterative"))
 
 
 # --------------------------------------------------------------------------- paper 000, Fig. 3
@@ -324,7 +333,8 @@ def fit_iterative(calibration: Calibration, observations_uv, commanded_rad, vali
         if moved < options.angle_tol_rad or float(np.sum(row_weight * residual ** 2)) < options.residual_tol_px2:
             converged = True
             break
-    return PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, outer, "iterative")
+    return _checked(PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, outer,
+                            "iterative"))
 
 
 # --------------------------------------------------------------------------- joint and MAP
@@ -434,7 +444,8 @@ def _bundle_adjust(calibration, obs, angles, mask, prior: AnglePrior | None, opt
             converged = True
             break
         cost, res, q, p_c, inv_z, mats = new
-    return PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, iteration, method)
+    return _checked(PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, iteration,
+                            method))
 
 
 def fit_joint(calibration: Calibration, observations_uv, commanded_rad, valid=None,

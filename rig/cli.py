@@ -98,8 +98,11 @@ def format_simulation(payload: dict) -> str:
 
 
 def cmd_simulate(args) -> int:
+    if args.outer_iterations is not None and args.estimator != "iterative":
+        raise UsageError(f"--outer-iterations applies only to --estimator iterative, not {args.estimator}")
     payload = simulate_payload(args.component, args.rig, args.estimator, args.trials, args.seed,
-                               angle_error_deg=args.angle_error_deg, outer_iterations=args.outer_iterations,
+                               angle_error_deg=args.angle_error_deg,
+                               outer_iterations=10 if args.outer_iterations is None else args.outer_iterations,
                                views=args.views, noise_um=args.noise_um, resolution_px=args.resolution_px)
     print(format_simulation(payload))
     if args.json:
@@ -173,7 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=2000, help="Monte-Carlo trials (default 2000)")
     p.add_argument("--angle-error-deg", type=float, default=None, help="shaft angle error amplitude A, deg (default: the rig's)")
     p.add_argument("--estimator", default="iterative", help="noniterative, iterative, joint or map (default iterative)")
-    p.add_argument("--outer-iterations", type=int, default=10, help="M of the iterative fit (default 10; 1 = non-iterative)")
+    p.add_argument("--outer-iterations", type=int, default=None,
+                   help="M of the iterative fit (default 10; 1 = non-iterative); only with --estimator iterative")
     p.add_argument("--views", type=int, default=None, help="K views spread evenly over the circle (default: the rig's angles)")
     p.add_argument("--noise-um", type=float, default=None, help="image noise amplitude at the sensor, um (default: the rig's)")
     p.add_argument("--resolution-px", type=float, default=None, help="edge quantisation, px (default: the rig's)")
@@ -200,15 +204,20 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_envelope
 
     cli_envelope.add_commands(sub)
+    from . import cli_sweep; cli_sweep.add_commands(sub)  # noqa: E702
+    from . import cli_report; cli_report.add_commands(sub)  # noqa: E702
+    from . import cli_regress; cli_regress.add_commands(sub)  # noqa: E702
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .io import DiskFullError, FolderBusyError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (SpecError, UsageError) as exc:
+    except (SpecError, UsageError, DiskFullError, FolderBusyError) as exc:  # a full disk: a rerun resumes
         print(f"rig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

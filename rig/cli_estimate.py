@@ -15,16 +15,36 @@ def _usage(exc: Exception):
     return UsageError(str(exc))
 
 
+def _envelope_flags(args) -> None:
+    """``--envelope`` and ``--angles`` belong to the envelope method: refused with a pose method."""
+    from .cli import UsageError
+    from .estimate_envelope import ANGLE_SOURCES, ENVELOPES
+
+    if args.method != "envelope":
+        given = [f for f, v in (("--envelope", args.envelope), ("--angles", args.angles)) if v is not None]
+        if given:
+            raise UsageError(f"{' and '.join(given)} appl{'y' if len(given) > 1 else 'ies'} only with --method "
+                             f"envelope, not --method {args.method}")
+    args.envelope = args.envelope or ENVELOPES[0]
+    args.angles = args.angles or ANGLE_SOURCES[0]
+
+
 def cmd_estimate(args) -> int:
+    from .dataset import DatasetError
+    from .dataset_check import refuse_dataset_file
     from .estimate import EstimateError, estimate_dataset, estimates_path
     from .estimate_envelope import estimate_envelope_dataset
 
+    _envelope_flags(args)
     try:
+        refuse_dataset_file(args.json, args.dir)
+        # written before the checkpoint goes: a kill at any point loses no finished trial
+        path = estimates_path(args.dir, args.method)
         if args.method == "envelope":
-            payload = estimate_envelope_dataset(args.dir, args.envelope, args.angles)
+            payload = estimate_envelope_dataset(args.dir, args.envelope, args.angles, out=path)
         else:
-            payload = estimate_dataset(args.dir, args.method)
-    except (EstimateError, ValueError) as exc:
+            payload = estimate_dataset(args.dir, args.method, out=path)
+    except (DatasetError, EstimateError, ValueError) as exc:
         raise _usage(exc) from None
     if args.method == "envelope":
         not_ok = sum(int(np.sum(np.asarray(t["status"]) != "ok")) for t in payload["trials"] if "status" in t)
@@ -41,12 +61,35 @@ def cmd_estimate(args) -> int:
               f"(features + fit, median)")
         failed = [t for t in payload["trials"] if t["tips_mm"] is None]
     for t in failed:
-        print(f"  trial {t['trial']}: failed: {t['error']}")
-    path = estimates_path(args.dir, args.method)
-    print(f"wrote {write_json_atomic(path, payload)}")
+        print(f"  trial {t['trial']}: failed [{t.get('reason') or 'fit_failed'}]: {t['error']}")
+    failed_trials = {t["trial"] for t in failed}
+    for t in payload["trials"]:
+        for n in t.get("notes", []) if t["trial"] not in failed_trials else []:
+            print(f"  trial {t['trial']}: {_where(n)} [{n['reason']}]: {n['message']}")
+    print(f"wrote {path}")
     if args.json and Path(args.json) != path:
         print(f"wrote {write_json_atomic(args.json, payload)}")
     return 0
+
+
+def _where(note: dict) -> str:
+    return f"view {note['view']}" if "view" in note else f"pin {note['pin']}"
+
+
+def format_failures(methods: dict) -> str:
+    """Per method the failed trials by reason, each failed trial, and what was left out of the
+    others (``rig score``, ``rig validate``)."""
+    lines = []
+    for name, s in methods.items():
+        if s["failed"]:
+            counts = ", ".join(f"{r} {c}" for r, c in s.get("failure_reasons", {}).items())
+            lines.append(f"  {name}: {len(s['failed'])} of {s['trials']} trials failed ({counts}); "
+                         f"the statistic is over the other {s['trials'] - len(s['failed'])}")
+        for f in s["failed"]:
+            lines.append(f"  {name} trial {f['trial']} failed [{f.get('reason', 'fit_failed')}]: {f['error']}")
+        for d in s.get("degraded", []):
+            lines.append(f"  {name} trial {d['trial']} {_where(d)} [{d['reason']}]: {d['message']}")
+    return "\n".join(lines)
 
 
 def format_scores(methods: dict, analytic: dict | None = None) -> str:
@@ -66,11 +109,14 @@ def format_scores(methods: dict, analytic: dict | None = None) -> str:
 
 
 def cmd_score(args) -> int:
+    from .dataset import DatasetError
+    from .dataset_check import refuse_dataset_file
     from .estimate import EstimateError, score_dataset
 
     try:
+        refuse_dataset_file(args.json, args.dir)
         payload = score_dataset(args.dir)
-    except (EstimateError, ValueError) as exc:
+    except (DatasetError, EstimateError, ValueError) as exc:
         raise _usage(exc) from None
     print(f"{args.dir}: max over pins of |mean| + 3 std of the tip error over trials (x, z; and y)")
     print(format_scores(payload["methods"]))
@@ -84,9 +130,9 @@ def cmd_score(args) -> int:
         if c["x_mm"]["n"]:
             print(f"  envelope correction (eq. 18) max |error|: x {c['x_mm']['max_abs']:.4f} mm, "
                   f"z {c['z_mm']['max_abs']:.4f} mm, theta {c['theta_deg']['max_abs']:.4f} deg")
-    for name, s in payload["methods"].items():
-        for f in s["failed"]:
-            print(f"  {name} trial {f['trial']} failed: {f['error']}")
+    failures = format_failures(payload["methods"])
+    if failures:
+        print(failures)
     path = Path(args.dir) / "score.json"
     print(f"wrote {write_json_atomic(path, payload)}")
     if args.json and Path(args.json) != path:
@@ -95,8 +141,14 @@ def cmd_score(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    from .dataset import DatasetError
+    from .dataset_check import refuse_dataset_file
     from .validate import format_tables, validate_payload
 
+    try:
+        refuse_dataset_file(args.json, args.out)
+    except DatasetError as exc:
+        raise _usage(exc) from None
     payload = validate_payload(args.component, args.rig, args.trials, args.out, args.seed, args.spp, args.angles)
     print(f"{payload['component']} on {payload['rig']}: {payload['trials']} rendered trials, seed {payload['seed']}, "
           f"commanded {', '.join(f'{a:g}' for a in payload['commanded_deg'])} deg, "
@@ -108,9 +160,9 @@ def cmd_validate(args) -> int:
     print("  pipeline ms per part (median; pose methods: features + fit; envelope: edges + fit + envelope): "
           + ", ".join(f"{m} {t:.1f}" for m, t in payload["ms_per_part"].items()))
     print(format_tables(payload["methods"]))
-    for name, s in payload["methods"].items():
-        for f in s["failed"]:
-            print(f"  {name} trial {f['trial']} failed: {f['error']}")
+    failures = format_failures(payload["methods"])
+    if failures:
+        print(failures)
     if args.json:
         print(f"wrote {write_json_atomic(args.json, payload)}")
     return 0
@@ -127,9 +179,9 @@ def add_commands(sub) -> None:
     p.add_argument("dir", type=Path, help="dataset folder (manifest.json and images)")
     p.add_argument("--method", default="iterative", choices=(*ESTIMATORS, "envelope"),
                    help="pose estimator, or the envelope of paper 001 (default iterative)")
-    p.add_argument("--envelope", default="exact", choices=ENVELOPES,
+    p.add_argument("--envelope", default=None, choices=ENVELOPES,
                    help="with --method envelope: exact polygons or the paper's raster (default exact)")
-    p.add_argument("--angles", default="commanded", choices=ANGLE_SOURCES,
+    p.add_argument("--angles", default=None, choices=ANGLE_SOURCES,
                    help="with --method envelope: commanded view angles or the joint fit's (default commanded)")
     p.add_argument("--json", type=Path, default=None, help="also write the estimates here")
     p.set_defaults(func=cmd_estimate)

@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+import numpy as np
 
 from .cli import add_spec_arguments
 from .io import write_json_atomic
@@ -31,12 +32,23 @@ def commanded_angles(spec: str, component, rig) -> list[float]:
         raise UsageError(f"--angles must be paper, auto or degrees separated by commas, got '{spec}'") from None
     if len(angles) < 2:
         raise UsageError(f"--angles needs at least 2 angles, got '{spec}'")
+    bad = next((a for a in angles if not -360.0 <= a <= 720.0), None)  # also NaN and inf
+    if bad is not None:
+        raise UsageError(f"--angles: {bad:g} is not a shaft angle in degrees (-360 to 720), in '{spec}'")
+    turns = np.mod(angles, 360.0)
+    for i in range(len(angles)):
+        for j in range(i):
+            if min(abs(turns[i] - turns[j]), 360.0 - abs(turns[i] - turns[j])) < 1e-6:
+                raise UsageError(f"--angles: views {j} and {i} ({angles[j]:g} and {angles[i]:g} deg) are at the "
+                                 f"same shaft angle; each view is a distinct shaft position (repeat the trial "
+                                 f"to repeat a view)")
     return angles
 
 
 def cmd_render(args) -> int:
     from .cli import UsageError, software_versions
-    from .dataset import DatasetError, render_dataset
+    from .cli_regress import refuse_dataset_file, write_baseline
+    from .dataset import DatasetError, completed_views, render_dataset
     from .specs import check_fits
 
     component = load_component(args.component)
@@ -45,13 +57,19 @@ def cmd_render(args) -> int:
     angles = commanded_angles(args.angles, component, rig)
     if args.spp is not None and args.spp < 1:
         raise UsageError(f"--spp must be at least 1, got {args.spp}")
+    refuse_dataset_file(args.baseline, args.out, "--baseline")
+    done_before = completed_views(args.out)  # views a killed run finished: verified, not rendered again
     try:
         manifest = render_dataset(component, rig, args.out, trials=args.trials, commanded_deg=angles, seed=args.seed,
                                   spp=args.spp, crop=args.crop, exr=args.exr, variant=args.variant,
-                                  software=software_versions())
+                                  software=software_versions(), force=args.force)
     except (DatasetError, ValueError) as exc:
         raise UsageError(str(exc)) from None
-    print(f"wrote {manifest.parent} ({args.trials} trials x {len(angles)} views)")
+    rendered = completed_views(args.out) - done_before
+    print(f"wrote {manifest.parent} ({args.trials} trials x {len(angles)} views; rendered {rendered}, "
+          f"{done_before} already complete)")
+    if args.baseline is not None:  # the current pipeline's statistics on the finished set, for rig regress
+        print(f"wrote {write_baseline(manifest.parent, args.baseline)} (baseline for rig regress)")
     return 0
 
 
@@ -116,6 +134,11 @@ def add_commands(sub) -> None:
     p.add_argument("--crop", action=argparse.BooleanOptionalAction, default=True,
                    help="render only the window around the tips and line L (default) or full frames")
     p.add_argument("--variant", default=None, help="Mitsuba variant (default: cuda_ad_mono, llvm_ad_mono, scalar_rgb)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a different dataset in --out: removes only the rig's own files there "
+                        "(manifest, truth, listed images, estimates, score) and reports the rest")
+    p.add_argument("--baseline", type=Path, default=None,
+                   help="after the render, run the pipeline on the set and write its baseline for rig regress here")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("check-render", help="rendered silhouette edges vs the analytic projection, per setting",

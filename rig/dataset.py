@@ -20,16 +20,19 @@ completed views by checksum and renders only the missing ones; different setting
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import io
 import json
 import os
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from .camera import Camera, rig_calibration
-from .io import atomic_path, write_bytes_atomic, write_json_atomic
+from .io import atomic_path, folder_lock, is_temporary, remove_temporaries, write_bytes_atomic, write_json_atomic
 from .motion import GripPose, draw_grip, draw_runout, points_at_views, shaft_angle_errors, tips_in_axis_frame
 from .scene import crop_window, describe_scene, part_to_axis
 from .sensor import background_dn, distort_image, distort_points, has_distortion, to_digital
@@ -159,7 +162,7 @@ def _settings_record(component, rig, commanded_deg, seed, trials, settings, wind
 def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLike, *, trials: int,
                    commanded_deg, seed: int = 0, spp: int | None = None, crop: bool = True, exr: bool = False,
                    variant: str | None = None, progress: bool = True, software: dict | None = None,
-                   renderer_factory=None) -> Path:
+                   renderer_factory=None, force: bool = False) -> Path:
     """Render (or resume) the dataset of ``trials`` trials of a part into folder ``out``.
 
     Parameters
@@ -174,6 +177,7 @@ def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLik
     exr : also store the linear image as EXR
     variant : Mitsuba variant (default automatic)
     renderer_factory : callable(scene, settings, variant) -> renderer (tests inject failures)
+    force : replace a different dataset in ``out``, removing only the rig's own files there
 
     Returns
     -------
@@ -181,7 +185,7 @@ def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLik
 
     Raises
     ------
-    DatasetError : the folder holds something else, or a stored image fails its checksum.
+    DatasetError : the folder holds something else (unless ``force``), or a stored image fails its checksum.
     """
     from .render_mitsuba import MitsubaRenderer, RenderSettings, choose_variant
 
@@ -197,23 +201,15 @@ def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLik
         raise DatasetError(str(exc)) from None
     width, height = rig.camera.resolution_px
     window = crop_window(component, rig) if crop else (0, 0, width, height)
-    variant = choose_variant(variant)
+    with contextlib.redirect_stderr(io.StringIO()) as note:  # the variant's note waits for the folder checks
+        variant = choose_variant(variant)
     record = _settings_record(component, rig, commanded_deg, seed, trials, settings, window, exr, variant)
 
     manifest_path, truth_path = out / "manifest.json", out / "truth.json"
     truth = _jsonable(truth_payload(component, rig, commanded_rad, seed, trials))
-    if manifest_path.exists():
-        manifest = json.loads(manifest_path.read_text())
-        old = manifest.get("settings")
-        if old != _jsonable(record):
-            diff = sorted(k for k in record if (old or {}).get(k) != _jsonable(record).get(k))
-            raise DatasetError(f"{out} holds a different dataset ({', '.join(diff) or 'schema'} differ); "
-                               f"choose another --out")
-        if truth_path.exists() and json.loads(truth_path.read_text()) != truth:
-            raise DatasetError(f"{truth_path} differs from this run's truth; refusing to overwrite it")
-    elif out.exists() and any(out.iterdir()):
-        raise DatasetError(f"{out} is not empty and holds no manifest.json; choose another --out")
-    else:
+    manifest = _resume_or_replace(out, _jsonable(record), truth, force)
+    sys.stderr.write(note.getvalue())
+    if manifest is None:
         camera = Camera.from_spec(rig)
         cal = rig_calibration(rig)
         include = rig.sensor.calibration_includes_distortion
@@ -238,13 +234,29 @@ def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLik
     if not truth_path.exists():
         write_json_atomic(truth_path, truth)
 
-    camera = Camera.from_spec(rig)
     factory = renderer_factory or (lambda s, st, v: MitsubaRenderer(s, st, v, verbose=False))
-    renderer = None
-    checksums = manifest["checksums"]
-    jobs = [(t, k) for t in range(trials) for k in range(len(commanded_deg))]
+    with folder_lock(out, "rig render"):
+        # a killed run may have left temporaries beside the images: never listed, removed here
+        remove_temporaries(out, recursive=True)
+        _render_missing(out, manifest, truth, component, rig, settings, variant, factory, window, seed, exr, progress)
+    return manifest_path
+
+
+def _render_missing(out: Path, manifest: dict, truth: dict, component, rig, settings, variant, factory, window,
+                    seed: int, exr: bool, progress: bool) -> None:
+    """Render every view the manifest has no checksum for, in order, recording each one's checksum
+    (and so its completion) in the manifest right after its files are in place; views already
+    listed are verified, never rendered again.  A kill between a view's files and its manifest
+    entry leaves a view that is not listed: the rerun renders it again, to identical bytes."""
     from tqdm import tqdm
 
+    manifest_path = out / "manifest.json"
+    camera = Camera.from_spec(rig)
+    renderer = None
+    checksums = manifest["checksums"]
+    n_views = len(manifest["commanded_deg"])
+    jobs = [(t, k) for t in range(len(truth["trials"])) for k in range(n_views)]
+    order = [n for t, k in jobs for n in [image_path(t, k)] + ([image_path(t, k, ".exr")] if exr else [])]
     bar = tqdm(jobs, desc=f"render {component.name}", unit="view", disable=None if progress else True)
     for t, k in bar:
         names = [image_path(t, k)] + ([image_path(t, k, ".exr")] if exr else [])
@@ -262,10 +274,59 @@ def render_dataset(component: ComponentSpec, rig: RigSpec, out: str | os.PathLik
             _write_exr(out / names[1], linear)
         for n in names:
             checksums[n] = sha256_file(out / n)
+        # listed in view order whatever order the views were finished in: a resumed run's manifest
+        # is byte for byte an uninterrupted one's
+        manifest["checksums"] = checksums = {n: checksums[n] for n in order if n in checksums}
         write_json_atomic(manifest_path, manifest)
     manifest["complete"] = True
     write_json_atomic(manifest_path, manifest)
-    return manifest_path
+
+
+def _resume_or_replace(out: Path, record: dict, truth: dict, force: bool) -> dict | None:
+    """The manifest of this same dataset already in ``out`` (to resume), or None to start afresh.
+
+    A folder holding anything else is refused, unless ``force``: then only the rig's own files
+    are removed (:func:`rig.dataset_check.clear_dataset`) and what stays is reported on stderr."""
+    from .dataset_check import check_schema, clear_dataset, read_json
+
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"{out}: is a file, not a folder; choose another --out")
+    manifest_path, truth_path = out / "manifest.json", out / "truth.json"
+    if manifest_path.exists():
+        try:
+            manifest = read_json(manifest_path)
+            check_schema(manifest_path, manifest)
+        except DatasetError:
+            if force:
+                clear_dataset(out)  # raises: it will not guess which files are the rig's
+            raise
+        old = manifest.get("settings")
+        if old != record:
+            diff = sorted(k for k in record if (old or {}).get(k) != record.get(k))
+            problem = f"{out} holds a different dataset ({', '.join(diff) or 'schema'} differ)"
+        elif not isinstance(manifest.get("checksums"), dict):
+            problem = f"{manifest_path}: checksums: missing (not a manifest this rig can resume)"
+        elif truth_path.exists() and read_json(truth_path) != truth:
+            problem = f"{truth_path} differs from this run's truth"
+        else:  # the same dataset: every finished view must still be what was written
+            for name, digest in manifest["checksums"].items():
+                if not (out / name).is_file() or sha256_file(out / name) != digest:
+                    raise DatasetError(f"{out / name} is missing or does not match its checksum in the manifest "
+                                       f"(modified?); refusing to overwrite it")
+            return manifest
+    elif out.exists() and any(not is_temporary(p.name) for p in out.iterdir()):
+        # (a run killed while writing its first manifest leaves only that temporary: resumed)
+        problem = f"{out} is not empty and holds no manifest.json"
+    else:
+        return None
+    if not force:
+        raise DatasetError(f"{problem}; refusing to overwrite it: choose another --out, or --force to replace "
+                           f"it (only the rig's own files are removed)")
+    removed, kept = clear_dataset(out)
+    shown = ", ".join(kept[:5]) + (f" and {len(kept) - 5} more" if len(kept) > 5 else "")
+    print(f"rig: --force: removed {len(removed)} files of the old dataset in {out}"
+          + (f"; kept {len(kept)} that the rig did not write: {shown}" if kept else ""), file=sys.stderr)
+    return None
 
 
 def render_view(renderer, rig: RigSpec, camera: Camera, truth_trial: dict, window, seed: int, trial: int,
@@ -310,6 +371,16 @@ def _store(out: Path, name: str, data: bytes) -> None:
     write_bytes_atomic(path, data)
 
 
+def completed_views(folder: str | os.PathLike) -> int:
+    """Views of a dataset folder whose image the manifest lists with a checksum (0 without a
+    readable manifest): what a rerun of ``rig render`` verifies instead of rendering."""
+    try:
+        manifest = json.loads((Path(folder) / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return 0
+    return sum(name.endswith(".png") for name in manifest.get("checksums", {}))
+
+
 def verify_dataset(folder: str | os.PathLike) -> list[str]:
     """Problems with a dataset's files (an empty list: every listed image matches its checksum)."""
     folder = Path(folder)
@@ -326,5 +397,5 @@ def verify_dataset(folder: str | os.PathLike) -> list[str]:
     return problems
 
 
-__all__ = ["render_dataset", "render_view", "verify_dataset", "truth_payload", "draw_trial", "read_png", "read_exr",
-           "image_path", "DatasetError", "sha256_file"]
+__all__ = ["render_dataset", "render_view", "verify_dataset", "completed_views", "truth_payload", "draw_trial",
+           "read_png", "read_exr", "image_path", "DatasetError", "sha256_file"]

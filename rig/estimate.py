@@ -10,9 +10,8 @@ the estimates with ``truth.json``.  Results are written beside the dataset
 """
 from __future__ import annotations
 
-import json
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,9 @@ from pipeline.camera import Calibration
 from pipeline.edges import normalise
 from pipeline.features import FeatureOptions, PartModel, extract_view, rows_of_interest
 
+from . import failures
 from .dataset import read_png
+from .io import write_json_atomic
 from .score import max_error_statistic
 from .simulate import ESTIMATORS, Scenario, run_estimator
 from .specs import ComponentSpec, RigSpec
@@ -31,13 +32,16 @@ class EstimateError(Exception):
     """A dataset that cannot be estimated or scored as asked (one-line message)."""
 
 
-def load_manifest(folder: str | Path) -> dict:
-    path = Path(folder) / "manifest.json"
-    if not path.is_file():
-        raise EstimateError(f"{path} not found: not a dataset folder")
-    manifest = json.loads(path.read_text())
-    if not manifest.get("complete", False):
-        raise EstimateError(f"{path} is incomplete (an interrupted render?); rerun rig render to finish it")
+def load_manifest(folder: str | Path, verify_images: bool = True) -> dict:
+    """The manifest, checked by :mod:`rig.dataset_check` (with every image verified against it
+    unless ``verify_images`` is false); EstimateError with the checker's one-line message."""
+    from .dataset import DatasetError
+    from .dataset_check import check_dataset, check_manifest
+
+    try:
+        manifest = check_dataset(folder) if verify_images else check_manifest(folder)
+    except DatasetError as exc:
+        raise EstimateError(str(exc)) from None
     return manifest
 
 
@@ -92,39 +96,89 @@ def view_features(images: list[np.ndarray], manifest: dict, calibration: Calibra
     return out
 
 
+# fields of an estimates payload that are measured times: they differ between two runs of the same
+# input (and a resumed run keeps the times the first run measured for the trials it finished)
+TIMING_FIELDS = ("features_ms", "fit_ms", "check_ms", "edges_ms_per_image", "envelope_ms", "total_ms",
+                 "median_ms_per_part", "median_envelope_ms")
+# per-trial fields that estimate_trial returns as arrays (restored as arrays when read back)
+_ARRAY_FIELDS = ("valid", "hidden", "merged", "tips_uv", "tips_mm", "views_used", "view_angles_rad",
+                 "rejected_tips_mm")
+
+
+def without_timings(payload: dict) -> dict:
+    """An estimates payload without its :data:`TIMING_FIELDS` (top level and per trial): what two
+    runs of the same method and options on the same dataset agree on exactly."""
+    out = {k: v for k, v in payload.items() if k not in TIMING_FIELDS}
+    out["trials"] = [{k: v for k, v in t.items() if k not in TIMING_FIELDS} for t in payload["trials"]]
+    return out
+
+
+def record_arrays(record: dict, fields=_ARRAY_FIELDS) -> dict:
+    """A trial record read back from JSON with its array fields as numpy arrays again."""
+    out = dict(record)
+    for k in fields:
+        if out.get(k) is not None:
+            out[k] = np.asarray(out[k])
+    if "edges_L_uv" in out:
+        out["edges_L_uv"] = [np.asarray(e, float) for e in out["edges_L_uv"]]
+    return out
+
+
 def estimate_dataset(folder: str | Path, method: str, *, options: FeatureOptions = FeatureOptions(),
-                     outer_iterations: int = 10) -> dict:
-    """Estimate every trial of a dataset with one estimator.
+                     outer_iterations: int = 10, out: str | Path | None = None) -> dict:
+    """Estimate every trial of a dataset with one estimator; resumable.
+
+    Each finished trial is checkpointed (:class:`rig.checkpoint.Checkpoint`, under
+    ``DIR/.estimates-METHOD-KEY.partial/``), so a run killed part-way and started again computes only
+    the trials it had not finished, and ends with the same payload as an uninterrupted run except
+    the :data:`TIMING_FIELDS`.  The checkpoint is removed once the payload is written to ``out``
+    (or, without ``out``, returned).
 
     Parameters
     ----------
     folder : dataset folder (manifest.json and images; truth.json is not read)
     method : one of :data:`rig.simulate.ESTIMATORS`
+    out : write the payload here (atomically) before removing the checkpoint
 
     Returns
     -------
-    dict (the JSON of ``rig estimate``): per trial ``tips_mm`` (N, 3) or null with ``error`` when the
-    fit failed, ``valid``/``hidden``/``merged`` (K, N), ``converged``, ``rms_px``, ``features_ms`` and
-    ``fit_ms`` (excluding image reading); the observations ``tips_uv`` (K, N, 2) and line-L edges.
+    dict (the JSON of ``rig estimate``): per trial ``tips_mm`` (N, 3) or null with ``error`` and
+    ``reason`` (a code of :data:`rig.failures.REASONS`) when there is no estimate,
+    ``valid``/``hidden``/``merged`` (K, N), ``notes`` (what was left out, :func:`rig.failures.notes`),
+    ``converged``, ``rms_px``, ``features_ms`` and ``fit_ms`` (excluding image reading); the
+    observations ``tips_uv`` (K, N, 2) and line-L edges.
     """
+    from .checkpoint import Checkpoint
+
     if method not in ESTIMATORS:
         raise EstimateError(f"unknown method '{method}' (choose from {', '.join(ESTIMATORS)})")
     folder = Path(folder)
     manifest, calibration, component, rig, model = open_dataset(folder)
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
     scenario = Scenario.from_specs(component, rig)
-    trials = []
-    for entry in manifest["views"]:
-        images = [read_png(folder / name) for name in entry["files"]]
-        record = estimate_trial(images, method, manifest, calibration, model, scenario, options, outer_iterations)
-        trials.append({"trial": entry["trial"], **record})
-    return {"dataset": str(folder), "method": method, "pins": list(model.names),
-            "commanded_deg": commanded_deg.tolist(), "feature_options": {
-                "operator": options.edge.operator, "half_window_px": options.edge.half_window_px,
-                "band_rows": options.band_rows, "band_gap_rows": options.band_gap_rows},
-            "failures": sum(t["tips_mm"] is None for t in trials),
-            "median_ms_per_part": float(np.median([t["features_ms"] + t["fit_ms"] for t in trials])),
-            "trials": trials}
+    checkpoint = Checkpoint(folder, f"estimates-{method}", {"method": method, "options": asdict(options),
+                                                            "outer_iterations": outer_iterations})
+    with checkpoint.lock():
+        done = checkpoint.load()
+        trials = []
+        for entry in manifest["views"]:
+            t = entry["trial"]
+            if t not in done:
+                images = [read_png(folder / name) for name in entry["files"]]
+                done[t] = checkpoint.save(t, estimate_trial(images, method, manifest, calibration, model, scenario,
+                                                            options, outer_iterations))
+            trials.append(record_arrays(done[t]))
+        payload = {"dataset": str(folder), "method": method, "pins": list(model.names),
+                   "commanded_deg": commanded_deg.tolist(), "feature_options": {
+                       "operator": options.edge.operator, "half_window_px": options.edge.half_window_px,
+                       "band_rows": options.band_rows, "band_gap_rows": options.band_gap_rows},
+                   "failures": sum(t["tips_mm"] is None for t in trials),
+                   "median_ms_per_part": float(np.median([t["features_ms"] + t["fit_ms"] for t in trials])),
+                   "trials": trials}
+        if out is not None:
+            write_json_atomic(out, payload)
+        checkpoint.clear()
+    return payload
 
 
 def estimate_trial(images: list[np.ndarray], method: str, manifest: dict, calibration: Calibration,
@@ -150,7 +204,45 @@ def estimate_trial(images: list[np.ndarray], method: str, manifest: dict, calibr
               "merged": np.stack([f.merged for f in feats]), "tips_uv": obs,
               "edges_L_uv": [f.edges_L_uv for f in feats], "features_ms": features_ms}
     record.update(fit_trial(method, scenario, obs, valid, commanded_deg, calibration, model, outer_iterations))
+    record.update(assess_fit(record, method, scenario, obs, commanded_deg, calibration, model))
     return record
+
+
+def assess_fit(record: dict, method: str, scenario: Scenario, obs: np.ndarray, commanded_deg: np.ndarray,
+               calibration: Calibration, model: PartModel) -> dict:
+    """What a trial's features and fit say about its own trustworthiness (:mod:`rig.failures`).
+
+    A trial without an estimate gets the ``reason`` of its failure; one with an estimate is
+    rejected (``tips_mm`` None, the fit's tips kept as ``rejected_tips_mm``) when a fitted view angle
+    is beyond the rig's angle-error model or a tip outside the grip's volume.  The non-iterative
+    fit takes the commanded angles as true, and a failed fit has none, so those trials' angles are
+    checked with a joint fit to the same observations.
+
+    Returns
+    -------
+    dict with ``reason`` (None or a code), ``notes`` (list), ``check_ms``; on rejection also
+    ``tips_mm`` (None), ``error`` (the message) and ``rejected_tips_mm``
+    """
+    start = time.perf_counter()
+    valid, hidden, merged = record["valid"], record["hidden"], record["merged"]
+    used = record.get("views_used", np.asarray(valid).any(axis=1))
+    out = {"reason": None, "notes": failures.notes(valid, hidden, merged, used, model.names)}
+    # the angles to check: the fit's own, else (the non-iterative fit takes the commanded angles as
+    # true; a failed fit has none) those of a joint fit to the same observations
+    angles = record.get("view_angles_rad") if method != "noniterative" else None
+    if angles is None and method != "joint":
+        angles = fit_trial("joint", scenario, obs, valid, commanded_deg, calibration, model).get("view_angles_rad")
+    beyond = failures.angle_check(angles, commanded_deg, scenario.rig) if angles is not None else None
+    if record["tips_mm"] is None:
+        out["reason"], out["error"] = failures.unfittable(valid, hidden, merged, model.names, record["error"])
+        if out["reason"] == "fit_failed" and beyond:  # the views are there, the shaft was not where commanded
+            out["reason"], out["error"] = beyond[0], f"{beyond[1]} ({record['error']})"
+    else:
+        found = beyond or failures.volume_check(record["tips_mm"], model, commanded_deg, scenario.rig)
+        if found:
+            out.update(reason=found[0], error=found[1], tips_mm=None, rejected_tips_mm=record["tips_mm"])
+    out["check_ms"] = (time.perf_counter() - start) * 1e3
+    return out
 
 
 def fit_trial(method: str, scenario: Scenario, obs: np.ndarray, valid: np.ndarray, commanded_deg: np.ndarray,
@@ -202,30 +294,48 @@ def _scatter(used: np.ndarray, values: np.ndarray) -> np.ndarray:
 def score_estimates(estimates: dict, truth: dict) -> dict:
     """Estimates of one method against truth: per-pin tip errors and the papers' statistic.
 
-    A trial without an estimate is a failure, listed and left out of the statistic.
+    A trial without an estimate is a failure, listed with its reason and left out of the
+    statistic, which is then exactly the statistic of the other trials alone.
 
     Returns
     -------
-    dict with method, trials, failures, failed (trial, error), max_error_mm, max_error_y_mm,
-    per_pin, errors_mm (per trial (N, 3) or null)
+    dict with method, trials, failures, failed (trial, reason, message, error), failure_reasons
+    ({reason: count}), degraded (trial, view or pin, reason, message: what was left out of trials
+    that kept their estimate), degraded_reasons, max_error_mm, max_error_y_mm, per_pin, errors_mm
+    (per trial (N, 3) or null)
     """
     by_trial = {t["trial"]: t for t in truth["trials"]}
-    errors, failed, per_trial = [], [], []
+    errors, per_trial = [], []
+    failed, degraded = failure_records(estimates)
     for t in estimates["trials"]:
         if t["tips_mm"] is None:
-            failed.append({"trial": t["trial"], "error": t.get("error")})
             per_trial.append(None)
             continue
         e = np.asarray(t["tips_mm"], float) - np.asarray(by_trial[t["trial"]]["tips_mm"], float)
         errors.append(e)
         per_trial.append(e)
     out = {"method": estimates["method"], "trials": len(estimates["trials"]), "failures": len(failed),
-           "failed": failed, "errors_mm": per_trial}
+           "failed": failed, "failure_reasons": failures.count_reasons(failed), "degraded": degraded,
+           "degraded_reasons": failures.count_reasons(degraded), "errors_mm": per_trial}
     if len(errors) >= 2:
         out.update(max_error_statistic(np.stack(errors), estimates["pins"]))
     else:
         out.update(max_error_mm=None, max_error_y_mm=None, per_pin=None)
     return out
+
+
+def failure_records(estimates: dict, has_estimate: str = "tips_mm") -> tuple[list[dict], list[dict]]:
+    """The failed trials (trial, reason, message, error) and the notes of the others (trial, view
+    or pin, reason, message) of an estimates payload; a record written before trials had reasons
+    counts as ``fit_failed``."""
+    failed, degraded = [], []
+    for t in estimates["trials"]:
+        if t[has_estimate] is None:
+            failed.append({"trial": t["trial"], "reason": t.get("reason") or "fit_failed",
+                           "message": t.get("error"), "error": t.get("error")})
+        else:
+            degraded += [{"trial": t["trial"], **n} for n in t.get("notes", [])]
+    return failed, degraded
 
 
 def estimates_path(folder: str | Path, method: str) -> Path:
@@ -235,11 +345,15 @@ def estimates_path(folder: str | Path, method: str) -> Path:
 def score_dataset(folder: str | Path, methods=None) -> dict:
     """Score every ``estimates-METHOD.json`` beside a dataset (or the given methods) against its truth;
     the envelope's by :func:`rig.estimate_envelope.score_envelope`."""
+    from .dataset import DatasetError
+    from .dataset_check import check_estimates, check_truth
+
     folder = Path(folder)
-    truth_path = folder / "truth.json"
-    if not truth_path.is_file():
-        raise EstimateError(f"{truth_path} not found: nothing to score against")
-    truth = json.loads(truth_path.read_text())
+    manifest = load_manifest(folder, verify_images=False) if (folder / "manifest.json").exists() else None
+    try:
+        truth = check_truth(folder, manifest)
+    except DatasetError as exc:
+        raise EstimateError(str(exc)) from None
     known = (*ESTIMATORS, "envelope")
     methods = list(methods) if methods else [m for m in known if estimates_path(folder, m).is_file()]
     if not methods:
@@ -249,12 +363,16 @@ def score_dataset(folder: str | Path, methods=None) -> dict:
         path = estimates_path(folder, m)
         if not path.is_file():
             raise EstimateError(f"{path} not found; run rig estimate {folder} --method {m}")
+        try:
+            estimates = check_estimates(path, truth)
+        except DatasetError as exc:
+            raise EstimateError(str(exc)) from None
         if m == "envelope":
             from .envelope_study import layout_of
             from .estimate_envelope import score_envelope
 
-            component, _ = manifest_specs(load_manifest(folder))
-            scores[m] = score_envelope(json.loads(path.read_text()), truth, layout_of(component))
+            component, _ = manifest_specs(manifest or load_manifest(folder, verify_images=False))
+            scores[m] = score_envelope(estimates, truth, layout_of(component))
         else:
-            scores[m] = score_estimates(json.loads(path.read_text()), truth)
+            scores[m] = score_estimates(estimates, truth)
     return {"dataset": str(folder), "methods": scores}

@@ -14,6 +14,7 @@ with the papers' max |mean| + 3 std.
 from __future__ import annotations
 
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -22,13 +23,18 @@ from pipeline.edges import normalise
 from pipeline.envelope import Correction, Layout, LineEdges, estimate_envelope
 from pipeline.features import FeatureOptions, edges_on_line_L
 
+from .checkpoint import Checkpoint
 from .dataset import read_png
 from .envelope_study import _stats, layout_of, pitch_errors
-from .estimate import EstimateError, fit_trial, open_dataset, view_features
+from .estimate import EstimateError, record_arrays, assess_fit, failure_records, fit_trial, open_dataset, view_features
+from .failures import count_reasons
+from .io import write_json_atomic
 from .simulate import Scenario
 
 ENVELOPES = ("exact", "raster")
 ANGLE_SOURCES = ("commanded", "fitted")
+# per-trial fields that envelope_trial returns as arrays (restored as arrays when read back)
+_ARRAY_FIELDS = ("centres_xz_mm", "radii_mm", "fit_centres_xz_mm", "views_used", "view_angles_deg")
 
 
 def _turn_xz(xz: np.ndarray, angle_rad: float) -> np.ndarray:
@@ -53,8 +59,11 @@ def correction_at_shaft_zero(corr: Correction | None, first_commanded_rad: float
 
 
 def estimate_envelope_dataset(folder: str | Path, envelope: str = "exact", angles: str = "commanded", *,
-                              resolution_mm: float = 0.002, options: FeatureOptions = FeatureOptions()) -> dict:
-    """The envelope on every trial of a dataset.
+                              resolution_mm: float = 0.002, options: FeatureOptions = FeatureOptions(),
+                              out: str | Path | None = None) -> dict:
+    """The envelope on every trial of a dataset; resumable as :func:`rig.estimate.estimate_dataset`
+    (checkpoint ``DIR/.estimates-envelope-KEY.partial/``, removed once the payload is written to
+    ``out`` or returned).
 
     Parameters
     ----------
@@ -72,7 +81,9 @@ def estimate_envelope_dataset(folder: str | Path, envelope: str = "exact", angle
     first view), ``correction`` (``eq18``, ``rigid``: x_mm, z_mm, theta_deg of the grip at shaft
     angle 0, or null), and times in ms excluding image reading: ``edges_ms_per_image`` (normalising
     and line-L edges; with fitted angles the whole feature extraction, tips included),
-    ``fit_ms`` (the joint fit, fitted angles only), ``envelope_ms`` and ``total_ms``.
+    ``fit_ms`` (the joint fit, fitted angles only), ``envelope_ms`` and ``total_ms``; a trial without
+    centres has ``reason`` (:data:`rig.failures.REASONS`), and with fitted angles ``notes`` (what the
+    joint fit left out).
     """
     if envelope not in ENVELOPES:
         raise EstimateError(f"unknown envelope '{envelope}' (choose from {', '.join(ENVELOPES)})")
@@ -82,71 +93,105 @@ def estimate_envelope_dataset(folder: str | Path, envelope: str = "exact", angle
     manifest, calibration, component, rig, model = open_dataset(folder)
     layout = layout_of(component)
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
-    commanded = np.deg2rad(commanded_deg)
     scenario = Scenario.from_specs(component, rig)
+    grip_bound_mm = 1.5 * rig.grip.offset_mm
+    checkpoint = Checkpoint(folder, "estimates-envelope", {"envelope": envelope, "angles": angles,
+                                                           "resolution_mm": resolution_mm, "options": asdict(options)})
+    with checkpoint.lock():
+        finished = checkpoint.load()
+        trials = []
+        for entry in manifest["views"]:
+            t = entry["trial"]
+            if t not in finished:
+                images = [read_png(folder / name) for name in entry["files"]]
+                finished[t] = checkpoint.save(t, envelope_trial(images, manifest, calibration, model, scenario, layout,
+                                                                envelope, angles, resolution_mm, options))
+            trials.append(record_arrays(finished[t], _ARRAY_FIELDS))
+        done = [t for t in trials if t["centres_xz_mm"] is not None]
+        payload = {"dataset": str(folder), "method": "envelope", "pins": list(model.names),
+                   "commanded_deg": commanded_deg.tolist(),
+                   "settings": {"envelope": envelope, "angles": angles,
+                                "resolution_mm": resolution_mm if envelope == "raster" else None,
+                                "grip_bound_mm": grip_bound_mm, "edge_operator": options.edge.operator},
+                   "frame": "centres: R at the first view's pose; corrections: the grip at shaft angle 0",
+                   "failures": len(trials) - len(done),
+                   "median_ms_per_part": float(np.median([t["total_ms"] for t in trials])),
+                   "median_envelope_ms": float(np.median([t["envelope_ms"] for t in done])) if done else None,
+                   "trials": trials}
+        if out is not None:
+            write_json_atomic(out, payload)
+        checkpoint.clear()
+    return payload
+
+
+def envelope_trial(images: list[np.ndarray], manifest: dict, calibration, model, scenario: Scenario, layout: Layout,
+                   envelope: str = "exact", angles: str = "commanded", resolution_mm: float = 0.002,
+                   options: FeatureOptions = FeatureOptions()) -> dict:
+    """The envelope on one trial's images: the record of a trial in :func:`estimate_envelope_dataset`
+    (without its ``trial`` number).
+
+    Parameters
+    ----------
+    images : the trial's K images as stored (digital numbers), in view order
+    manifest : the dataset's manifest (or one built in memory with the same ``image`` and
+        ``commanded_deg`` entries)
+    scenario : :meth:`rig.simulate.Scenario.from_specs` of the manifest's specs
+    layout : :func:`rig.envelope_study.layout_of` of the manifest's component
+    """
+    commanded_deg = np.asarray(manifest["commanded_deg"], float)
+    commanded = np.deg2rad(commanded_deg)
     image = manifest["image"]
     origin = tuple(image["window_px"][:2])
     black, background = float(image["black_level_dn"]), float(image["background_dn"])
     # the machine's coarse pose: the nominal part, turned to the first view's commanded angle
     prior = Correction(0.0, 0.0, float(commanded[0]))
-    grip_bound_mm = 1.5 * rig.grip.offset_mm
-    trials = []
-    for entry in manifest["views"]:
-        images = [read_png(folder / name) for name in entry["files"]]
-        record = {"trial": entry["trial"], "error": None, "centres_xz_mm": None}
-        start = time.perf_counter()
-        if angles == "fitted":
-            feats = view_features(images, manifest, calibration, model, options)
-            edges = [LineEdges(f.edges_L_uv, f.edges_L_polarity) for f in feats]
-            features_ms = (time.perf_counter() - start) * 1e3
-            fit = fit_trial("joint", scenario, np.stack([f.tips_uv for f in feats]),
-                            np.stack([f.valid for f in feats]), commanded_deg, calibration, model)
-            record["fit_ms"] = fit["fit_ms"]
-            if fit["tips_mm"] is None:
-                record["error"] = f"joint fit failed: {fit['error']}"
-                view_angles = None
-            else:
-                view_angles = np.asarray(fit["view_angles_rad"], float)
+    grip_bound_mm = 1.5 * scenario.rig.grip.offset_mm
+    record = {"error": None, "reason": None, "centres_xz_mm": None}
+    start = time.perf_counter()
+    if angles == "fitted":
+        feats = view_features(images, manifest, calibration, model, options)
+        edges = [LineEdges(f.edges_L_uv, f.edges_L_polarity) for f in feats]
+        features_ms = (time.perf_counter() - start) * 1e3
+        obs, valid = np.stack([f.tips_uv for f in feats]), np.stack([f.valid for f in feats])
+        fit = fit_trial("joint", scenario, obs, valid, commanded_deg, calibration, model)
+        fit.update(valid=valid, hidden=np.stack([f.hidden for f in feats]), merged=np.stack([f.merged for f in feats]))
+        fit.update(assess_fit(fit, "joint", scenario, obs, commanded_deg, calibration, model))
+        record["fit_ms"] = fit["fit_ms"]
+        record["reason"], record["notes"] = fit["reason"], fit["notes"]
+        if fit["tips_mm"] is None:
+            record["error"] = f"joint fit: {fit['error']}"
+            view_angles = None
         else:
-            edges = [LineEdges(*edges_on_line_L(normalise(img, black, background), calibration, origin, options.edge))
-                     for img in images]
-            features_ms = (time.perf_counter() - start) * 1e3
-            record["fit_ms"] = None
-            view_angles = commanded - commanded[0]
-        record["edges_ms_per_image"] = features_ms / len(images)
-        envelope_ms = 0.0
-        if view_angles is not None:
-            # views left out of the joint fit have no fitted angle: the envelope does without them
-            used = np.isfinite(view_angles)
-            record["views_used"] = used
-            record["view_angles_deg"] = np.rad2deg(view_angles)
-            start = time.perf_counter()
-            try:
-                res = estimate_envelope(calibration, [e for e, u in zip(edges, used) if u], view_angles[used],
-                                        layout, method=envelope, resolution_mm=resolution_mm, prior=prior,
-                                        grip_bound_mm=grip_bound_mm)
-            except ValueError as exc:
-                record["error"] = f"envelope failed: {exc}"
-            else:
-                record.update(centres_xz_mm=res.centres_xz, radii_mm=res.radii, status=res.status.tolist(),
-                              fit_centres_xz_mm=res.fit_centres_xz,
-                              correction={"eq18": correction_at_shaft_zero(res.correction_eq18, commanded[0]),
-                                          "rigid": correction_at_shaft_zero(res.correction_rigid, commanded[0])})
-            envelope_ms = (time.perf_counter() - start) * 1e3
-        record["envelope_ms"] = envelope_ms
-        record["total_ms"] = features_ms + (record["fit_ms"] or 0.0) + envelope_ms
-        trials.append(record)
-    done = [t for t in trials if t["centres_xz_mm"] is not None]
-    return {"dataset": str(folder), "method": "envelope", "pins": list(model.names),
-            "commanded_deg": commanded_deg.tolist(),
-            "settings": {"envelope": envelope, "angles": angles,
-                         "resolution_mm": resolution_mm if envelope == "raster" else None,
-                         "grip_bound_mm": grip_bound_mm, "edge_operator": options.edge.operator},
-            "frame": "centres: R at the first view's pose; corrections: the grip at shaft angle 0",
-            "failures": len(trials) - len(done),
-            "median_ms_per_part": float(np.median([t["total_ms"] for t in trials])),
-            "median_envelope_ms": float(np.median([t["envelope_ms"] for t in done])) if done else None,
-            "trials": trials}
+            view_angles = np.asarray(fit["view_angles_rad"], float)
+    else:
+        edges = [LineEdges(*edges_on_line_L(normalise(img, black, background), calibration, origin, options.edge))
+                 for img in images]
+        features_ms = (time.perf_counter() - start) * 1e3
+        record["fit_ms"] = None
+        view_angles = commanded - commanded[0]
+    record["edges_ms_per_image"] = features_ms / len(images)
+    envelope_ms = 0.0
+    if view_angles is not None:
+        # views left out of the joint fit have no fitted angle: the envelope does without them
+        used = np.isfinite(view_angles)
+        record["views_used"] = used
+        record["view_angles_deg"] = np.rad2deg(view_angles)
+        start = time.perf_counter()
+        try:
+            res = estimate_envelope(calibration, [e for e, u in zip(edges, used) if u], view_angles[used],
+                                    layout, method=envelope, resolution_mm=resolution_mm, prior=prior,
+                                    grip_bound_mm=grip_bound_mm)
+        except ValueError as exc:
+            record.update(error=f"envelope failed: {exc}", reason="envelope_failed")
+        else:
+            record.update(centres_xz_mm=res.centres_xz, radii_mm=res.radii, status=res.status.tolist(),
+                          fit_centres_xz_mm=res.fit_centres_xz,
+                          correction={"eq18": correction_at_shaft_zero(res.correction_eq18, commanded[0]),
+                                      "rigid": correction_at_shaft_zero(res.correction_rigid, commanded[0])})
+        envelope_ms = (time.perf_counter() - start) * 1e3
+    record["envelope_ms"] = envelope_ms
+    record["total_ms"] = features_ms + (record["fit_ms"] or 0.0) + envelope_ms
+    return record
 
 
 def row_pitch_mm(layout_xz_mm: np.ndarray) -> float | None:
@@ -188,11 +233,11 @@ def score_envelope(estimates: dict, truth: dict, layout: Layout) -> dict:
     """
     pitch = row_pitch_mm(layout.centres_xz)
     by_trial = {t["trial"]: t for t in truth["trials"]}
-    failed, errors, pitch_e = [], [], []
+    errors, pitch_e = [], []
+    failed, degraded = failure_records(estimates, "centres_xz_mm")
     corr = {"eq18": [], "rigid": []}
     for t in estimates["trials"]:
         if t["centres_xz_mm"] is None:
-            failed.append({"trial": t["trial"], "error": t.get("error")})
             errors.append(None)
             continue
         c = np.asarray(t["centres_xz_mm"], float)
@@ -211,7 +256,8 @@ def score_envelope(estimates: dict, truth: dict, layout: Layout) -> dict:
             if t["centres_xz_mm"] is not None and t.get("fit_centres_xz_mm") is not None]
     fit_pitch = [pitch_errors(layout, c, pitch) for c in fits] if pitch is not None else []
     out = {"method": "envelope", "settings": estimates.get("settings"), "trials": len(estimates["trials"]),
-           "failures": len(failed), "failed": failed, "pitch_mm": pitch,
+           "failures": len(failed), "failed": failed, "failure_reasons": count_reasons(failed),
+           "degraded": degraded, "degraded_reasons": count_reasons(degraded), "pitch_mm": pitch,
            "pitch_error_mm": _stats(np.concatenate(pitch_e)) if pitch_e else {"n": 0},
            # the same rays, centres from the robust known-radius circle fit instead of the inscribed circle
            "circle_fit": {"pitch_error_mm": _stats(np.concatenate(fit_pitch)) if fit_pitch else {"n": 0}},

@@ -19,9 +19,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 SCENES_DIR = Path(os.environ.get("RIG_SCENES", Path(__file__).resolve().parent.parent / "scenes"))
 
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+# strict: a bool or a string is not a number (pydantic's lax mode would read true as 1.0)
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False, strict=True)]
+PositiveInt = Annotated[int, Field(gt=0, strict=True)]
+# plausible ranges: a value outside them is almost always in the wrong unit (mm for um, rad for deg)
+TiltDeg = Annotated[float, Field(ge=-45, le=45, allow_inf_nan=False, strict=True)]
+AngleDeg = Annotated[float, Field(ge=-360, le=720, allow_inf_nan=False, strict=True)]
+MAX_SPEC_BYTES = 1 << 20  # a spec is a few kB; anything over 1 MB is the wrong file
 
 
 class SpecError(Exception):
@@ -29,7 +35,12 @@ class SpecError(Exception):
 
     def __init__(self, path: Path | str, field: str, reason: str):
         self.path, self.field, self.reason = str(path), field, reason
-        super().__init__(f"{path}: {field}: {reason}" if field else f"{path}: {reason}")
+        super().__init__(printable(f"{path}: {field}: {reason}" if field else f"{path}: {reason}"))
+
+
+def printable(text: str) -> str:
+    """A message on one line: control characters (a newline in a key, say) escaped as Python does."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class _Model(BaseModel):
@@ -42,8 +53,8 @@ class PinSpec(_Model):
     name: str
     x_mm: FiniteFloat
     z_mm: FiniteFloat
-    diameter_mm: PositiveFloat
-    length_mm: PositiveFloat
+    diameter_mm: Annotated[float, Field(gt=0, le=20, allow_inf_nan=False, strict=True)]
+    length_mm: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False, strict=True)]
     tip: Literal["flat", "chamfered", "rounded"] = "flat"
     tip_size_mm: NonNegFloat = 0.0  # chamfer leg or fillet radius
 
@@ -101,6 +112,16 @@ class ComponentSpec(_Model):
                 if gap <= 0:
                     raise ValueError(f"pins[{j}]: pin {b.name} overlaps pin {a.name} "
                                      f"(centres {math.hypot(a.x_mm - b.x_mm, a.z_mm - b.z_mm):.3f} mm apart)")
+        # a pin stands out of the body's bottom face or (a synthetic target) clear of it, never
+        # across the body's edge, where the box would cut into the pin
+        (cx, cz), (sx, sz) = self.body.center_mm, self.body.size_mm
+        for i, p in enumerate(self.pins):
+            r = p.diameter_mm / 2
+            inside = abs(p.x_mm - cx) + r <= sx / 2 and abs(p.z_mm - cz) + r <= sz / 2
+            outside = math.hypot(max(abs(p.x_mm - cx) - sx / 2, 0.0), max(abs(p.z_mm - cz) - sz / 2, 0.0)) >= r
+            if not (inside or outside):
+                raise ValueError(f"pins[{i}]: pin {p.name} (x {p.x_mm:g}, z {p.z_mm:g}, radius {r:g} mm) overlaps "
+                                 f"the body's edge (body x {cx:g} +- {sx / 2:g}, z {cz:g} +- {sz / 2:g} mm)")
         return self
 
     @property
@@ -117,8 +138,8 @@ class ComponentSpec(_Model):
 
 class CameraSpec(_Model):
     focal_length_mm: PositiveFloat
-    pixel_pitch_um: PositiveFloat
-    resolution_px: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]]
+    pixel_pitch_um: Annotated[float, Field(ge=0.5, le=100, allow_inf_nan=False, strict=True)]
+    resolution_px: tuple[PositiveInt, PositiveInt]
     principal_point_px: tuple[FiniteFloat, FiniteFloat] | None = None  # default: sensor centre
     distance_to_axis_mm: PositiveFloat  # Lz
     f_number: NonNegFloat = 0.0  # 0: pinhole (no depth of field)
@@ -132,12 +153,12 @@ class CameraSpec(_Model):
 
 
 class AxisSpec(_Model):
-    tilt_deg: tuple[FiniteFloat, FiniteFloat] = (0.0, 0.0)  # true (alpha, beta)
-    calibration_error_deg: tuple[FiniteFloat, FiniteFloat] = (0.0, 0.0)  # calibrated - true
+    tilt_deg: tuple[TiltDeg, TiltDeg] = (0.0, 0.0)  # true (alpha, beta)
+    calibration_error_deg: tuple[TiltDeg, TiltDeg] = (0.0, 0.0)  # calibrated - true
 
 
 class ShootingSpec(_Model):
-    angles_deg: list[FiniteFloat] = Field(min_length=2)
+    angles_deg: list[AngleDeg] = Field(min_length=2)
 
 
 class BeltSpec(_Model):
@@ -153,7 +174,7 @@ class BeltSpec(_Model):
 
 class ShaftSpec(_Model):
     model: Literal["uniform", "normal", "belt"] = "uniform"
-    amplitude_deg: NonNegFloat = 0.5
+    amplitude_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False, strict=True)] = 0.5
     belt: BeltSpec = BeltSpec()
 
 
@@ -163,7 +184,8 @@ class RunoutSpec(_Model):
 
 class GripSpec(_Model):
     offset_mm: NonNegFloat = 1.0  # bound on the x and z offsets
-    rotation_deg: NonNegFloat = 1.0  # bound on the rotation about the axis
+    # bound on the rotation about the axis
+    rotation_deg: Annotated[float, Field(ge=0, le=180, allow_inf_nan=False, strict=True)] = 1.0
     model: Literal["normal", "uniform"] = "normal"  # normal: bound x N(0, 1/3) as in paper 000
     tip_y_mm: FiniteFloat = -5.0  # height of the pin tips relative to plane A
 
@@ -182,14 +204,15 @@ class SensorSpec(_Model):
     code of ``bit_depth`` bits.  Distortion is OpenCV's (k1, k2, p1, p2, k3) on the true camera.
     """
 
-    exposure: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.8  # background / full well
+    exposure: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 0.8  # background / full well
     full_well_e: PositiveFloat = 10000.0  # electrons at saturation (sets the shot noise)
     read_noise_e: NonNegFloat = 5.0  # electrons rms
     black_level_dn: NonNegFloat = 0.0  # offset added before quantisation
     bit_depth: Literal[8, 12, 16] = 12
-    shot_noise: bool = True
+    shot_noise: Annotated[bool, Field(strict=True)] = True
     distortion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0, 0.0, 0.0)
-    calibration_includes_distortion: bool = True  # False: the pipeline is told there is none
+    # False: the pipeline is told there is none
+    calibration_includes_distortion: Annotated[bool, Field(strict=True)] = True
 
     @property
     def gain_dn_per_e(self) -> float:
@@ -199,7 +222,7 @@ class SensorSpec(_Model):
 class RenderSpec(_Model):
     """How the rig's renders integrate a pixel (rig.render_mitsuba.RenderSettings)."""
 
-    spp: Annotated[int, Field(gt=0)] = 64
+    spp: PositiveInt = 64
     sampler: Literal["multijitter", "stratified", "independent"] = "multijitter"
 
 
@@ -258,17 +281,41 @@ def _reason(error: dict, model: type[BaseModel]) -> tuple[str, str]:
         leaf = field.rsplit(".", 1)[-1].split("[")[0]
         stem = re.sub(r"_[a-z]+$", "", leaf)
         known = _known_fields(model, error["loc"][:-1])
-        same_stem = [k for k in known if re.sub(r"_[a-z]+$", "", k) == stem and k != leaf]
+        # a unit suffix swapped for another: both names end in one ("runout_model" is not "runout" in a unit)
+        same_stem = [k for k in known if re.sub(r"_[a-z]+$", "", k) == stem != k and k != leaf and stem != leaf]
         if same_stem:
             unit = same_stem[0].rsplit("_", 1)[-1]
             return field, f"wrong unit: expected {same_stem[0]} ({_UNIT_HINTS.get(unit, unit)})"
         return field, f"unknown field (allowed: {', '.join(sorted(known))})"
-    if kind in ("greater_than", "greater_than_equal"):
-        bound = error["ctx"].get("gt", error["ctx"].get("ge"))
-        word = "positive" if kind == "greater_than" and bound == 0 else f">= {bound}"
-        return field, f"must be {word} (got {error['input']!r})"
-    if kind in ("float_parsing", "float_type", "int_parsing", "int_type", "finite_number"):
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        ctx = error.get("ctx", {})
+        bound = next(ctx[k] for k in ("gt", "ge", "lt", "le") if k in ctx)
+        word = {"greater_than": f"> {bound}", "greater_than_equal": f">= {bound}", "less_than": f"< {bound}",
+                "less_than_equal": f"<= {bound}"}[kind]
+        if kind == "greater_than" and bound == 0:
+            word = "positive"
+        unit = _leaf_unit(field)
+        hint = f"; {_UNIT_HINTS[unit]}" if unit in _UNIT_HINTS and word != "positive" else ""
+        return field, f"must be {word} (got {error['input']!r}){hint}"
+    if kind == "finite_number":
+        return field, f"must be a finite number (got {error['input']!r})"
+    if kind in ("int_parsing", "int_type", "int_from_float"):
+        return field, f"expected a whole number (got {error['input']!r})"
+    if kind in ("float_parsing", "float_type"):
         return field, f"expected a number (got {error['input']!r}); units belong in the field name"
+    if kind in ("bool_parsing", "bool_type"):
+        return field, f"expected true or false (got {error['input']!r})"
+    if kind in ("string_type", "list_type", "tuple_type", "dict_type", "model_type", "model_attributes_type"):
+        want = {"string_type": "a string", "list_type": "a list", "tuple_type": "a list",
+                "dict_type": "a table", "model_type": "a table", "model_attributes_type": "a table"}[kind]
+        return field, f"expected {want} (got {_short(error['input'])})"
+    if kind in ("too_short", "too_long"):
+        ctx = error.get("ctx", {})
+        if kind == "too_short" and "min_length" in ctx:
+            return field, f"needs at least {ctx['min_length']} entries (got {ctx.get('actual_length', '?')})"
+        return field, f"has too many entries (at most {ctx.get('max_length', '?')})"
+    if kind == "literal_error" and "expected" in error.get("ctx", {}):
+        return field, f"must be {error['ctx']['expected']} (got {_short(error['input'])})"
     msg = error["msg"].removeprefix("Value error, ")
     if ": " in msg and not field:  # model-level check naming its own field
         field, msg = msg.split(": ", 1)
@@ -276,6 +323,17 @@ def _reason(error: dict, model: type[BaseModel]) -> tuple[str, str]:
         sub, msg = msg.split(": ", 1)
         field = f"{field}.{sub}" if field and not sub.startswith(field) else sub
     return field, msg
+
+
+def _leaf_unit(field: str) -> str:
+    """The unit suffix of a field name ("" when it has none): ``camera.pixel_pitch_um`` -> ``um``."""
+    leaf = field.rsplit(".", 1)[-1].split("[")[0]
+    return leaf.rsplit("_", 1)[-1] if "_" in leaf else ""
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _known_fields(model: type[BaseModel], loc: tuple) -> list[str]:
@@ -299,9 +357,19 @@ def _known_fields(model: type[BaseModel], loc: tuple) -> list[str]:
 
 def _load(kind: str, model: type[BaseModel], name_or_path) -> BaseModel:
     path = resolve(kind, name_or_path)
+    size = path.stat().st_size
+    if size > MAX_SPEC_BYTES:  # refused before reading: a spec is a few kB
+        raise SpecError(path, "", f"{size} bytes is too large for a spec (limit {MAX_SPEC_BYTES} bytes); "
+                                  f"is it the right file?")
+    raw = path.read_bytes()
+    if not raw.strip():
+        raise SpecError(path, "", "empty file")
+    if b"\0" in raw:
+        raise SpecError(path, "", "binary file (holds NUL bytes), not a TOML spec")
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise SpecError(path, "", f"not UTF-8 text (byte {exc.start}): a binary file or another encoding") from None
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(path, "", f"invalid TOML: {exc}") from None
     data.setdefault("name", path.stem)

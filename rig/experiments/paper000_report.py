@@ -11,7 +11,7 @@ import io
 import numpy as np
 
 from ..io import write_bytes_atomic, write_json_atomic
-from .paper000 import BOUNDS, DEFAULT_CELL, FIGURES, FigureSpec, Plan
+from .paper000 import BOUNDS, FigureSpec, Plan
 
 SERIES_LABELS = {
     "noniterative": "non-iterative (M=1)",

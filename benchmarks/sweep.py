@@ -1,0 +1,150 @@
+"""rig sweep at scale on this machine: completion, kill-and-resume, Dask overhead, local vs scheduler.
+
+Run: .venv/bin/python benchmarks/sweep.py [--json PATH] [--workers 2] [--sweeps analytic-200 rendered-16]
+
+For each sweep in scenes/sweeps/ (default: the 200-trial analytic and the 16-trial rendered one):
+
+1. ``rig sweep`` on a LocalCluster of ``--workers`` processes, uninterrupted: trials/s and the Dask
+   overhead per task, (wall x worker slots - sum of task_s measured inside the workers) / tasks, as
+   a fraction of the median task (for the rendered sweep: of a rendered trial);
+2. the same run as a subprocess SIGKILLed (with its workers) once half of the results files exist,
+   then rerun: it must compute only the missing trials and end with the uninterrupted tables
+   (timing columns and ``worker`` excluded);
+3. the same sweep through ``--scheduler`` on a real ``dask scheduler`` with two ``dask worker``
+   processes (one thread each) on localhost: trials/s, and the same numbers as 1.
+
+Every run's output folder is under a temporary directory, removed at the end.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+TIMING = ("render_s", "features_ms", "fit_ms", "envelope_ms", "task_s", "worker")
+
+
+def _rig_sweep(sweep: Path, out: Path, *extra: str) -> dict:
+    start = time.perf_counter()
+    subprocess.run([str(BIN / "rig"), "sweep", str(sweep), "--out", str(out), "--quiet", *extra], check=True,
+                   stdout=subprocess.DEVNULL)
+    run = json.loads((out / "run.json").read_text())
+    run["command_s"] = time.perf_counter() - start
+    return run
+
+
+def _same_numbers(a: Path, b: Path) -> bool:
+    ta, tb = pd.read_parquet(a / "trials.parquet"), pd.read_parquet(b / "trials.parquet")
+    cols = [c for c in ta.columns if c not in TIMING]
+    return ta[cols].equals(tb[cols])
+
+
+def _kill_and_resume(sweep: Path, out: Path, tasks: int, workers: int) -> dict:
+    proc = subprocess.Popen([str(BIN / "rig"), "sweep", str(sweep), "--out", str(out), "--quiet",
+                             "--workers", str(workers)], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    results = out / "results"
+    while len(list(results.glob("cell_*/trial_*.json"))) < tasks // 2:
+        if proc.poll() is not None:
+            raise RuntimeError("the sweep ended before it could be killed")
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = len(list(results.glob("cell_*/trial_*.json")))
+    run = _rig_sweep(sweep, out, "--workers", str(workers))
+    return {"killed_after": done, "resumed_computed": run["tasks_computed"], "resumed_skipped": run["tasks_skipped"],
+            "only_missing_computed": run["tasks_computed"] == tasks - done and run["tasks_skipped"] == done}
+
+
+class Scheduler:
+    """A dask scheduler and two workers on localhost, each its own process group."""
+
+    def __init__(self, folder: Path):
+        self.procs = []
+        sched_file = folder / "scheduler.json"
+        self.procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--scheduler-file", str(sched_file),
+                                            "--port", "0", "--no-dashboard", "--host", "127.0.0.1"],
+                                           start_new_session=True, stdout=subprocess.DEVNULL,
+                                           stderr=subprocess.DEVNULL))
+        while not sched_file.is_file():
+            time.sleep(0.1)
+        self.address = json.loads(sched_file.read_text())["address"]
+        for i in range(2):
+            self.procs.append(subprocess.Popen([str(BIN / "dask"), "worker", self.address, "--nthreads", "1",
+                                                "--nworkers", "1", "--no-dashboard", "--local-directory",
+                                                str(folder / f"w{i}")], start_new_session=True,
+                                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(self.address, timeout="60s") as client:
+            client.wait_for_workers(2, timeout=120)
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+                try:
+                    p.wait(15)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+
+
+def _figures(run: dict) -> dict:
+    o = run.get("overhead", {})
+    return {"tasks_computed": run["tasks_computed"], "wall_s": run.get("wall_s"), "trials_per_s": run.get("trials_per_s"),
+            "cluster_start_s": run.get("cluster_start_s"), "command_s": run["command_s"],
+            "median_task_s": o.get("median_task_s"), "overhead_per_task_s": o.get("per_task_s"),
+            "overhead_fraction": o.get("fraction_of_median_task")}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--sweeps", nargs="+", default=["analytic-200", "rendered-16"])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="rig-bench-sweep-"))
+    os.environ.setdefault("HOME", str(tmp))
+    sched = Scheduler(tmp)
+    report = {"workers": args.workers, "sweeps": {}}
+    try:
+        for name in args.sweeps:
+            sweep = ROOT / "scenes" / "sweeps" / f"{name}.toml"
+            local = _rig_sweep(sweep, tmp / f"{name}-local", "--workers", str(args.workers))
+            tasks = local["tasks"]
+            resume = _kill_and_resume(sweep, tmp / f"{name}-killed", tasks, args.workers)
+            resume["tables_identical"] = _same_numbers(tmp / f"{name}-local", tmp / f"{name}-killed")
+            remote = _rig_sweep(sweep, tmp / f"{name}-scheduler", "--scheduler", sched.address)
+            entry = {"tasks": tasks, "local": _figures(local), "scheduler_2_workers": _figures(remote),
+                     "scheduler_identical": _same_numbers(tmp / f"{name}-local", tmp / f"{name}-scheduler"),
+                     "kill_and_resume": resume}
+            report["sweeps"][name] = entry
+            lo, re_ = entry["local"], entry["scheduler_2_workers"]
+            print(f"{name}: {tasks} trials; LocalCluster({args.workers}) {lo['trials_per_s']:.2f} trials/s, "
+                  f"two-worker scheduler {re_['trials_per_s']:.2f} trials/s (identical: {entry['scheduler_identical']}); "
+                  f"median task {lo['median_task_s']:.3f} s, Dask overhead {lo['overhead_per_task_s'] * 1e3:.1f} ms "
+                  f"per task = {lo['overhead_fraction']:.1%} of it; killed after {resume['killed_after']}, resumed "
+                  f"{resume['resumed_computed']} (only the missing: {resume['only_missing_computed']}, "
+                  f"tables identical: {resume['tables_identical']})", flush=True)
+    finally:
+        sched.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()

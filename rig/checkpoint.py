@@ -1,0 +1,107 @@
+"""Per-trial checkpoints of a run over a dataset, so that a killed ``rig estimate`` resumes.
+
+A run (one method and its options on one dataset) keeps each finished trial's record in
+``DIR/.NAME-KEY.partial/trial_TTTT.json``, written atomically, beside ``key.json`` that holds what
+the run depends on: the SHA-256 of the dataset's ``manifest.json`` (which lists the SHA-256 of
+every image), the run's name and settings, and the SHA-256 of the rig's and the pipeline's
+sources.  KEY is a digest of that, so a run with other settings, another dataset or other code
+never reads this checkpoint (and ``key.json`` is compared in full before one is read).  A rerun
+reads the finished trials back and computes only the others; when the run's result is written
+the checkpoint is removed.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+from contextlib import nullcontext, suppress
+from functools import lru_cache
+from pathlib import Path
+
+from .io import folder_lock, is_temporary, json_text, remove_temporaries, write_bytes_atomic, write_json_atomic
+
+_TRIAL = re.compile(r"^trial_(\d{4,})\.json$")
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """SHA-256 over the sources of the packages ``rig`` and ``pipeline`` (a checkpoint is only
+    reused by the code that wrote it)."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for package in ("pipeline", "rig"):
+        for path in sorted((root / package).rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+class Checkpoint:
+    """The checkpoint of one run on a dataset folder.
+
+    Parameters
+    ----------
+    folder : dataset folder (its ``manifest.json`` must exist)
+    name : the run, as the result file is named (``estimates-joint``)
+    settings : JSON-able settings the records depend on (method options, ...)
+    """
+
+    def __init__(self, folder: str | Path, name: str, settings: dict):
+        from .dataset import sha256_file
+
+        self.folder = Path(folder)
+        self.key = {"name": name, "manifest_sha256": sha256_file(self.folder / "manifest.json"),
+                    "settings": json.loads(json.dumps(settings)), "code_sha256": code_digest()}
+        digest = hashlib.sha256(json.dumps(self.key, sort_keys=True).encode()).hexdigest()[:16]
+        self.path = self.folder / f".{name}-{digest}.partial"
+        # a read-only dataset (an archive) is estimated without a checkpoint
+        self.enabled = os.access(self.folder, os.W_OK)
+
+    def load(self) -> dict[int, dict]:
+        """The records of the trials a previous run of the same key finished: {trial: record}."""
+        key_path = self.path / "key.json"
+        if not self.enabled or not key_path.is_file() or json.loads(key_path.read_text()) != self.key:
+            return {}
+        remove_temporaries(self.path)  # a kill mid-write: that trial is simply not finished
+        done = {}
+        for p in self.path.iterdir():
+            m = _TRIAL.match(p.name)
+            if m:
+                try:
+                    record = json.loads(p.read_text())
+                except ValueError:  # unreadable (a disk error): that trial is computed again
+                    continue
+                if isinstance(record, dict) and record.get("trial") == int(m.group(1)):
+                    done[int(m.group(1))] = record
+        return done
+
+    def save(self, trial: int, record: dict) -> dict:
+        """Store one finished trial's record; returns it as it reads back (JSON types)."""
+        text = json_text({"trial": trial, **record})
+        if self.enabled:
+            if not (self.path / "key.json").is_file():
+                write_json_atomic(self.path / "key.json", self.key)
+            write_bytes_atomic(self.path / f"trial_{trial:04d}.json", text.encode())
+        return json.loads(text)
+
+    def clear(self) -> None:
+        """Remove the checkpoint (only its own files: the key, trial records and temporaries)."""
+        if not self.enabled or not self.path.is_dir():
+            return
+        for p in self.path.iterdir():
+            if p.name == "key.json" or _TRIAL.match(p.name) or is_temporary(p.name):
+                p.unlink()
+        with suppress(OSError):  # something else was put there: it stays, and so does the folder
+            self.path.rmdir()
+
+    def lock(self):
+        """Exclusive lock on the checkpoint folder for the run (a second run of the same key is
+        refused with :class:`rig.io.FolderBusyError`)."""
+        if not self.enabled:
+            return nullcontext()
+        self.path.mkdir(parents=True, exist_ok=True)
+        return folder_lock(self.path, f"rig estimate {self.key['name']}")
+
+
+__all__ = ["Checkpoint", "code_digest"]
