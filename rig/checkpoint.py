@@ -37,6 +37,24 @@ def code_digest() -> str:
     return h.hexdigest()
 
 
+def _remove_own_files(path: Path) -> list[Path]:
+    """A checkpoint folder's own files (the key, trial records and temporaries), then the folder
+    when nothing else is in it; returns the files removed."""
+    removed = []
+    for p in path.iterdir():
+        if p.is_file() and (p.name == "key.json" or _TRIAL.match(p.name) or is_temporary(p.name)):
+            p.unlink()
+            removed.append(p)
+    with suppress(OSError):  # something else was put there: it stays, and so does the folder
+        path.rmdir()
+    return removed
+
+
+def remove_checkpoints(folder: str | Path) -> list[Path]:
+    """Every run's checkpoint in a dataset folder (for ``rig render --force``); returns the files removed."""
+    return [p for d in sorted(Path(folder).glob(".*.partial")) if d.is_dir() for p in _remove_own_files(d)]
+
+
 class Checkpoint:
     """The checkpoint of one run on a dataset folder.
 
@@ -87,13 +105,8 @@ class Checkpoint:
 
     def clear(self) -> None:
         """Remove the checkpoint (only its own files: the key, trial records and temporaries)."""
-        if not self.enabled or not self.path.is_dir():
-            return
-        for p in self.path.iterdir():
-            if p.name == "key.json" or _TRIAL.match(p.name) or is_temporary(p.name):
-                p.unlink()
-        with suppress(OSError):  # something else was put there: it stays, and so does the folder
-            self.path.rmdir()
+        if self.enabled and self.path.is_dir():
+            _remove_own_files(self.path)
 
     def lock(self):
         """Exclusive lock on the checkpoint folder for the run (a second run of the same key is

@@ -267,6 +267,15 @@ def format_occlusion(payload: dict) -> str:
 
 def cmd_occlusion(args) -> int:
     component, rig = load_component(args.component), load_rig(args.rig)
+    if args.check is not None:  # refuse bad render settings before the intervals are computed
+        from .render_mitsuba import RenderSettings
+
+        try:
+            RenderSettings(spp=args.spp, sampler=rig.render.sampler).check()
+        except ValueError as exc:
+            raise _usage_error(f"--spp: {exc}") from None
+        if not args.step_deg > 0:
+            raise _usage_error(f"--step-deg must be positive, got {args.step_deg:g}")
     margin = args.margin_px if args.margin_px is not None else (0.0 if args.method == "tangent" else DEFAULT_MARGIN_PX)
     payload, plan = occlusion_payload(component, rig, k=args.k, method=args.method, grip=args.grip,
                                       margin_px=margin, min_separation_deg=args.min_separation_deg,

@@ -281,8 +281,9 @@ def _own_names(folder: Path, manifest: dict) -> set[str]:
 def clear_dataset(folder: str | os.PathLike) -> tuple[list[str], list[str]]:
     """Remove the dataset in ``folder`` for ``rig render --force``: only what the rig wrote.
 
-    Removed: manifest.json, truth.json, score.json, estimates-*.json and the images the old
-    manifest lists (then the image folders left empty).  Anything else stays.
+    Removed: manifest.json, truth.json, score.json, estimates-*.json, the images the old
+    manifest lists (then the image folders left empty), the estimate runs' checkpoints
+    (``.NAME-KEY.partial/``) and the temporaries a killed writer left.  Anything else stays.
 
     Returns
     -------
@@ -302,7 +303,10 @@ def clear_dataset(folder: str | os.PathLike) -> tuple[list[str], list[str]]:
         except DatasetError as exc:
             raise DatasetError(f"{exc}; --force replaces only a dataset it can read (it must know which "
                                f"files are its own): move the folder away by hand") from None
-    removed = []
+    from .checkpoint import remove_checkpoints
+    from .io import remove_temporaries
+
+    removed = [str(p.relative_to(folder)) for p in remove_checkpoints(folder) + remove_temporaries(folder, True)]
     for name in sorted(_own_names(folder, manifest)):
         target = folder / name
         if target.is_file() or target.is_symlink():
@@ -314,4 +318,4 @@ def clear_dataset(folder: str | os.PathLike) -> tuple[list[str], list[str]]:
         if not any(d.iterdir()):
             d.rmdir()
     kept = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() or p.is_symlink())
-    return removed, kept
+    return sorted(removed), kept

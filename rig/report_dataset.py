@@ -134,7 +134,7 @@ def _timing_section(estimates: dict) -> str:
 def dataset_report(folder: Path, occlusion: Path | None = None) -> Report:
     """The report of a scored dataset folder (see the module docstring)."""
     try:
-        manifest = load_manifest(folder)
+        manifest = load_manifest(folder, verify_images=False)  # the page reads the scores, not the images
         component, rig = manifest_specs(manifest)
     except EstimateError as exc:
         raise ReportError(str(exc)) from None

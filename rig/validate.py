@@ -14,8 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import write_json_atomic
-
 # paper 001 (../shared/seeds/001_414fc353a2bd02db.txt), DP15 on its hardware, 30 repeated grips
 PAPER_TABLE2_MM = {"mean": 0.0091, "std": 0.0053, "max": 0.0152, "min": 0.0015}
 PAPER_TABLE3_MS = {"edges_ms_per_image": 6.834, "envelope_ms": 83.235, "centres_ms": 5.284, "total_ms": 143.191}
@@ -107,16 +105,15 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
         truth = json.loads((out / "truth.json").read_text())
         methods, timing = {}, {}
         for m in ESTIMATORS:
-            est = estimate_dataset(out, m)
-            write_json_atomic(estimates_path(out, m), est)
+            est = estimate_dataset(out, m, out=estimates_path(out, m))  # a killed run resumes from its checkpoint
             s = score_estimates(est, truth)
             methods[m] = {k: s[k] for k in ("max_error_mm", "max_error_y_mm", "failures", "failed", "per_pin")}
             timing[m] = est["median_ms_per_part"]
         noise_source = est
         for key, envelope, source in ENVELOPE_RUNS:
-            est = estimate_envelope_dataset(out, envelope, source)
-            if key == "envelope":  # what `rig score` reads
-                write_json_atomic(estimates_path(out, "envelope"), est)
+            # the headline run is what `rig score` reads
+            est = estimate_envelope_dataset(out, envelope, source,
+                                            out=estimates_path(out, "envelope") if key == "envelope" else None)
             s = score_envelope(est, truth, layout)
             methods[key] = {k: s[k] for k in ("settings", "max_error_mm", "max_error_y_mm", "failures", "failed",
                                               "per_pin", "pitch_mm", "pitch_error_mm", "correction_error",

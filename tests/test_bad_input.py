@@ -435,6 +435,12 @@ FLAG_CASES = {
     "render over a different dataset": (_render("{dir}", seed=SEED + 1),
                                         "holds a different dataset (seed differ); refusing to overwrite it"),
     "render into a folder that is not a dataset": (_render("{dir}/images"), "is not empty and holds no manifest.json"),
+    "occlusion check at a spp the sampler cannot stratify": (
+        ["occlusion", "--component", "table1-2pin", "--json", "{tmp}/new/occ.json", "--check", "{tmp}/new/check",
+         "--spp", "8"], "--spp: the stratified sampler needs a square spp"),
+    "occlusion check with a zero step": (
+        ["occlusion", "--component", "table1-2pin", "--json", "{tmp}/new/occ.json", "--check", "{tmp}/new/check",
+         "--step-deg", "0"], "--step-deg must be positive"),
     "--force over an unreadable manifest": (["render", "--component", "table1-2pin", "--angles", ANGLES, "--out",
                                              "{tmp}/junk", "--force"], "--force replaces only a dataset it can read"),
 }
@@ -455,12 +461,22 @@ def test_force_replaces_only_what_the_rig_wrote(tmp_path, capsys, copy):
     notes.write_text("lab notes: keep")
     mine = copy / "images" / "trial_0000" / "mine.tif"
     mine.write_bytes(b"a user's own image")
+    checkpoint = copy / ".estimates-joint-0123456789abcdef.partial"  # a killed estimate's, and its temporary
+    checkpoint.mkdir()
+    (checkpoint / "key.json").write_text("{}")
+    (checkpoint / "trial_0000.json").write_text("{}")
+    (copy / ".score.json.abcd1234.tmp.json").write_text("{")
+    foreign = copy / ".mine.partial"  # named like a checkpoint, holding a user's file: stays
+    foreign.mkdir()
+    (foreign / "keep.txt").write_text("keep")
     old_images = {n: sha256_file(copy / n) for n in _manifest(copy)["checksums"]}
     capsys.readouterr()
     assert main(_render(copy, "--force", seed=SEED + 1)) == 0
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert "kept 2 that the rig did not write: images/trial_0000/mine.tif, notes.txt" in err
+    assert "kept 3 that the rig did not write: .mine.partial/keep.txt, images/trial_0000/mine.tif, notes.txt" in err
+    assert not checkpoint.exists() and not (copy / ".score.json.abcd1234.tmp.json").exists()
+    assert (foreign / "keep.txt").read_text() == "keep"
     assert notes.read_text() == "lab notes: keep" and mine.read_bytes() == b"a user's own image"
     m = _manifest(copy)
     assert m["settings"]["seed"] == SEED + 1 and m["complete"]
