@@ -23,8 +23,22 @@ from .report import ReportError
 from .report_html import esc, fmt, image, num, paragraph, table, text_cell
 
 
+# what the page reads of a `rig occlusion --json` payload (and of its "check", when there is one)
+PAYLOAD_KEYS = {"component", "rig", "method", "grip", "margin_px", "free_intervals_deg", "chosen_angles_deg", "k",
+                "selection", "predicted_error_um", "largest_feasible_k"}
+CHECK_KEYS = {"agreement", "confusion", "views", "step_deg", "spp", "prediction", "planned_views_swept",
+              "planned_views_observed_touching", "disagreements", "contact_sheet", "dir"}
+
+
 def _is_occlusion_payload(payload) -> bool:
     return isinstance(payload, dict) and {"free_intervals_deg", "chosen_angles_deg", "method"} <= set(payload)
+
+
+def _missing_keys(payload: dict) -> list[str]:
+    missing = sorted(PAYLOAD_KEYS - set(payload))
+    if isinstance(payload.get("check"), dict):
+        missing += [f"check.{k}" for k in sorted(CHECK_KEYS - set(payload["check"]))]
+    return missing
 
 
 def load_occlusion(folder: Path, explicit: Path | None = None) -> tuple[dict, Path] | None:
@@ -48,6 +62,10 @@ def load_occlusion(folder: Path, explicit: Path | None = None) -> tuple[dict, Pa
             except (json.JSONDecodeError, UnicodeDecodeError):
                 payload = None
             if _is_occlusion_payload(payload):
+                missing = _missing_keys(payload)
+                if missing:  # e.g. written by an older rig before the field existed
+                    raise ReportError(f"{path}: not the rig occlusion --json output this report reads "
+                                      f"(no {', '.join(missing)}); rerun rig occlusion to refresh it")
                 return payload, path
     if explicit is not None:
         raise ReportError(f"--occlusion {explicit}: no rig occlusion --json output there")

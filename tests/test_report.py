@@ -207,8 +207,13 @@ def test_dataset_page_without_occlusion_says_how_to_make_it(dataset, tmp_path):
 def test_report_refuses_what_it_cannot_use_in_one_line(dataset, tmp_path, capsys):
     unscored = tmp_path / "unscored"
     shutil.copytree(dataset, unscored, ignore=shutil.ignore_patterns("score.json", "report.html"))
+    older = json.loads((dataset / "occlusion" / "occlusion.json").read_text())
+    del older["selection"], older["check"]["spp"]  # as an older rig occlusion wrote it
+    (tmp_path / "older.json").write_text(json.dumps(older))
     capsys.readouterr()
     for args, words in ((["report", str(tmp_path / "none")], "not a folder"),
+                        (["report", str(dataset), "--occlusion", str(tmp_path / "older.json")],
+                         "(no selection, check.spp); rerun rig occlusion"),
                         (["report", str(tmp_path)], "neither a sweep folder"),
                         (["report", str(unscored)], "rig score"),
                         (["report", str(dataset), "--occlusion", str(tmp_path / "no.json")], "--occlusion")):
