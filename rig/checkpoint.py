@@ -108,6 +108,24 @@ class Checkpoint:
         if self.enabled and self.path.is_dir():
             _remove_own_files(self.path)
 
+    def records(self, views: list[dict], compute) -> dict[int, dict]:
+        """Every trial's record, in a run holding :meth:`lock`: a finished one read back, the others
+        computed by ``compute(images)`` from their images and saved as each finishes.
+
+        Parameters
+        ----------
+        views : the manifest's ``views`` (per trial its ``trial`` and image ``files``)
+        compute : callable(list of images as stored) -> the trial's record
+        """
+        from .dataset import read_png
+
+        done = self.load()
+        for entry in views:
+            t = entry["trial"]
+            if t not in done:
+                done[t] = self.save(t, compute([read_png(self.folder / name) for name in entry["files"]]))
+        return done
+
     def lock(self):
         """Exclusive lock on the checkpoint folder for the run (a second run of the same key is
         refused with :class:`rig.io.FolderBusyError`)."""

@@ -21,7 +21,6 @@ from pipeline.edges import normalise
 from pipeline.features import FeatureOptions, PartModel, extract_view, rows_of_interest
 
 from . import failures
-from .dataset import read_png
 from .io import write_json_atomic
 from .score import max_error_statistic
 from .simulate import ESTIMATORS, Scenario, run_estimator
@@ -159,15 +158,9 @@ def estimate_dataset(folder: str | Path, method: str, *, options: FeatureOptions
     checkpoint = Checkpoint(folder, f"estimates-{method}", {"method": method, "options": asdict(options),
                                                             "outer_iterations": outer_iterations})
     with checkpoint.lock():
-        done = checkpoint.load()
-        trials = []
-        for entry in manifest["views"]:
-            t = entry["trial"]
-            if t not in done:
-                images = [read_png(folder / name) for name in entry["files"]]
-                done[t] = checkpoint.save(t, estimate_trial(images, method, manifest, calibration, model, scenario,
-                                                            options, outer_iterations))
-            trials.append(record_arrays(done[t]))
+        done = checkpoint.records(manifest["views"], lambda images: estimate_trial(
+            images, method, manifest, calibration, model, scenario, options, outer_iterations))
+        trials = [record_arrays(done[entry["trial"]]) for entry in manifest["views"]]
         payload = {"dataset": str(folder), "method": method, "pins": list(model.names),
                    "commanded_deg": commanded_deg.tolist(), "feature_options": {
                        "operator": options.edge.operator, "half_window_px": options.edge.half_window_px,

@@ -24,7 +24,6 @@ from pipeline.envelope import Correction, Layout, LineEdges, estimate_envelope
 from pipeline.features import FeatureOptions, edges_on_line_L
 
 from .checkpoint import Checkpoint
-from .dataset import read_png
 from .envelope_study import _stats, layout_of, pitch_errors
 from .estimate import EstimateError, record_arrays, assess_fit, failure_records, fit_trial, open_dataset, view_features
 from .failures import count_reasons
@@ -98,15 +97,9 @@ def estimate_envelope_dataset(folder: str | Path, envelope: str = "exact", angle
     checkpoint = Checkpoint(folder, "estimates-envelope", {"envelope": envelope, "angles": angles,
                                                            "resolution_mm": resolution_mm, "options": asdict(options)})
     with checkpoint.lock():
-        finished = checkpoint.load()
-        trials = []
-        for entry in manifest["views"]:
-            t = entry["trial"]
-            if t not in finished:
-                images = [read_png(folder / name) for name in entry["files"]]
-                finished[t] = checkpoint.save(t, envelope_trial(images, manifest, calibration, model, scenario, layout,
-                                                                envelope, angles, resolution_mm, options))
-            trials.append(record_arrays(finished[t], _ARRAY_FIELDS))
+        finished = checkpoint.records(manifest["views"], lambda images: envelope_trial(
+            images, manifest, calibration, model, scenario, layout, envelope, angles, resolution_mm, options))
+        trials = [record_arrays(finished[entry["trial"]], _ARRAY_FIELDS) for entry in manifest["views"]]
         done = [t for t in trials if t["centres_xz_mm"] is not None]
         payload = {"dataset": str(folder), "method": "envelope", "pins": list(model.names),
                    "commanded_deg": commanded_deg.tolist(),
