@@ -28,6 +28,7 @@ from .envelope_study import _stats, layout_of, pitch_errors
 from .estimate import EstimateError, record_arrays, assess_fit, failure_records, fit_trial, open_dataset, view_features
 from .failures import count_reasons
 from .io import write_json_atomic
+from .score import nan_bounds
 from .simulate import Scenario
 
 ENVELOPES = ("exact", "raster")
@@ -259,13 +260,7 @@ def score_envelope(estimates: dict, truth: dict, layout: Layout) -> dict:
            "centre_error_mm": errors, "max_error_y_mm": None}
     done = np.array([e for e in errors if e is not None])
     if len(done) >= 2:
-        # per pin and coordinate over the trials that have its centre (at least 2, else NaN)
-        mean, std = np.full(done.shape[1:], np.nan), np.full(done.shape[1:], np.nan)
-        for j, i in np.ndindex(*done.shape[1:]):
-            v = done[:, j, i][np.isfinite(done[:, j, i])]
-            if len(v) >= 2:
-                mean[j, i], std[j, i] = v.mean(), v.std(ddof=1)
-        bound = np.abs(mean) + 3 * std
+        mean, std, bound = nan_bounds(done)  # over the trials that have each pin's centre
         out["per_pin"] = [{"pin": name, "mean_mm": m.tolist(), "std_mm": s.tolist(), "bound_mm": b.tolist()}
                           for name, m, s, b in zip(estimates["pins"], mean, std, bound)]
         out["max_error_mm"] = float(np.nanmax(bound)) if np.isfinite(bound).any() else None

@@ -33,3 +33,24 @@ def max_error_statistic(errors_mm: np.ndarray, pin_names: list[str] | None = Non
             for name, m, s, b in zip(names, mean, std, bound)
         ],
     }
+
+
+def nan_bounds(errors_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pin and coordinate mean, std (ddof 1) and |mean| + 3 std over the trials that have the
+    value (NaN where a trial has none); NaN where fewer than 2 trials have it.
+
+    Parameters
+    ----------
+    errors_mm : (T, N, C) errors, mm, NaN for missing values
+
+    Returns
+    -------
+    mean, std, bound : (N, C) each, mm
+    """
+    e = np.asarray(errors_mm, float)
+    mean, std = np.full(e.shape[1:], np.nan), np.full(e.shape[1:], np.nan)
+    for j, i in np.ndindex(*e.shape[1:]):
+        v = e[:, j, i][np.isfinite(e[:, j, i])]
+        if len(v) >= 2:
+            mean[j, i], std[j, i] = v.mean(), v.std(ddof=1)
+    return mean, std, np.abs(mean) + 3 * std

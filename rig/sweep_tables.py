@@ -12,7 +12,8 @@ from collections import Counter
 
 import numpy as np
 
-from .score import max_error_statistic
+from .envelope_study import _stats
+from .score import max_error_statistic, nan_bounds
 from .sweep_spec import Sweep
 
 TIMING_COLUMNS = ("render_s", "features_ms", "fit_ms", "envelope_ms", "task_s", "worker")
@@ -84,11 +85,7 @@ def bound_statistic(errors_mm: np.ndarray) -> tuple[float | None, float | None]:
     if np.isfinite(e).all() and len(e) >= 2:  # the very numbers of rig simulate and rig score
         s = max_error_statistic(e)
         return s["max_error_mm"], s["max_error_y_mm"]
-    bound = np.full(e.shape[1:], np.nan)
-    for j, i in np.ndindex(*e.shape[1:]):
-        v = e[:, j, i][np.isfinite(e[:, j, i])]
-        if len(v) >= 2:
-            bound[j, i] = abs(v.mean()) + 3 * v.std(ddof=1)
+    bound = nan_bounds(e)[2]
     xz, y = bound[:, [0, 2]], bound[:, 1]
     return (float(np.nanmax(xz)) if np.isfinite(xz).any() else None,
             float(np.nanmax(y)) if np.isfinite(y).any() else None)
@@ -128,9 +125,7 @@ def cell_summaries(sweep: Sweep, table) -> list[dict]:
             entry["median_fit_ms"] = _median(rows["fit_ms"])
             if method == "envelope":
                 e = [abs(x) for s in ok["pitch_errors_mm"] if s for x in json.loads(s) if x is not None]
-                entry["abs_pitch_error_mm"] = ({"mean": float(np.mean(e)), "std": float(np.std(e)),
-                                                "max": float(np.max(e)), "min": float(np.min(e)), "n": len(e)}
-                                               if e else {"n": 0})
+                entry["abs_pitch_error_mm"] = _stats(np.asarray(e, float))
             out.append(entry)
     return out
 

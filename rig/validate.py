@@ -56,16 +56,11 @@ def stage_times_ms(estimates: dict) -> dict:
 def abs_pitch_error_mm(estimates: dict, layout, pitch_mm: float | None) -> dict:
     """|e| = |k - pitch| over every trial's adjacent pairs, mm: mean, std, max, min, n ({"n": 0} when
     the part has no two pins in a row or no centres)."""
-    from .envelope_study import pitch_errors
+    from .envelope_study import _stats, pitch_errors
 
     e = [pitch_errors(layout, np.asarray(t["centres_xz_mm"], float), pitch_mm)
          for t in estimates["trials"] if t["centres_xz_mm"] is not None] if pitch_mm is not None else []
-    v = np.abs(np.concatenate(e)) if e else np.array([])
-    v = v[np.isfinite(v)]
-    if not len(v):
-        return {"n": 0}
-    return {"mean": float(v.mean()), "std": float(v.std()), "max": float(v.max()), "min": float(v.min()),
-            "n": int(len(v))}
+    return _stats(np.abs(np.concatenate(e))) if e else {"n": 0}
 
 
 def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, angles=None, progress=True) -> dict:
