@@ -110,7 +110,7 @@ class Progress:
     """Cells done, trials done, trials/s and ETA on stderr: one line updated in place on a terminal,
     a plain line every few seconds otherwise."""
 
-    def __init__(self, sweep: Sweep, done: set, enabled: bool = True, stream=sys.stderr):
+    def __init__(self, sweep: Sweep, done: set, enabled: bool = True, stream=None):
         self.trials = sweep.spec.trials
         self.total = sweep.tasks
         self.left = {c.index: self.trials for c in sweep.cells}
@@ -118,8 +118,9 @@ class Progress:
             self.left[cell] -= 1
         self.done = len(done)
         self.computed = 0
-        self.enabled, self.stream = enabled, stream
-        self.tty = enabled and stream.isatty()
+        # sys.stderr as it is now, not as it was at import (a caller may have replaced it since)
+        self.enabled, self.stream = enabled, stream if stream is not None else sys.stderr
+        self.tty = enabled and self.stream.isatty()
         self.start = time.perf_counter()
         self.last = 0.0
 

@@ -93,6 +93,9 @@ class SweepSpec(_Model):
     methods: list[Method] | None = Field(None, min_length=1)
     images: str | None = None  # rendered mode: write the views' PNGs here (relative to --out)
     crop: bool = True  # rendered mode: render only the window around the tips and line L
+    # commanded angles: the rig's (K evenly spread with a views axis), or an occlusion-free plan of
+    # K angles per cell as rig render --angles auto / auto-crb
+    angles: Literal["rig", "auto", "auto-crb"] = "rig"
     grid: Grid | None = None
     cells: list[Overrides] | None = Field(None, min_length=1)
 
@@ -205,10 +208,12 @@ def _load_spec(loader, name: str, path: Path, field: str):
         raise SpecError(path, field, exc.reason) from None
 
 
-def _apply(component: ComponentSpec, rig: RigSpec, overrides: dict, path: Path, where: str, label: str):
+def _apply(component: ComponentSpec, rig: RigSpec, overrides: dict, path: Path, where: str, label: str,
+           angles: str = "rig"):
     """The cell's specs: the base ones with the overrides applied and validated again.
 
-    ``where`` names the table of the overrides (``grid``, ``cells[i]``), ``label`` the cell in messages."""
+    ``where`` names the table of the overrides (``grid``, ``cells[i]``), ``label`` the cell in messages;
+    ``angles`` other than ``rig`` replaces the commanded angles by the cell's occlusion-free plan."""
     if "pins" in overrides:
         component = _load_spec(load_component, f"table1-{overrides['pins']}pin", path, f"{where}.pins")
     elif "component" in overrides:
@@ -231,6 +236,17 @@ def _apply(component: ComponentSpec, rig: RigSpec, overrides: dict, path: Path, 
         check_fits(component, rig)
     except SpecError as exc:
         raise SpecError(path, label, str(exc)) from None
+    if angles != "rig":
+        from .occlusion import plan_angles
+
+        try:
+            plan = plan_angles(component, rig, len(rig.shooting.angles_deg),
+                               selection="crb" if angles == "auto-crb" else "even")
+        except ValueError as exc:
+            raise SpecError(path, f"{label}.angles" if where == "grid" else f"{where}.angles",
+                            f"{angles}: {exc}") from None
+        rig = rig.model_copy(update={"shooting": rig.shooting.model_copy(
+            update={"angles_deg": [float(a) for a in plan]})})
     return component, rig
 
 
@@ -290,7 +306,7 @@ def load_sweep(path: str | Path) -> Sweep:
             raise SpecError(path, where, f"cell {key} is listed twice")
         keys.add(key)
         label = f"{where} (cell {key})" if where == "grid" else where
-        component, rig = _apply(base_component, base_rig, overrides, path, where, label)
+        component, rig = _apply(base_component, base_rig, overrides, path, where, label, spec.angles)
         if spec.mode == "rendered":
             from .render_mitsuba import RenderSettings
 
@@ -307,7 +323,7 @@ def definition(sweep: Sweep) -> dict:
     spec = sweep.spec
     return {"name": spec.name, "component": spec.component, "rig": spec.rig, "seed": spec.seed,
             "trials": spec.trials, "mode": spec.mode, "methods": list(spec.methods or []),
-            "images": spec.images, "crop": spec.crop,
+            "images": spec.images, "crop": spec.crop, "angles": spec.angles,
             "envelope": ENVELOPE_SETTINGS if spec.mode == "rendered" else None,
             "grid": spec.grid.model_dump(exclude_none=True) if spec.grid is not None else None,
             "cell_list": [c.model_dump(exclude_none=True) for c in spec.cells] if spec.cells is not None else None,

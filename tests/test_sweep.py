@@ -154,6 +154,20 @@ def test_grid_growth_keeps_a_cells_draws(tmp_path):
     assert len(set(grown.values())) == len(grown)
 
 
+def test_occlusion_free_angles_are_planned_per_cell(tmp_path):
+    """angles = "auto" gives each cell rig render --angles auto's plan for its own K views."""
+    from rig.occlusion import plan_angles
+
+    path = tmp_path / "auto.toml"
+    path.write_text('component = "dp15"\ntrials = 4\nangles = "auto"\n[grid]\nviews = [6, 8]\n')
+    sweep = load_sweep(path)
+    for c in sweep.cells:
+        k = c.overrides["views"]
+        assert c.rig.shooting.angles_deg == [float(a) for a in plan_angles(c.component, c.rig, k)]
+        assert len(c.rig.shooting.angles_deg) == k
+        assert c.rig.shooting.angles_deg != [360.0 * i / k for i in range(k)]  # the even set is not free
+
+
 def test_scheduler_with_two_workers_gives_the_local_numbers(reference, scheduler, tmp_path):
     out = tmp_path / "remote"
     assert main(["sweep", str(TINY), "--out", str(out), "--scheduler", scheduler["address"], "--quiet"]) == 0
@@ -311,6 +325,9 @@ BAD_SWEEPS = [
     ("trials = 0\n[grid]\nviews = [4]\n", "trials: must be positive"),
     ("trials = 4\n[grid]\nviews = 4\n", "grid.views"),
     ("trials = 4\n[[cells]]\nviews = 4\n[[cells]]\nviews = 4\n", "cells[1]: cell views=4 is listed twice"),
+    ("trials = 4\nangles = \"auto\"\n[grid]\nviews = [80]\n",
+     "grid (cell views=80).angles: auto: table1-4pin on default: no 80 occlusion-free shooting angles"),
+    ("trials = 4\nangles = \"every\"\n[grid]\nviews = [4]\n", "angles: "),
 ]
 
 
@@ -358,3 +375,15 @@ def test_progress_lines_without_a_terminal():
     assert lines[0].startswith(f"cells 1/4  trials {n}/{4 * n}  ") and "trials/s" in lines[0] and "ETA" in lines[0]
     assert len(lines) == 2 and lines[-1].startswith(f"cells 4/4  trials {4 * n}/{4 * n}  ")  # every 5 s and at the end
     assert "\r" not in stream.getvalue()
+
+
+def test_progress_writes_to_the_stderr_of_the_moment(monkeypatch):
+    """Not to the stream that was sys.stderr when rig.sweep was imported (a replaced or closed one)."""
+    from rig.sweep import Progress
+
+    sweep = load_sweep(TINY)
+    stream = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", stream)
+    meter = Progress(sweep, set())
+    meter.update(0)
+    assert stream.getvalue().startswith("cells 0/4  trials 1/")
