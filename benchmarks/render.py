@@ -4,6 +4,7 @@ Run: .venv/bin/python benchmarks/render.py [--trials N] [--spp N]
 Prints, per mode, the seconds of a trial (scene loaded and kernels compiled beforehand, as in a
 multi-trial dataset run), the truth computation time, and the process's peak resident memory.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -12,12 +13,10 @@ import time
 
 import numpy as np
 
-from rig.dataset import draw_trial, truth_payload
-from rig.motion import GripPose
-from rig.render_mitsuba import MitsubaRenderer, RenderSettings
-from rig.scene import crop_window, describe_scene, part_to_axis
-from rig.sensor import to_digital
-from rig.specs import load_component, load_rig
+from rig.core import load_component, load_rig
+from rig.data import truth_payload
+from rig.render import MitsubaRenderer, RenderSettings
+from rig.sim import GripPose, crop_window, describe_scene, draw_trial, part_to_axis, to_digital, trial_rng
 
 
 def main() -> None:
@@ -38,10 +37,10 @@ def main() -> None:
         renderer.set_pose(part_to_axis(GripPose(0, 0, 0), 0.0))
         renderer.render(window, 0)  # compile
         for t in range(args.trials):
-            d = draw_trial(component, rig, commanded, 0, t)
+            d = draw_trial(component, rig, commanded, trial_rng(0, t))
             start = time.perf_counter()
-            for k, angle in enumerate(d["true_angles_rad"]):
-                renderer.set_pose(part_to_axis(d["grip"], angle, d["runout_mm"][k]))
+            for k, angle in enumerate(d.true_angles_rad):
+                renderer.set_pose(part_to_axis(d.grip, angle, d.runout_mm[k]))
                 image = renderer.render(window, 1000 * t + k)
                 to_digital(image, rig.sensor, np.random.default_rng(k))
             print(f"{label} {window}: 8-view trial {t} in {time.perf_counter() - start:.2f} s")

@@ -15,6 +15,7 @@ For each sweep in scenes/sweeps/ (default: the 200-trial analytic and the 16-tri
 
 Every run's output folder is under a temporary directory, removed at the end.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,8 +38,11 @@ TIMING = ("render_s", "features_ms", "fit_ms", "envelope_ms", "task_s", "worker"
 
 def _rig_sweep(sweep: Path, out: Path, *extra: str) -> dict:
     start = time.perf_counter()
-    subprocess.run([str(BIN / "rig"), "sweep", str(sweep), "--out", str(out), "--quiet", *extra], check=True,
-                   stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [str(BIN / "rig"), "sweep", str(sweep), "--out", str(out), "--quiet", *extra],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     run = json.loads((out / "run.json").read_text())
     run["command_s"] = time.perf_counter() - start
     return run
@@ -51,9 +55,12 @@ def _same_numbers(a: Path, b: Path) -> bool:
 
 
 def _kill_and_resume(sweep: Path, out: Path, tasks: int, workers: int) -> dict:
-    proc = subprocess.Popen([str(BIN / "rig"), "sweep", str(sweep), "--out", str(out), "--quiet",
-                             "--workers", str(workers)], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [str(BIN / "rig"), "sweep", str(sweep), "--out", str(out), "--quiet", "--workers", str(workers)],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     results = out / "results"
     while len(list(results.glob("cell_*/trial_*.json"))) < tasks // 2:
         if proc.poll() is not None:
@@ -63,8 +70,12 @@ def _kill_and_resume(sweep: Path, out: Path, tasks: int, workers: int) -> dict:
     proc.wait()
     done = len(list(results.glob("cell_*/trial_*.json")))
     run = _rig_sweep(sweep, out, "--workers", str(workers))
-    return {"killed_after": done, "resumed_computed": run["tasks_computed"], "resumed_skipped": run["tasks_skipped"],
-            "only_missing_computed": run["tasks_computed"] == tasks - done and run["tasks_skipped"] == done}
+    return {
+        "killed_after": done,
+        "resumed_computed": run["tasks_computed"],
+        "resumed_skipped": run["tasks_skipped"],
+        "only_missing_computed": run["tasks_computed"] == tasks - done and run["tasks_skipped"] == done,
+    }
 
 
 class Scheduler:
@@ -73,18 +84,47 @@ class Scheduler:
     def __init__(self, folder: Path):
         self.procs = []
         sched_file = folder / "scheduler.json"
-        self.procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--scheduler-file", str(sched_file),
-                                            "--port", "0", "--no-dashboard", "--host", "127.0.0.1"],
-                                           start_new_session=True, stdout=subprocess.DEVNULL,
-                                           stderr=subprocess.DEVNULL))
+        self.procs.append(
+            subprocess.Popen(
+                [
+                    str(BIN / "dask"),
+                    "scheduler",
+                    "--scheduler-file",
+                    str(sched_file),
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                start_new_session=True,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         while not sched_file.is_file():
             time.sleep(0.1)
         self.address = json.loads(sched_file.read_text())["address"]
         for i in range(2):
-            self.procs.append(subprocess.Popen([str(BIN / "dask"), "worker", self.address, "--nthreads", "1",
-                                                "--nworkers", "1", "--no-dashboard", "--local-directory",
-                                                str(folder / f"w{i}")], start_new_session=True,
-                                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            self.procs.append(
+                subprocess.Popen(
+                    [
+                        str(BIN / "dask"),
+                        "worker",
+                        self.address,
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                        "--local-directory",
+                        str(folder / f"w{i}"),
+                    ],
+                    start_new_session=True,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
         from distributed import Client
 
         with Client(self.address, timeout="60s") as client:
@@ -102,10 +142,16 @@ class Scheduler:
 
 def _figures(run: dict) -> dict:
     o = run.get("overhead", {})
-    return {"tasks_computed": run["tasks_computed"], "wall_s": run.get("wall_s"), "trials_per_s": run.get("trials_per_s"),
-            "cluster_start_s": run.get("cluster_start_s"), "command_s": run["command_s"],
-            "median_task_s": o.get("median_task_s"), "overhead_per_task_s": o.get("per_task_s"),
-            "overhead_fraction": o.get("fraction_of_median_task")}
+    return {
+        "tasks_computed": run["tasks_computed"],
+        "wall_s": run.get("wall_s"),
+        "trials_per_s": run.get("trials_per_s"),
+        "cluster_start_s": run.get("cluster_start_s"),
+        "command_s": run["command_s"],
+        "median_task_s": o.get("median_task_s"),
+        "overhead_per_task_s": o.get("per_task_s"),
+        "overhead_fraction": o.get("fraction_of_median_task"),
+    }
 
 
 def main() -> None:
@@ -126,17 +172,24 @@ def main() -> None:
             resume = _kill_and_resume(sweep, tmp / f"{name}-killed", tasks, args.workers)
             resume["tables_identical"] = _same_numbers(tmp / f"{name}-local", tmp / f"{name}-killed")
             remote = _rig_sweep(sweep, tmp / f"{name}-scheduler", "--scheduler", sched.address)
-            entry = {"tasks": tasks, "local": _figures(local), "scheduler_2_workers": _figures(remote),
-                     "scheduler_identical": _same_numbers(tmp / f"{name}-local", tmp / f"{name}-scheduler"),
-                     "kill_and_resume": resume}
+            entry = {
+                "tasks": tasks,
+                "local": _figures(local),
+                "scheduler_2_workers": _figures(remote),
+                "scheduler_identical": _same_numbers(tmp / f"{name}-local", tmp / f"{name}-scheduler"),
+                "kill_and_resume": resume,
+            }
             report["sweeps"][name] = entry
             lo, re_ = entry["local"], entry["scheduler_2_workers"]
-            print(f"{name}: {tasks} trials; LocalCluster({args.workers}) {lo['trials_per_s']:.2f} trials/s, "
-                  f"two-worker scheduler {re_['trials_per_s']:.2f} trials/s (identical: {entry['scheduler_identical']}); "
-                  f"median task {lo['median_task_s']:.3f} s, Dask overhead {lo['overhead_per_task_s'] * 1e3:.1f} ms "
-                  f"per task = {lo['overhead_fraction']:.1%} of it; killed after {resume['killed_after']}, resumed "
-                  f"{resume['resumed_computed']} (only the missing: {resume['only_missing_computed']}, "
-                  f"tables identical: {resume['tables_identical']})", flush=True)
+            print(
+                f"{name}: {tasks} trials; LocalCluster({args.workers}) {lo['trials_per_s']:.2f} trials/s, "
+                f"two-worker scheduler {re_['trials_per_s']:.2f} trials/s (identical: {entry['scheduler_identical']}); "
+                f"median task {lo['median_task_s']:.3f} s, Dask overhead {lo['overhead_per_task_s'] * 1e3:.1f} ms "
+                f"per task = {lo['overhead_fraction']:.1%} of it; killed after {resume['killed_after']}, resumed "
+                f"{resume['resumed_computed']} (only the missing: {resume['only_missing_computed']}, "
+                f"tables identical: {resume['tables_identical']})",
+                flush=True,
+            )
     finally:
         sched.close()
         shutil.rmtree(tmp, ignore_errors=True)

@@ -23,6 +23,7 @@ F = J^T J / sigma^2 + diag(prior precisions), J the Jacobian of the predicted (u
 to all unknowns at the nominal geometry.  With a prior it bounds the mean squared error averaged
 over the prior (Van Trees); without one it bounds the covariance of any unbiased estimator.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -30,8 +31,9 @@ import numpy as np
 from .camera import Calibration, rotate_about_axis
 
 
-def measurement_jacobian(calibration: Calibration, tips_mm: np.ndarray, view_angles_rad: np.ndarray,
-                         valid: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def measurement_jacobian(
+    calibration: Calibration, tips_mm: np.ndarray, view_angles_rad: np.ndarray, valid: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Jacobian of the predicted tip images with respect to tips, view angles and runout.
 
     Parameters
@@ -53,8 +55,9 @@ def measurement_jacobian(calibration: Calibration, tips_mm: np.ndarray, view_ang
     n_pins, n_views = len(tips), len(angles)
     mask = np.ones((n_views, n_pins), bool) if valid is None else np.asarray(valid, bool)
     if tips.shape != (n_pins, 3) or angles.ndim != 1 or mask.shape != (n_views, n_pins):
-        raise ValueError(f"need tips (N, 3), angles (K,) and valid (K, N); got {tips.shape}, "
-                         f"{angles.shape}, {mask.shape}")
+        raise ValueError(
+            f"need tips (N, 3), angles (K,) and valid (K, N); got {tips.shape}, {angles.shape}, {mask.shape}"
+        )
     rot = calibration.rotation
     fx = calibration.focal_length_px
     q = rotate_about_axis(tips[None, :, :], angles[:, None])  # (K, N, 3) turned tips
@@ -62,9 +65,9 @@ def measurement_jacobian(calibration: Calibration, tips_mm: np.ndarray, view_ang
     inv_z = 1.0 / p_c[..., 2]
     d_proj = np.zeros((n_views, n_pins, 2, 3))  # d(u, v) / d p_C
     d_proj[..., 0, 0] = fx * inv_z
-    d_proj[..., 0, 2] = -fx * p_c[..., 0] * inv_z ** 2
+    d_proj[..., 0, 2] = -fx * p_c[..., 0] * inv_z**2
     d_proj[..., 1, 1] = -fx * inv_z
-    d_proj[..., 1, 2] = fx * p_c[..., 1] * inv_z ** 2
+    d_proj[..., 1, 2] = fx * p_c[..., 1] * inv_z**2
     d_q = d_proj @ rot  # d(u, v) / dq, q in frame R
     c, s = np.cos(angles), np.sin(angles)
     shaft = np.zeros((n_views, 3, 3))  # Ry(theta_k) as a matrix on column vectors (eq. 2)
@@ -81,14 +84,22 @@ def measurement_jacobian(calibration: Calibration, tips_mm: np.ndarray, view_ang
     d_angles[views, pins, :, views] = d_angle
     d_runout[views, pins, :, views, :] = d_q[..., [0, 2]]  # runout moves q along x and z
     rows = mask.reshape(-1)
-    return (d_tips.reshape(n_views * n_pins, 2, 3 * n_pins)[rows].reshape(-1, 3 * n_pins),
-            d_angles.reshape(n_views * n_pins, 2, n_views)[rows].reshape(-1, n_views),
-            d_runout.reshape(n_views * n_pins, 2, 2 * n_views)[rows].reshape(-1, 2 * n_views))
+    return (
+        d_tips.reshape(n_views * n_pins, 2, 3 * n_pins)[rows].reshape(-1, 3 * n_pins),
+        d_angles.reshape(n_views * n_pins, 2, n_views)[rows].reshape(-1, n_views),
+        d_runout.reshape(n_views * n_pins, 2, 2 * n_views)[rows].reshape(-1, 2 * n_views),
+    )
 
 
-def tip_crb(calibration: Calibration, tips_mm: np.ndarray, view_angles_rad: np.ndarray, obs_sigma_px: float,
-            angle_prior_sigma_rad: float | np.ndarray | None = None, runout_sigma_mm: float | None = None,
-            valid: np.ndarray | None = None) -> np.ndarray:
+def tip_crb(
+    calibration: Calibration,
+    tips_mm: np.ndarray,
+    view_angles_rad: np.ndarray,
+    obs_sigma_px: float,
+    angle_prior_sigma_rad: float | np.ndarray | None = None,
+    runout_sigma_mm: float | None = None,
+    valid: np.ndarray | None = None,
+) -> np.ndarray:
     """Lower bound on the covariance of each pin tip's estimate.
 
     Parameters
@@ -125,9 +136,9 @@ def tip_crb(calibration: Calibration, tips_mm: np.ndarray, view_angles_rad: np.n
     precision = [np.zeros(n_tip), 1.0 / angle_sigma[free] ** 2]
     if runout_sigma_mm:
         columns.append(d_runout)
-        precision.append(np.full(d_runout.shape[1], 1.0 / runout_sigma_mm ** 2))
+        precision.append(np.full(d_runout.shape[1], 1.0 / runout_sigma_mm**2))
     jac = np.concatenate(columns, axis=1)
-    fisher = jac.T @ jac / obs_sigma_px ** 2 + np.diag(np.concatenate(precision))
+    fisher = jac.T @ jac / obs_sigma_px**2 + np.diag(np.concatenate(precision))
     # equilibrate first: tips, angles and runout carry different units and scales
     scale = 1.0 / np.sqrt(np.maximum(np.diag(fisher), np.finfo(float).tiny))
     scaled = fisher * scale[:, None] * scale[None, :]

@@ -16,6 +16,7 @@ Conventions (fixed here, once, and pinned by tests):
   [i, i + 1) and its centre is i + 0.5 (Mitsuba's convention; subtract 0.5 for OpenCV's).
   u = cx + f/pitch * x_C / z_C and v = cy - f/pitch * y_C / z_C (v grows downward while +Y is up).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -22,6 +22,7 @@ Positions are continuous pixel coordinates along the profile: sample i covers [i
 centre is i + 0.5 (the convention of :mod:`pipeline.camera`).  Point sets are returned 2 x n,
 x (u) first, then y (v).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -93,8 +94,9 @@ def estimate_background(image: np.ndarray, kernel_px: int = 31, degree: int = 2,
     h, w = img.shape
     sample = img[::step_px, ::step_px]
     side = max(kernel_px // step_px, 1) | 1
-    reference = cv2.morphologyEx(sample, cv2.MORPH_CLOSE, np.ones((side, side), np.uint8),
-                                 borderType=cv2.BORDER_REPLICATE)
+    reference = cv2.morphologyEx(
+        sample, cv2.MORPH_CLOSE, np.ones((side, side), np.uint8), borderType=cv2.BORDER_REPLICATE
+    )
     mask = sample > 0.9 * reference
     if mask.sum() < 4 * (degree + 1) ** 2:
         return cv2.resize(reference, (w, h), interpolation=cv2.INTER_LINEAR)
@@ -114,8 +116,9 @@ def estimate_background(image: np.ndarray, kernel_px: int = 31, degree: int = 2,
     return (powers(np.arange(h), h) @ table @ powers(np.arange(w), w).T).astype(np.float32)
 
 
-def normalise(image: np.ndarray, black_level: float = 0.0, background: np.ndarray | float | None = None,
-              kernel_px: int = 31) -> np.ndarray:
+def normalise(
+    image: np.ndarray, black_level: float = 0.0, background: np.ndarray | float | None = None, kernel_px: int = 31
+) -> np.ndarray:
     """Image as a camera delivers it (8 to 16 bit) to float: background about 1, pin about 0.
 
     Parameters
@@ -192,11 +195,11 @@ def refine(profiles: np.ndarray, identified, options: EdgeOptions = EdgeOptions(
         position = np.where(falling, start + bright_len, start + n - bright_len)
     elif options.operator == "moment":
         m1 = window.mean(axis=1)
-        m2 = (window ** 2).mean(axis=1)
-        m3 = (window ** 3).mean(axis=1)
-        sigma = np.sqrt(np.maximum(m2 - m1 ** 2, 1e-18))
-        skew = (m3 + 2 * m1 ** 3 - 3 * m1 * m2) / sigma ** 3
-        p_dark = 0.5 * (1 + skew * np.sqrt(1 / (4 + skew ** 2)))
+        m2 = (window**2).mean(axis=1)
+        m3 = (window**3).mean(axis=1)
+        sigma = np.sqrt(np.maximum(m2 - m1**2, 1e-18))
+        skew = (m3 + 2 * m1**3 - 3 * m1 * m2) / sigma**3
+        p_dark = 0.5 * (1 + skew * np.sqrt(1 / (4 + skew**2)))
         position = np.where(falling, start + n * (1 - p_dark), start + n * p_dark)
     else:
         half = (bright + dark) / 2
@@ -261,6 +264,7 @@ def sample_line(normalised: np.ndarray, start_uv, end_uv, step_px: float = 1.0):
     # cv2.remap indexes pixel centres at integers: shift continuous coordinates by 0.5
     map_x = (pts[0] - 0.5).astype(np.float32)[None, :]
     map_y = (pts[1] - 0.5).astype(np.float32)[None, :]
-    profile = cv2.remap(np.asarray(normalised, np.float32), map_x, map_y, cv2.INTER_LINEAR,
-                        borderMode=cv2.BORDER_REPLICATE)[0]
+    profile = cv2.remap(
+        np.asarray(normalised, np.float32), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )[0]
     return profile.astype(np.float64), pts

@@ -42,6 +42,7 @@ image goes from bright to dark with increasing u (entering a pin), +1 dark to br
 View angles are the shaft angles of each view from the first view, radians; turning the part by
 theta is equivalent to turning the camera by -theta.  Lengths are mm.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -57,6 +58,7 @@ PIN_OK, PIN_MERGED, PIN_SPLIT, PIN_MISSING = "ok", "merged", "split", "missing"
 
 
 # --------------------------------------------------------------------------- data
+
 
 @dataclass(frozen=True)
 class LineEdges:
@@ -199,6 +201,7 @@ class EnvelopeResult:
 
 # --------------------------------------------------------------------------- rays and wedges
 
+
 def _turn(points_xz: np.ndarray, angle_rad) -> np.ndarray:
     """Paper 000 eq. 2 on (..., 2) points (x, z)."""
     p = np.asarray(points_xz, float)
@@ -245,8 +248,16 @@ def view_wedges(calibration: Calibration, edges: LineEdges, view_angle_rad: floa
     rot90 = np.array([[0.0, 1.0], [-1.0, 0.0]])
     n_left = directions[left] @ rot90.T
     n_right = -(directions[right] @ rot90.T)
-    return ViewWedges(float(view_angle_rad), calibration.axis_distance_mm, origin, slopes[left], slopes[right], n_left, n_right,
-                      int(len(pol) - 2 * len(opens)))
+    return ViewWedges(
+        float(view_angle_rad),
+        calibration.axis_distance_mm,
+        origin,
+        slopes[left],
+        slopes[right],
+        n_left,
+        n_right,
+        int(len(pol) - 2 * len(opens)),
+    )
 
 
 def _half_planes(views: list[ViewWedges], wedges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -261,13 +272,15 @@ def _half_planes(views: list[ViewWedges], wedges: np.ndarray) -> tuple[np.ndarra
     a : (R, 2K, 2); b : (R, 2K), mm -- view k's left ray in row 2k, its right ray in row 2k + 1
     """
     w = np.asarray(wedges, int).reshape(-1, len(views))
-    n = np.stack([np.stack((v.normal_left[w[:, k]], v.normal_right[w[:, k]]), axis=1)
-                  for k, v in enumerate(views)], axis=1)  # (R, K, 2, 2)
+    n = np.stack(
+        [np.stack((v.normal_left[w[:, k]], v.normal_right[w[:, k]]), axis=1) for k, v in enumerate(views)], axis=1
+    )  # (R, K, 2, 2)
     offset = np.einsum("rkji,ki->rkj", n, np.array([v.origin_xz for v in views]))
     return -n.reshape(len(w), -1, 2), -offset.reshape(len(w), -1)
 
 
 # --------------------------------------------------------------------------- exact envelope
+
 
 def _pad(polygons: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Convex polygons of different vertex counts as one (P, M, 2) array, each padded with
@@ -276,8 +289,8 @@ def _pad(polygons: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     counts = np.array([len(p) for p in polygons], int)
     out = np.empty((len(polygons), max(int(counts.max(initial=0)), 1), 2))
     for k, p in enumerate(polygons):
-        out[k, :len(p)] = p
-        out[k, len(p):] = p[0] if len(p) else np.nan
+        out[k, : len(p)] = p
+        out[k, len(p) :] = p[0] if len(p) else np.nan
     return out, counts
 
 
@@ -314,8 +327,9 @@ def _area(polygons: np.ndarray) -> np.ndarray:
     return 0.5 * np.abs(np.sum(x * np.roll(z, -1, axis=1) - z * np.roll(x, -1, axis=1), axis=1))
 
 
-def exact_regions(views: list[ViewWedges], box_xz: tuple[float, float, float, float],
-                  min_area_mm2: float = 1e-8) -> list[Region]:
+def exact_regions(
+    views: list[ViewWedges], box_xz: tuple[float, float, float, float], min_area_mm2: float = 1e-8
+) -> list[Region]:
     """Regions of the envelope as convex polygons inside a search box.
 
     Within one view the wedges are disjoint, so every region is the intersection of exactly one
@@ -388,8 +402,9 @@ def _triples(h: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t[:, 0], t[:, 1], t[:, 2]
 
 
-def chebyshev_centres(views: list[ViewWedges], regions: list[Region],
-                      on_edge_mm: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+def chebyshev_centres(
+    views: list[ViewWedges], regions: list[Region], on_edge_mm: float = 1e-9
+) -> tuple[np.ndarray, np.ndarray]:
     """Largest inscribed circles of exact regions: Chebyshev centres of their wedges' half-planes
     (one wedge per view, two half-planes each), exact (:func:`_chebyshev`).
 
@@ -407,8 +422,9 @@ def chebyshev_centres(views: list[ViewWedges], regions: list[Region],
     polygons, _ = _pad([r.polygon_xz for r in regions])
     near = np.abs(np.einsum("rmi,rhi->rhm", polygons, a) - b[..., None]) <= on_edge_mm
     # padding repeats the first vertex: count distinct vertices on each line
-    distinct = np.concatenate((np.ones(polygons.shape[:1] + (1,), bool),
-                               np.any(polygons[:, 1:] != polygons[:, :1], axis=2)), axis=1)
+    distinct = np.concatenate(
+        (np.ones(polygons.shape[:1] + (1,), bool), np.any(polygons[:, 1:] != polygons[:, :1], axis=2)), axis=1
+    )
     edge = (near & distinct[:, None]).sum(axis=2) >= 2
     width = max(int(edge.sum(axis=1).max()), 3)
     order = np.argsort(~edge, axis=1, kind="stable")[:, :width]
@@ -439,6 +455,7 @@ def inscribed_circle_polygon(polygon_xz: np.ndarray) -> tuple[np.ndarray, float]
 
 
 # --------------------------------------------------------------------------- raster envelope
+
 
 def raster_mask(views: list[ViewWedges], box_xz, resolution_mm: float):
     """The virtual imaging plane: cells inside a wedge of every view.
@@ -511,9 +528,16 @@ def refine_raster(views: list[ViewWedges], region: Region, coarse_mm: float, res
 
 # --------------------------------------------------------------------------- circle fit
 
-def circle_fit_to_rays(views: list[ViewWedges], wedges: np.ndarray, radii_mm: np.ndarray,
-                       start_xz: np.ndarray, iterations: int = 5, reject_sigma: float = 3.0,
-                       floor_mm: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+
+def circle_fit_to_rays(
+    views: list[ViewWedges],
+    wedges: np.ndarray,
+    radii_mm: np.ndarray,
+    start_xz: np.ndarray,
+    iterations: int = 5,
+    reject_sigma: float = 3.0,
+    floor_mm: float = 1e-4,
+) -> tuple[np.ndarray, np.ndarray]:
     """Robust least-squares circles of known radius tangent to the rays of each pin's wedges.
 
     Each ray i (unit normal n_i into the wedge, origin o_i) is tangent to the pin when
@@ -544,12 +568,15 @@ def circle_fit_to_rays(views: list[ViewWedges], wedges: np.ndarray, radii_mm: np
         det = nn[:, 0, 0] * nn[:, 1, 1] - nn[:, 0, 1] * nn[:, 1, 0]
         solvable = np.abs(det) > 1e-12
         inv = np.stack((np.stack((nn[:, 1, 1], -nn[:, 0, 1]), -1), np.stack((-nn[:, 1, 0], nn[:, 0, 0]), -1)), 1)
-        c = np.where(solvable[:, None], np.einsum("pij,pj->pi", inv, rhs) / np.where(solvable, det, 1.0)[:, None], np.nan)
+        c = np.where(
+            solvable[:, None], np.einsum("pij,pj->pi", inv, rhs) / np.where(solvable, det, 1.0)[:, None], np.nan
+        )
     dist = np.einsum("phi,pi->ph", n, c) + b
     return c, np.sum(w * dist, axis=1) / np.maximum(w.sum(axis=1), 1)
 
 
 # --------------------------------------------------------------------------- correction
+
 
 def rigid_fit(nominal_xz: np.ndarray, measured_xz: np.ndarray) -> Correction:
     """Least-squares rigid transform (2-D Procrustes) with measured ~ Rot(rho) nominal + t."""
@@ -588,14 +615,16 @@ def correction_eq18(nominal_xz: np.ndarray, measured_xz: np.ndarray, usable: np.
 
 # --------------------------------------------------------------------------- assignment
 
+
 def _nearest(points: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     d = np.linalg.norm(points[:, None] - targets[None], axis=-1)
     k = np.argmin(d, axis=1)
     return k, d[np.arange(len(points)), k]
 
 
-def coarse_pose(layout: Layout, region_centres: np.ndarray, prior: Correction,
-                search_radius_mm: float, match_tolerance_mm: float) -> Correction:
+def coarse_pose(
+    layout: Layout, region_centres: np.ndarray, prior: Correction, search_radius_mm: float, match_tolerance_mm: float
+) -> Correction:
     """Pose of the layout that matches the most regions (a vote over translations).
 
     Every region within ``search_radius_mm`` of a pin's prior position proposes the translation
@@ -616,7 +645,7 @@ def coarse_pose(layout: Layout, region_centres: np.ndarray, prior: Correction,
     cand = turned[None] + shifts[:, None]  # (C, N, 2)
     dist = np.linalg.norm(cand[:, :, None] - region_centres[None, None], axis=-1).min(axis=2)
     hits = dist <= match_tolerance_mm
-    score = hits.sum(axis=1) - 1e-6 * np.where(hits, dist ** 2, 0).sum(axis=1) / match_tolerance_mm ** 2
+    score = hits.sum(axis=1) - 1e-6 * np.where(hits, dist**2, 0).sum(axis=1) / match_tolerance_mm**2
     best = shifts[np.argmax(score)]
     pose = Correction(float(best[0]), float(best[1]), prior.rotation_rad)
     for _ in range(2):
@@ -680,6 +709,7 @@ def assign_regions(layout: Layout, regions: list[Region], pose: Correction, reac
 
 # --------------------------------------------------------------------------- the stage
 
+
 def search_box(layout: Layout, prior: Correction, margin_mm: float) -> tuple[float, float, float, float]:
     """Box around the layout at the prior pose, grown by ``margin_mm`` (the coarse-grip bound
     plus a pin radius)."""
@@ -688,10 +718,19 @@ def search_box(layout: Layout, prior: Correction, margin_mm: float) -> tuple[flo
     return (p[:, 0].min() - r, p[:, 0].max() + r, p[:, 1].min() - r, p[:, 1].max() + r)
 
 
-def estimate_envelope(calibration: Calibration, edges_per_view: list[LineEdges], view_angles_rad,
-                      layout: Layout, *, method: str = "exact", resolution_mm: float = 0.002,
-                      coarse_resolution_mm: float = 0.02, prior: Correction = Correction(0.0, 0.0, 0.0),
-                      grip_bound_mm: float = 1.5, match_tolerance_mm: float | None = None) -> EnvelopeResult:
+def estimate_envelope(
+    calibration: Calibration,
+    edges_per_view: list[LineEdges],
+    view_angles_rad,
+    layout: Layout,
+    *,
+    method: str = "exact",
+    resolution_mm: float = 0.002,
+    coarse_resolution_mm: float = 0.02,
+    prior: Correction = Correction(0.0, 0.0, 0.0),
+    grip_bound_mm: float = 1.5,
+    match_tolerance_mm: float | None = None,
+) -> EnvelopeResult:
     """Pin centres of a part from its edges on line L at several views (paper 001, sec. 3-4).
 
     Parameters
@@ -736,20 +775,35 @@ def estimate_envelope(calibration: Calibration, edges_per_view: list[LineEdges],
         out_c[ok], out_r[ok] = c, r
     else:
         for j in ok:
-            out_c[j], out_r[j] = refine_raster(views, regions[region_of_pin[j]], coarse_resolution_mm,
-                                               resolution_mm)
+            out_c[j], out_r[j] = refine_raster(views, regions[region_of_pin[j]], coarse_resolution_mm, resolution_mm)
     if len(ok):
         # the raster centroid of a non-convex component may sit outside it: take the wedges at the centre
-        wedges = (np.array([regions[region_of_pin[j]].wedges for j in ok]) if method == "exact"
-                  else np.array([v.wedge_of(out_c[ok]) for v in views]).T)
+        wedges = (
+            np.array([regions[region_of_pin[j]].wedges for j in ok])
+            if method == "exact"
+            else np.array([v.wedge_of(out_c[ok]) for v in views]).T
+        )
         inside = (wedges >= 0).all(axis=1)
         sel = ok[inside]
-        fit_c[sel], fit_r[sel] = circle_fit_to_rays(views, wedges[inside], np.asarray(layout.diameters, float)[sel] / 2,
-                                                    out_c[sel])
+        fit_c[sel], fit_r[sel] = circle_fit_to_rays(
+            views, wedges[inside], np.asarray(layout.diameters, float)[sel] / 2, out_c[sel]
+        )
     usable = status == PIN_OK
     rigid = rigid_fit(layout.centres_xz[usable], out_c[usable]) if usable.sum() >= 2 else None
     if rigid is not None:
-        rigid = Correction(rigid.offset_x_mm, rigid.offset_z_mm, rigid.rotation_rad,
-                           tuple(int(i) for i in np.flatnonzero(usable)))
-    return EnvelopeResult(out_c, out_r, fit_c, fit_r, status, region_of_pin, regions, pose,
-                          correction_eq18(layout.centres_xz, out_c, usable), rigid, method)
+        rigid = Correction(
+            rigid.offset_x_mm, rigid.offset_z_mm, rigid.rotation_rad, tuple(int(i) for i in np.flatnonzero(usable))
+        )
+    return EnvelopeResult(
+        out_c,
+        out_r,
+        fit_c,
+        fit_r,
+        status,
+        region_of_pin,
+        regions,
+        pose,
+        correction_eq18(layout.centres_xz, out_c, usable),
+        rigid,
+        method,
+    )

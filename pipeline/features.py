@@ -30,6 +30,7 @@ Coordinates are sensor pixels, continuous (pixel i covers [i, i + 1)); an image 
 passes its window origin.  Lens distortion is not modelled here (the caller refuses it or
 undistorts first).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -152,8 +153,14 @@ def axis_lean(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
     return (f * d[0] - (uv[..., 0] - cx) * d[2]) / (-f * d[1] - (uv[..., 1] - cy) * d[2])
 
 
-def edges_on_line_L(normalised: np.ndarray, calibration: Calibration, origin_px=(0, 0),
-                    options: EdgeOptions = EdgeOptions(), band_rows: int = 4, match_px: float = 1.5):
+def edges_on_line_L(
+    normalised: np.ndarray,
+    calibration: Calibration,
+    origin_px=(0, 0),
+    options: EdgeOptions = EdgeOptions(),
+    band_rows: int = 4,
+    match_px: float = 1.5,
+):
     """Every silhouette edge crossing line L, averaged over the image rows of a band around L.
 
     Each edge is found on L itself (bilinear samples along L).  With ``band_rows`` > 0 it is then
@@ -194,16 +201,20 @@ def edges_on_line_L(normalised: np.ndarray, calibration: Calibration, origin_px=
     u_l = start[0] + direction[0] * t + x0
     if band_rows > 0 and u_l.size:
         v_top, v_bottom = sorted((start[1], end[1]))
-        rows = np.arange(max(int(np.floor(v_top - band_rows - 0.5)), 0), min(int(np.ceil(v_bottom + band_rows + 0.5)), h))
+        rows = np.arange(
+            max(int(np.floor(v_top - band_rows - 0.5)), 0), min(int(np.ceil(v_bottom + band_rows + 0.5)), h)
+        )
         found = profile_edges(normalised[rows], options)
         u = found.position_px + x0
         v = rows[found.profile] + 0.5 + y0
         lean = axis_lean(calibration, np.stack((u, v), axis=-1))
         off_l = v - (v0 + slope * (u - cx))  # rows below L at the crossing
         u_carried = u - lean * off_l / (1.0 - slope * lean)  # along the axis's image to L
-        member = ((np.abs(u_carried[None, :] - u_l[:, None]) < match_px)
-                  & (found.polarity[None, :] == on_l.polarity[:, None])
-                  & (np.abs(off_l) <= band_rows + 0.5)[None, :])
+        member = (
+            (np.abs(u_carried[None, :] - u_l[:, None]) < match_px)
+            & (found.polarity[None, :] == on_l.polarity[:, None])
+            & (np.abs(off_l) <= band_rows + 0.5)[None, :]
+        )
         count = member.sum(axis=1)
         u_l = np.where(count > 0, (member * u_carried[None, :]).sum(axis=1) / np.maximum(count, 1), u_l)
     return np.stack((u_l, v0 + slope * (u_l - cx))), on_l.polarity
@@ -267,8 +278,9 @@ def _outermost(found, n_profiles, offset):
     return -left_rev, right
 
 
-def rows_of_interest(calibration: Calibration, model: PartModel, commanded_rad: float, window_px,
-                     options: FeatureOptions | None = None) -> tuple[int, int]:
+def rows_of_interest(
+    calibration: Calibration, model: PartModel, commanded_rad: float, window_px, options: FeatureOptions | None = None
+) -> tuple[int, int]:
     """Sensor rows [v0, v1) that :func:`extract_view` reads for one view: the line-L band down to
     below the nominal tips (widened by the pins' image width), inside the image window.
 
@@ -293,8 +305,14 @@ def rows_of_interest(calibration: Calibration, model: PartModel, commanded_rad: 
     return int(np.clip(v0, y0, y0 + h)), int(np.clip(v1, y0, y0 + h))
 
 
-def extract_view(normalised: np.ndarray, calibration: Calibration, model: PartModel, commanded_rad: float,
-                 origin_px=(0, 0), options: FeatureOptions = FeatureOptions()) -> ViewFeatures:
+def extract_view(
+    normalised: np.ndarray,
+    calibration: Calibration,
+    model: PartModel,
+    commanded_rad: float,
+    origin_px=(0, 0),
+    options: FeatureOptions = FeatureOptions(),
+) -> ViewFeatures:
     """Tip features, the withheld-pin flags and the line-L edges of one view (see the module notes).
 
     Parameters
@@ -343,16 +361,25 @@ def extract_view(normalised: np.ndarray, calibration: Calibration, model: PartMo
         comp_of_pin = np.full(n, -1)
         comp_of_pin[cols_a[ok]] = rows_a[ok]
         # a component whose column span holds the shifted tip images of several pins is merged
-        inside = ((shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1)
-                  & (shifted[None, :, 0] - width_px / 2 < span[:, None, 1] + 1))
+        inside = (shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1) & (
+            shifted[None, :, 0] - width_px / 2 < span[:, None, 1] + 1
+        )
         crowded = inside.sum(axis=1) >= 2
         merged = inside[crowded].any(axis=0)
         hidden = (comp_of_pin < 0) & ~merged
         measure = np.nonzero((comp_of_pin >= 0) & ~merged)[0]
         if measure.size:
-            tips[measure] = _tip_features(img, span[comp_of_pin[measure]], calibration, (x0, y0), depth[measure],
-                                          lean[measure], np.asarray(model.diameters_mm, float)[measure] / 2,
-                                          model.tip_y_mm, options)
+            tips[measure] = _tip_features(
+                img,
+                span[comp_of_pin[measure]],
+                calibration,
+                (x0, y0),
+                depth[measure],
+                lean[measure],
+                np.asarray(model.diameters_mm, float)[measure] / 2,
+                model.tip_y_mm,
+                options,
+            )
     valid = np.isfinite(tips).all(axis=1) & ~merged & ~hidden
     edges, polarity = edges_on_line_L(img, calibration, (x0, y0), options.edge, options.line_band_rows)
     return ViewFeatures(tips, valid, hidden, merged, edges, polarity, shift)
@@ -376,7 +403,9 @@ def _tip_features(img, span, calibration, origin, depth_mm, lean, radius_mm, tip
     cols = np.minimum(lo[:, None] + np.arange(np.max(hi - lo)), hi[:, None] - 1)
     profiles = img[np.maximum(rows, 0)[:, :, None], cols[:, None, :]].reshape(-1, cols.shape[1])
     offset = np.repeat(lo, options.band_rows).astype(float)
-    left, right = (e.reshape(n_pins, -1) for e in _outermost(profile_edges(profiles, options.edge), len(profiles), offset))
+    left, right = (
+        e.reshape(n_pins, -1) for e in _outermost(profile_edges(profiles, options.edge), len(profiles), offset)
+    )
     good = np.isfinite(left) & np.isfinite(right) & in_image
     a_l = (left + x0 - cx) / fx
     a_r = (right + x0 - cx) / fx
@@ -398,6 +427,7 @@ def _tip_features(img, span, calibration, origin, depth_mm, lean, radius_mm, tip
     v_bottom = r0 + np.nanmean(np.where(has_bottom[:, None], lowest, 0.0), axis=1) + y0
     # the lowest silhouette point is the near rim at depth z - rho: the centre images higher
     v_c = v_bottom - fx * abs(tip_y_mm) * radius_mm / (depth_mm * (depth_mm - radius_mm))
-    u_c = np.nanmean(np.where(any_good[:, None], u_mid + lean[:, None] * (v_c[:, None] - (rows + 0.5 + y0)), 0.0),
-                     axis=1)
+    u_c = np.nanmean(
+        np.where(any_good[:, None], u_mid + lean[:, None] * (v_c[:, None] - (rows + 0.5 + y0)), 0.0), axis=1
+    )
     return np.where(has_bottom[:, None], np.stack((u_c, v_c), axis=1), np.nan)

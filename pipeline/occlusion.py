@@ -31,6 +31,7 @@ Two constructions, both exposed:
 Angles are radians in this API; an interval is (start, end) with start in [0, 2 pi) and
 end > start (end may pass 2 pi: the interval wraps through 0).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -49,6 +50,7 @@ class GripBounds:
 
 
 # --------------------------------------------------------------------------- grip poses
+
 
 def grip_poses(bounds: GripBounds, scheme: str = "box") -> np.ndarray:
     """Extreme grip poses (P, 3) of (tx mm, tz mm, rho rad).
@@ -75,6 +77,7 @@ def _shaft_rotation(angle_rad) -> np.ndarray:
 
 # --------------------------------------------------------------------------- paper's construction
 
+
 def _pair_wedges(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray):
     """Per pin pair: the inner tangents' crossing H (Q, 2), the centre-line angle beta and the
     wedge half-angle alpha = asin((ri + rj) / D) (Q,), with the math angle atan2(z, x)."""
@@ -92,13 +95,14 @@ def _ray_hit_angle(origin: np.ndarray, direction_angle: np.ndarray, radius: floa
     """Math angle of where the ray origin + s (cos a, sin a), s > 0, meets |x| = radius (eq. 5-6)."""
     w = np.stack((np.cos(direction_angle), np.sin(direction_angle)), -1)
     ow = np.sum(origin * w, -1)
-    s = -ow + np.sqrt(ow ** 2 - np.sum(origin ** 2, -1) + radius ** 2)
+    s = -ow + np.sqrt(ow**2 - np.sum(origin**2, -1) + radius**2)
     hit = origin + s[..., None] * w
     return np.arctan2(hit[..., 1], hit[..., 0])
 
 
-def tangent_occluded_arcs(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera_radius_mm: float,
-                          bounds: GripBounds, grip: str = "box") -> np.ndarray:
+def tangent_occluded_arcs(
+    layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera_radius_mm: float, bounds: GripBounds, grip: str = "box"
+) -> np.ndarray:
     """Arcs of commanded shaft angle in which some pin pair may overlap (paper 001, eq. 1-7).
 
     Parameters
@@ -137,12 +141,14 @@ def tangent_occluded_arcs(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, ca
         rho = poses[:, 2]
         # the part shifted by t: the wedge moves by R(-rho) t in the nominal frame
         shift = np.einsum("gab,gb->ga", _shaft_rotation(-rho), poses[:, :2])
-        origin = np.broadcast_to(h[None, :, None, None, :] + shift[:, None, None, None, :],
-                                 (len(poses),) + ray.shape + (2,))
+        origin = np.broadcast_to(
+            h[None, :, None, None, :] + shift[:, None, None, None, :], (len(poses),) + ray.shape + (2,)
+        )
     psi = _ray_hit_angle(origin, np.broadcast_to(ray, origin.shape[:-1]), camera_radius_mm)
     if not np.all(np.isfinite(psi)):  # a tangent's origin outside the circle: the camera is among the pins
-        raise ValueError(f"the camera circle (Lz = {camera_radius_mm:g} mm) does not enclose the part over the "
-                         f"grip bounds")
+        raise ValueError(
+            f"the camera circle (Lz = {camera_radius_mm:g} mm) does not enclose the part over the grip bounds"
+        )
     # commanded angle: phi = psi + pi/2 is the camera's angle on its circle, theta = phi - rho
     theta = psi + np.pi / 2 - rho[:, None, None, None]
     start, end = theta[..., 0], theta[..., 1]
@@ -183,8 +189,15 @@ def free_complement(arcs: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------- exact test
 
-def silhouette_gap_px(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera_radius_mm: float,
-                      focal_length_px: float, angles_rad: np.ndarray, poses: np.ndarray) -> np.ndarray:
+
+def silhouette_gap_px(
+    layout_xz_mm: np.ndarray,
+    diameters_mm: np.ndarray,
+    camera_radius_mm: float,
+    focal_length_px: float,
+    angles_rad: np.ndarray,
+    poses: np.ndarray,
+) -> np.ndarray:
     """Smallest gap between neighbouring pin silhouettes in the image row, px, per angle and pose.
 
     Each pin is a disc in the plane of the optical centre's circle; seen from the optical centre
@@ -218,7 +231,7 @@ def silhouette_gap_px(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera
     if np.any(z <= radius):  # the perspective below needs every pin in front of the optical centre
         raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
     # tan(phi -+ alpha) with tan phi = x / z and tan alpha = r / sqrt(x^2 + z^2 - r^2), without trig
-    t = radius / np.sqrt(np.maximum(x * x + z * z - radius ** 2, 1e-300))
+    t = radius / np.sqrt(np.maximum(x * x + z * z - radius**2, 1e-300))
     lo = focal_length_px * (x - z * t) / (z + x * t)
     hi = focal_length_px * (x + z * t) / (z - x * t)
     if p.shape[0] < 2:
@@ -228,10 +241,17 @@ def silhouette_gap_px(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera
     return np.min(lo[..., 1:] - np.maximum.accumulate(hi, axis=-1)[..., :-1], axis=-1)
 
 
-def exact_free_intervals(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, camera_radius_mm: float,
-                         focal_length_px: float, bounds: GripBounds, margin_px: float = 0.0,
-                         grip: str = "box", step_rad: float = np.deg2rad(0.05),
-                         tolerance_rad: float = 1e-9) -> np.ndarray:
+def exact_free_intervals(
+    layout_xz_mm: np.ndarray,
+    diameters_mm: np.ndarray,
+    camera_radius_mm: float,
+    focal_length_px: float,
+    bounds: GripBounds,
+    margin_px: float = 0.0,
+    grip: str = "box",
+    step_rad: float = np.deg2rad(0.05),
+    tolerance_rad: float = 1e-9,
+) -> np.ndarray:
     """Free intervals by the exact visual-angle test (gap >= margin_px at every grip pose).
 
     The circle is sampled every ``step_rad`` and each change of verdict is refined by bisection to
@@ -269,6 +289,7 @@ def exact_free_intervals(layout_xz_mm: np.ndarray, diameters_mm: np.ndarray, cam
 
 # --------------------------------------------------------------------------- interval algebra
 
+
 def shrink_intervals(intervals: np.ndarray, by_rad: float) -> np.ndarray:
     """Intervals narrowed by ``by_rad`` at each end (a commanded angle inside stays free when the
     true angle differs by up to by_rad); those that vanish are dropped."""
@@ -300,6 +321,7 @@ def distance_to_boundary(angles_rad: np.ndarray, intervals: np.ndarray) -> np.nd
 
 
 # --------------------------------------------------------------------------- angle selection
+
 
 def _greedy(intervals: np.ndarray, first: float, separation: float, limit: int) -> list[float]:
     """Points placed from ``first`` (an interval start), each at the earliest free angle at least
@@ -359,8 +381,10 @@ def choose_angles(intervals: np.ndarray, k: int, min_separation_rad: float) -> n
         raise ValueError(f"need at least one shooting angle, got k={k}")
     fit = max_count(iv, min_separation_rad, limit=k)
     if fit < k:
-        raise ValueError(f"no {k} occlusion-free shooting angles at least {np.rad2deg(min_separation_rad):g} deg "
-                         f"apart: the largest feasible K is {fit}")
+        raise ValueError(
+            f"no {k} occlusion-free shooting angles at least {np.rad2deg(min_separation_rad):g} deg "
+            f"apart: the largest feasible K is {fit}"
+        )
     lo, hi = min_separation_rad, TWO_PI / k
     for _ in range(60):
         mid = 0.5 * (lo + hi)
@@ -393,8 +417,14 @@ def _wrap(angles_rad: np.ndarray) -> np.ndarray:
     return np.where(a >= TWO_PI, 0.0, a)
 
 
-def refine_angles(angles_rad: np.ndarray, intervals: np.ndarray, min_separation_rad: float, objective,
-                  step_rad: float = np.deg2rad(1.0), sweeps: int = 3) -> np.ndarray:
+def refine_angles(
+    angles_rad: np.ndarray,
+    intervals: np.ndarray,
+    min_separation_rad: float,
+    objective,
+    step_rad: float = np.deg2rad(1.0),
+    sweeps: int = 3,
+) -> np.ndarray:
     """Move shooting angles inside the free intervals to lower a predicted error.
 
     Coordinate descent from a feasible set (e.g. :func:`choose_angles`): each angle in turn tries

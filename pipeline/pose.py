@@ -15,6 +15,7 @@ occluded pins, may hold NaN).  View angles are measured from the first view, so
 ``view_angles_rad[0] == 0``.  An estimator raises ValueError, saying why, when the observations
 cannot determine the tips or the fit diverges; a fit it returns is finite.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -47,7 +48,7 @@ class PoseFit:
 
     @property
     def rms_px(self) -> float:
-        return float(np.sqrt(np.nanmean(self.residuals_px ** 2)))
+        return float(np.sqrt(np.nanmean(self.residuals_px**2)))
 
 
 @dataclass(frozen=True)
@@ -106,8 +107,8 @@ class AnglePrior:
 
 # --------------------------------------------------------------------------- input checks
 
-def _prepare(observations_uv, commanded_rad, valid, unknowns_per_pin: int, rows_per_obs: int,
-             angle_unknowns: bool):
+
+def _prepare(observations_uv, commanded_rad, valid, unknowns_per_pin: int, rows_per_obs: int, angle_unknowns: bool):
     obs = np.asarray(observations_uv, dtype=float)
     if obs.ndim != 3 or obs.shape[2] != 2:
         raise ValueError(f"observations must be a (K, N, 2) array of (u, v) px, got shape {obs.shape}")
@@ -134,7 +135,9 @@ def _prepare(observations_uv, commanded_rad, valid, unknowns_per_pin: int, rows_
     if angle_unknowns:
         per_view = mask[1:].sum(axis=1)
         if per_view.size and per_view.min() < 1:
-            raise ValueError(f"view {int(np.argmin(per_view)) + 1} has no valid observation; its angle cannot be fitted")
+            raise ValueError(
+                f"view {int(np.argmin(per_view)) + 1} has no valid observation; its angle cannot be fitted"
+            )
     unknowns = unknowns_per_pin * n_pins + (n_views - 1 if angle_unknowns else 0)
     equations = rows_per_obs * int(mask.sum())
     if equations < unknowns:
@@ -144,8 +147,7 @@ def _prepare(observations_uv, commanded_rad, valid, unknowns_per_pin: int, rows_
 
 def _checked(fit: PoseFit) -> PoseFit:
     """A fit is returned only when finite: one that diverged (on a wild observation, say) is refused."""
-    if not (np.all(np.isfinite(fit.tips_mm)) and np.all(np.isfinite(fit.view_angles_rad))
-            and np.isfinite(fit.rms_px)):
+    if not (np.all(np.isfinite(fit.tips_mm)) and np.all(np.isfinite(fit.view_angles_rad)) and np.isfinite(fit.rms_px)):
         raise ValueError(f"{fit.method} fit diverged: non-finite tips, angles or residuals (an outlying observation?)")
     return fit
 
@@ -171,6 +173,7 @@ def _residuals(calibration, obs, tips, angles, mask):
 
 # --------------------------------------------------------------------------- triangulation
 
+
 class _Triangulator:
     """Linear triangulation (paper 000, eq. 4) with the angle-independent rows computed once.
 
@@ -195,8 +198,9 @@ class _Triangulator:
             raise ValueError("triangulation is degenerate: the views do not constrain every pin") from None
 
 
-def triangulate(calibration: Calibration, observations_uv: np.ndarray, view_angles_rad: np.ndarray,
-                valid: np.ndarray | None = None) -> np.ndarray:
+def triangulate(
+    calibration: Calibration, observations_uv: np.ndarray, view_angles_rad: np.ndarray, valid: np.ndarray | None = None
+) -> np.ndarray:
     """Linear triangulation of each pin from its views at known angles (paper 000, eq. 4).
 
     Parameters
@@ -223,6 +227,7 @@ def fit_noniterative(calibration: Calibration, observations_uv, commanded_rad, v
 
 # --------------------------------------------------------------------------- paper 000, Fig. 3
 
+
 def fit_shared_centre_circles(points_xz: np.ndarray, weights: np.ndarray):
     """Least-squares circles with one shared centre and a radius per pin (paper 000, eq. 9-11).
 
@@ -241,7 +246,7 @@ def fit_shared_centre_circles(points_xz: np.ndarray, weights: np.ndarray):
     """
     n_pins = points_xz.shape[1]
     w = weights[..., None]
-    target = np.sum(points_xz ** 2, axis=2)  # (K, N)
+    target = np.sum(points_xz**2, axis=2)  # (K, N)
     # normal equations of eq. 11, unknowns (b1, b2, beta_1..beta_N) with beta_i = -b_r,i
     normal = np.zeros((2 + n_pins, 2 + n_pins))
     normal[:2, :2] = np.einsum("kia,kib->ab", points_xz * w, points_xz)
@@ -261,8 +266,9 @@ def fit_shared_centre_circles(points_xz: np.ndarray, weights: np.ndarray):
     return centre, np.sqrt(radii_sq)
 
 
-def fit_iterative(calibration: Calibration, observations_uv, commanded_rad, valid=None,
-                  options: IterativeOptions = IterativeOptions()) -> PoseFit:
+def fit_iterative(
+    calibration: Calibration, observations_uv, commanded_rad, valid=None, options: IterativeOptions = IterativeOptions()
+) -> PoseFit:
     """The paper's iterative pose fit (paper 000, Fig. 3, eq. 8-16).
 
     Each outer iteration: positions of every pin in every view (the triangulated tip turned to
@@ -295,7 +301,7 @@ def fit_iterative(calibration: Calibration, observations_uv, commanded_rad, vali
     view_diag = np.arange(n_pins, n_par)
     converged = options.outer_iterations == 1
     outer = 1
-    for outer in range(2, options.outer_iterations + 1):
+    for outer in range(2, options.outer_iterations + 1):  # noqa: B007 - the count is reported after the loop
         turned = rotate_about_axis(tips[None, :, :], angles[:, None])
         along = np.einsum("kij,kij->ki", turned - origin, rays)
         on_ray = origin + rays * along[..., None]
@@ -310,7 +316,7 @@ def fit_iterative(calibration: Calibration, observations_uv, commanded_rad, vali
             rs, rc = radii * np.sin(s), radii * np.cos(s)
             xc = x_fixed + r00 * rs + r02 * rc
             zc = z_fixed + r20 * rs + r22 * rc
-            du = fx * ((r00 * rc - r02 * rs) * zc - xc * (r20 * rc - r22 * rs)) / zc ** 2
+            du = fx * ((r00 * rc - r02 * rs) * zc - xc * (r20 * rc - r22 * rs)) / zc**2
             residual = u_obs - (cx + fx * xc / zc)
             wdu = row_weight * du
             block = wdu * du  # J^T W J of eq. 15 in blocks: pins x pins and views x views are diagonal
@@ -330,17 +336,20 @@ def fit_iterative(calibration: Calibration, observations_uv, commanded_rad, vali
         moved = np.max(np.abs(theta_k - angles))
         angles = theta_k
         tips = triangulator(angles)
-        if moved < options.angle_tol_rad or float(np.sum(row_weight * residual ** 2)) < options.residual_tol_px2:
+        if moved < options.angle_tol_rad or float(np.sum(row_weight * residual**2)) < options.residual_tol_px2:
             converged = True
             break
-    return _checked(PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, outer,
-                            "iterative"))
+    return _checked(
+        PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, outer, "iterative")
+    )
 
 
 # --------------------------------------------------------------------------- joint and MAP
 
-def _bundle_adjust(calibration, obs, angles, mask, prior: AnglePrior | None, options: JointOptions,
-                   method: str) -> PoseFit:
+
+def _bundle_adjust(
+    calibration, obs, angles, mask, prior: AnglePrior | None, options: JointOptions, method: str
+) -> PoseFit:
     """Gauss-Newton over tips (3N), view angles k >= 2 and optionally the runout (x, z) of every view,
     the normal equations built in blocks."""
     n_views, n_pins = mask.shape
@@ -379,48 +388,51 @@ def _bundle_adjust(calibration, obs, angles, mask, prior: AnglePrior | None, opt
         res[..., 0] = measured[..., 0] - (cx + fx * p_c[..., 0] * inv_z)
         res[..., 1] = measured[..., 1] - (cy - fx * p_c[..., 1] * inv_z)
         res *= weights[..., None]
-        cost = float(np.sum(res ** 2))
+        cost = float(np.sum(res**2))
         if prior is not None:
             cost += float(np.sum(prior_weight_sq * (prior_target - angles[1:]) ** 2))
-        cost += runout_weight_sq * float(np.sum(runout ** 2))
+        cost += runout_weight_sq * float(np.sum(runout**2))
         return cost, res, q, p_c, inv_z, mats
 
     cost, res, q, p_c, inv_z, mats = evaluate(tips, angles, runout)
     normal = np.zeros((n_par, n_par))
     converged = False
     iteration = 0
-    for iteration in range(1, options.max_iterations + 1):
+    for iteration in range(1, options.max_iterations + 1):  # noqa: B007 - the count is reported after the loop
         d_proj = np.zeros((n_views, n_pins, 2, 3))  # d(u, v) / d p_C
         d_proj[..., 0, 0] = fx * inv_z
-        d_proj[..., 0, 2] = -fx * p_c[..., 0] * inv_z ** 2
+        d_proj[..., 0, 2] = -fx * p_c[..., 0] * inv_z**2
         d_proj[..., 1, 1] = -fx * inv_z
-        d_proj[..., 1, 2] = fx * p_c[..., 1] * inv_z ** 2
+        d_proj[..., 1, 2] = fx * p_c[..., 1] * inv_z**2
         d_proj *= weights[..., None, None]
         d_q = d_proj @ rot  # d(u, v) / dq
         d_tip = d_q @ mats[:, None, :, :]  # dq/dP = Ry
         d_angle = np.einsum("kiam,kim->kia", d_q, np.stack((q[..., 2], np.zeros_like(inv_z), -q[..., 0]), -1))
         normal[pin_idx[:, :, None], pin_idx[:, None, :]] = np.einsum("kiam,kian->imn", d_tip, d_tip)
         cross = np.einsum("kiam,kia->imk", d_tip[1:], d_angle[1:])  # (N, 3, K-1)
-        normal[:3 * n_pins, 3 * n_pins:n_geo] = cross.reshape(3 * n_pins, n_views - 1)
-        normal[3 * n_pins:n_geo, :3 * n_pins] = normal[:3 * n_pins, 3 * n_pins:n_geo].T
+        normal[: 3 * n_pins, 3 * n_pins : n_geo] = cross.reshape(3 * n_pins, n_views - 1)
+        normal[3 * n_pins : n_geo, : 3 * n_pins] = normal[: 3 * n_pins, 3 * n_pins : n_geo].T
         normal[view_idx, view_idx] = np.einsum("kia,kia->k", d_angle[1:], d_angle[1:])
-        grad = np.concatenate((np.einsum("kiam,kia->im", d_tip, res).reshape(-1),
-                               np.einsum("kia,kia->k", d_angle[1:], res[1:])))
+        grad = np.concatenate(
+            (np.einsum("kiam,kia->im", d_tip, res).reshape(-1), np.einsum("kia,kia->k", d_angle[1:], res[1:]))
+        )
         if prior is not None:
             normal[view_idx, view_idx] += prior_weight_sq
-            grad[3 * n_pins:n_geo] += prior_weight_sq * (prior_target - angles[1:])
+            grad[3 * n_pins : n_geo] += prior_weight_sq * (prior_target - angles[1:])
         if with_runout:
             d_run = d_q[..., [0, 2]]  # (K, N, 2, 2): runout moves q along x and z
-            normal[run_idx[:, :, None], run_idx[:, None, :]] = (np.einsum("kiar,kias->krs", d_run, d_run)
-                                                                + runout_weight_sq * np.eye(2))
+            normal[run_idx[:, :, None], run_idx[:, None, :]] = np.einsum(
+                "kiar,kias->krs", d_run, d_run
+            ) + runout_weight_sq * np.eye(2)
             tip_run = np.einsum("kiam,kiar->imkr", d_tip, d_run).reshape(3 * n_pins, 2 * n_views)
-            normal[:3 * n_pins, n_geo:] = tip_run
-            normal[n_geo:, :3 * n_pins] = tip_run.T
+            normal[: 3 * n_pins, n_geo:] = tip_run
+            normal[n_geo:, : 3 * n_pins] = tip_run.T
             angle_run = np.einsum("kia,kiar->kr", d_angle[1:], d_run[1:])  # (K-1, 2), view k's own runout
             normal[view_idx[:, None], run_idx[1:]] = angle_run
             normal[run_idx[1:], view_idx[:, None]] = angle_run
-            grad = np.concatenate((grad, (np.einsum("kiar,kia->kr", d_run, res)
-                                          - runout_weight_sq * runout).reshape(-1)))
+            grad = np.concatenate(
+                (grad, (np.einsum("kiar,kia->kr", d_run, res) - runout_weight_sq * runout).reshape(-1))
+            )
         try:
             step = np.linalg.solve(normal, grad)
         except np.linalg.LinAlgError:
@@ -429,9 +441,9 @@ def _bundle_adjust(calibration, obs, angles, mask, prior: AnglePrior | None, opt
         small = np.max(np.abs(step)) < options.step_tol
         scale = 1.0
         while True:
-            new_tips = tips + scale * step[:3 * n_pins].reshape(n_pins, 3)
+            new_tips = tips + scale * step[: 3 * n_pins].reshape(n_pins, 3)
             new_angles = angles.copy()
-            new_angles[1:] += scale * step[3 * n_pins:n_geo]
+            new_angles[1:] += scale * step[3 * n_pins : n_geo]
             new_runout = runout + scale * step[n_geo:].reshape(-1, 2) if with_runout else runout
             if small:
                 break
@@ -444,12 +456,14 @@ def _bundle_adjust(calibration, obs, angles, mask, prior: AnglePrior | None, opt
             converged = True
             break
         cost, res, q, p_c, inv_z, mats = new
-    return _checked(PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, iteration,
-                            method))
+    return _checked(
+        PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, iteration, method)
+    )
 
 
-def fit_joint(calibration: Calibration, observations_uv, commanded_rad, valid=None,
-              options: JointOptions = JointOptions()) -> PoseFit:
+def fit_joint(
+    calibration: Calibration, observations_uv, commanded_rad, valid=None, options: JointOptions = JointOptions()
+) -> PoseFit:
     """Joint least squares over all tips and the view angles k >= 2 (our bundle adjustment).
 
     Minimises the sum of squared (u, v) reprojection errors of every valid observation over the
@@ -462,8 +476,14 @@ def fit_joint(calibration: Calibration, observations_uv, commanded_rad, valid=No
     return _bundle_adjust(calibration, obs, angles, mask, None, options, "joint")
 
 
-def fit_map(calibration: Calibration, observations_uv, commanded_rad, prior: AnglePrior, valid=None,
-            options: JointOptions = JointOptions()) -> PoseFit:
+def fit_map(
+    calibration: Calibration,
+    observations_uv,
+    commanded_rad,
+    prior: AnglePrior,
+    valid=None,
+    options: JointOptions = JointOptions(),
+) -> PoseFit:
     """The joint fit with a Gaussian prior on each view angle around its commanded value.
 
     Adds the rows obs_sigma_px / sigma_k * (commanded_k + mean_k - theta_k), so that the fit is the

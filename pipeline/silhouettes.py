@@ -8,6 +8,7 @@ every pin shows its full width -- the rows with (nearly) the most dark pixels --
 some pin's tip, or across a chamfer, do not decide.  The image must show the pins only (a crop
 between line L and the tips), not the part's body.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -31,8 +32,9 @@ def dark_cores_per_row(image: np.ndarray, dark_level: float = 0.05) -> tuple[np.
     return starts.sum(axis=1) + dark[:, 0], dark.sum(axis=1)
 
 
-def silhouettes_touch(image: np.ndarray, n_pins: int, dark_level: float = 0.05,
-                      full_width_fraction: float = 0.97) -> bool:
+def silhouettes_touch(
+    image: np.ndarray, n_pins: int, dark_level: float = 0.05, full_width_fraction: float = 0.97
+) -> bool:
     """True when fewer than ``n_pins`` separate silhouettes show where every pin is full width.
 
     Parameters

@@ -9,7 +9,7 @@ os.environ["HOME"] = tempfile.mkdtemp(prefix="rig-test-home-")
 
 @pytest.fixture
 def default_rig():
-    from rig.specs import load_rig
+    from rig.core import load_rig
 
     return load_rig("default")
 
@@ -17,7 +17,8 @@ def default_rig():
 @pytest.fixture
 def quiet_rig(default_rig):
     """The default rig without runout and with a non-zero axis tilt: noise-free data are exact."""
-    from rig.specs import AxisSpec, RunoutSpec
+    from rig.core import AxisSpec, RunoutSpec
 
-    return default_rig.model_copy(update={"runout": RunoutSpec(amplitude_um=0.0),
-                                          "axis": AxisSpec(tilt_deg=(0.3, -0.2))})
+    return default_rig.model_copy(
+        update={"runout": RunoutSpec(amplitude_um=0.0), "axis": AxisSpec(tilt_deg=(0.3, -0.2))}
+    )

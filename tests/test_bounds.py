@@ -1,4 +1,5 @@
 """The Cramer-Rao bound against an independent finite-difference computation."""
+
 import numpy as np
 import pytest
 
@@ -25,20 +26,23 @@ def _fd_jacobians(step=1e-6):
     base = np.concatenate((TIPS.reshape(-1), ANGLES[1:], np.zeros(2 * k)))
 
     def f(p):
-        return _predict(p[:3 * n].reshape(n, 3), np.concatenate(([0.0], p[3 * n:3 * n + k - 1])),
-                        p[3 * n + k - 1:].reshape(k, 2))
+        return _predict(
+            p[: 3 * n].reshape(n, 3),
+            np.concatenate(([0.0], p[3 * n : 3 * n + k - 1])),
+            p[3 * n + k - 1 :].reshape(k, 2),
+        )
 
     jac = np.empty((2 * n * k, base.size))
     for j in range(base.size):
         d = np.zeros_like(base)
         d[j] = step
         jac[:, j] = (f(base + d) - f(base - d)) / (2 * step)
-    return jac[:, :3 * n], jac[:, 3 * n:3 * n + k - 1], jac[:, 3 * n + k - 1:]
+    return jac[:, : 3 * n], jac[:, 3 * n : 3 * n + k - 1], jac[:, 3 * n + k - 1 :]
 
 
 def _tip_blocks(cov):
     n = len(TIPS)
-    return np.array([cov[3 * i:3 * i + 3, 3 * i:3 * i + 3] for i in range(n)])
+    return np.array([cov[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(n)])
 
 
 def test_analytic_jacobian_matches_finite_differences():
@@ -53,7 +57,7 @@ def test_bound_with_free_angles_and_runout_equals_correlated_noise_gls():
     # runout as a Gaussian nuisance must equal the runout folded into a correlated noise covariance
     fd_tips, fd_angles, fd_runout = _fd_jacobians()
     params = np.concatenate((fd_tips, fd_angles), axis=1)
-    noise = SIGMA_PX ** 2 * np.eye(len(params)) + RUNOUT_MM ** 2 * fd_runout @ fd_runout.T
+    noise = SIGMA_PX**2 * np.eye(len(params)) + RUNOUT_MM**2 * fd_runout @ fd_runout.T
     expected = _tip_blocks(np.linalg.inv(params.T @ np.linalg.solve(noise, params)))
     bound = tip_crb(CAL, TIPS, ANGLES, SIGMA_PX, runout_sigma_mm=RUNOUT_MM)
     assert bound.shape == (3, 3, 3)
@@ -64,11 +68,11 @@ def test_bayesian_bound_adds_the_angle_prior_and_zero_width_means_known():
     fd_tips, fd_angles, _ = _fd_jacobians()
     prior = np.deg2rad(0.3)
     params = np.concatenate((fd_tips, fd_angles), axis=1)
-    fisher = params.T @ params / SIGMA_PX ** 2
-    fisher[3 * len(TIPS):, 3 * len(TIPS):] += np.eye(len(ANGLES) - 1) / prior ** 2
+    fisher = params.T @ params / SIGMA_PX**2
+    fisher[3 * len(TIPS) :, 3 * len(TIPS) :] += np.eye(len(ANGLES) - 1) / prior**2
     expected = _tip_blocks(np.linalg.inv(fisher))
     assert tip_crb(CAL, TIPS, ANGLES, SIGMA_PX, angle_prior_sigma_rad=prior) == pytest.approx(expected, rel=1e-5)
-    known = _tip_blocks(np.linalg.inv(fd_tips.T @ fd_tips / SIGMA_PX ** 2))
+    known = _tip_blocks(np.linalg.inv(fd_tips.T @ fd_tips / SIGMA_PX**2))
     assert tip_crb(CAL, TIPS, ANGLES, SIGMA_PX, angle_prior_sigma_rad=0.0) == pytest.approx(known, rel=1e-5)
 
 
@@ -89,10 +93,9 @@ def test_unobservable_pin_is_refused():
 def _seven_pin_errors(rig, trials):
     """Errors of the joint fit without and with the runout modelled, on the same trials, and the bound."""
     from pipeline.pose import fit_joint
-    from rig.camera import rig_calibration
-    from rig.experiments.estimators import Solver
-    from rig.simulate import Scenario, simulate_trial, trial_rng
-    from rig.specs import load_component
+    from rig.core import load_component
+    from rig.experiments import Solver
+    from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
     scenario = Scenario.from_specs(load_component("table1-7pin"), rig)
     calibration = rig_calibration(rig)
@@ -102,8 +105,14 @@ def _seven_pin_errors(rig, trials):
         trial = simulate_trial(scenario, trial_rng(5, t))
         plain.append(fit_joint(calibration, trial.observations_uv, trial.commanded_rad).tips_mm - trial.tips_mm)
         modelled.append(solve("joint", trial.observations_uv, trial.commanded_rad).tips_mm - trial.tips_mm)
-        bound = bound + tip_crb(calibration, trial.tips_mm, trial.true_view_angles_rad, scenario.image_sigma_px(),
-                                None, scenario.runout_sigma_mm())
+        bound = bound + tip_crb(
+            calibration,
+            trial.tips_mm,
+            trial.true_view_angles_rad,
+            scenario.image_sigma_px(),
+            None,
+            scenario.runout_sigma_mm(),
+        )
     sigma = np.sqrt(np.diagonal(bound / trials, axis1=1, axis2=2))[:, [0, 2]]
     return (np.std(plain, axis=0, ddof=1)[:, [0, 2]], np.std(modelled, axis=0, ddof=1)[:, [0, 2]], sigma)
 
@@ -118,13 +127,16 @@ def test_modelling_the_runout_brings_the_joint_fit_to_the_bound(default_rig):
 
 def test_modelled_runout_is_exact_on_noise_free_data(quiet_rig):
     from pipeline.pose import JointOptions, fit_joint
-    from rig.camera import rig_calibration
-    from rig.simulate import Scenario, simulate_trial, trial_rng
-    from rig.specs import load_component
+    from rig.core import load_component
+    from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
     scenario = Scenario.from_specs(load_component("table1-4pin"), quiet_rig)
     trial = simulate_trial(scenario, trial_rng(2, 0))
-    fit = fit_joint(rig_calibration(quiet_rig), trial.exact_uv, trial.commanded_rad,
-                    options=JointOptions(runout_sigma_mm=2e-3, obs_sigma_px=0.1))
+    fit = fit_joint(
+        rig_calibration(quiet_rig),
+        trial.exact_uv,
+        trial.commanded_rad,
+        options=JointOptions(runout_sigma_mm=2e-3, obs_sigma_px=0.1),
+    )
     assert fit.converged
     assert np.abs(fit.tips_mm - trial.tips_mm).max() < 1e-9

@@ -1,5 +1,6 @@
 """rig check-edges on a tiny render: operators against the analytic tangent projection."""
-from rig.check_edges import check_edges
+
+from rig.harness import check_edges
 
 
 def test_area_operator_is_unbiased_on_renders_and_is_picked(default_rig):

@@ -1,10 +1,10 @@
 """The frames and conventions of DESIGN.md, each against a hand computation."""
+
 import numpy as np
 import pytest
 
 from pipeline.camera import Calibration, project, ray_directions, rotate_about_axis, tilt_rotation
-from rig.camera import Camera, rig_calibration
-from rig.motion import points_at_views
+from rig.sim import Camera, points_at_views, rig_calibration
 
 F_MM, PITCH_MM, LZ = 16.0, 4.8e-3, 121.0
 FX = F_MM / PITCH_MM
@@ -54,7 +54,7 @@ def test_principal_point_is_sensor_centre_in_continuous_coordinates(default_rig)
 
 
 def test_true_camera_and_calibration_agree_with_tilt(default_rig):
-    from rig.specs import AxisSpec
+    from rig.core import AxisSpec
 
     rig = default_rig.model_copy(update={"axis": AxisSpec(tilt_deg=(0.7, -0.4))})
     points = np.random.default_rng(1).uniform([-15, -8, -15], [15, 2, 15], (50, 3))

@@ -1,13 +1,14 @@
 """Regression image sets: manifest, truth, checksums, resume, failures, the CLI."""
+
 import json
 import os
 
 import numpy as np
 import pytest
 
-from rig.dataset import (DatasetError, _view_rngs, image_path, read_exr, read_png, render_dataset, sha256_file,
-                         verify_dataset)
-from rig.specs import load_component
+from rig.core import DatasetError, load_component
+from rig.data import image_path, read_exr, read_png, sha256_file, verify_dataset
+from rig.render._dataset import _view_rngs, render_dataset
 
 pytest.importorskip("mitsuba")
 
@@ -16,7 +17,7 @@ ANGLES = [0.0, 90.0, 200.0]
 
 @pytest.fixture(scope="module")
 def small_rig():
-    from rig.specs import RenderSpec, load_rig
+    from rig.core import RenderSpec, load_rig
 
     return load_rig("default").model_copy(update={"render": RenderSpec(spp=4)})
 
@@ -24,8 +25,9 @@ def small_rig():
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory, small_rig):
     out = tmp_path_factory.mktemp("ds") / "set"
-    render_dataset(load_component("table1-2pin"), small_rig, out, trials=2, commanded_deg=ANGLES, seed=11,
-                   exr=True, progress=False)
+    render_dataset(
+        load_component("table1-2pin"), small_rig, out, trials=2, commanded_deg=ANGLES, seed=11, exr=True, progress=False
+    )
     return out
 
 
@@ -36,7 +38,7 @@ class Counting:
         self.renders, self.fail_on, self.failures = 0, set(fail_on), failures
 
     def __call__(self, scene, settings, variant):
-        from rig.render_mitsuba import MitsubaRenderer
+        from rig.render import MitsubaRenderer
 
         real = MitsubaRenderer(scene, settings, variant, verbose=False)
         outer = self
@@ -67,11 +69,13 @@ def test_manifest_and_truth(dataset):
 
 
 def test_truth_is_the_analytic_trial_of_the_same_seed(dataset, small_rig):
-    from rig.simulate import Scenario, simulate_trial, trial_rng
+    from rig.sim import Scenario, simulate_trial, trial_rng
 
     truth = json.loads((dataset / "truth.json").read_text())
-    scenario = Scenario.from_specs(load_component("table1-2pin"), small_rig.model_copy(
-        update={"shooting": small_rig.shooting.model_copy(update={"angles_deg": ANGLES})}))
+    scenario = Scenario.from_specs(
+        load_component("table1-2pin"),
+        small_rig.model_copy(update={"shooting": small_rig.shooting.model_copy(update={"angles_deg": ANGLES})}),
+    )
     for t in range(2):
         trial = simulate_trial(scenario, trial_rng(11, t))
         stored = truth["trials"][t]
@@ -84,10 +88,8 @@ def test_truth_is_the_analytic_trial_of_the_same_seed(dataset, small_rig):
 
 
 def test_png_decodes_to_the_intended_numbers(dataset, small_rig):
-    from rig.motion import GripPose
-    from rig.render_mitsuba import MitsubaRenderer, RenderSettings
-    from rig.scene import describe_scene, part_to_axis
-    from rig.sensor import to_digital
+    from rig.render import MitsubaRenderer, RenderSettings
+    from rig.sim import GripPose, describe_scene, part_to_axis, to_digital
 
     manifest = json.loads((dataset / "manifest.json").read_text())
     truth = json.loads((dataset / "truth.json").read_text())
@@ -102,7 +104,7 @@ def test_png_decodes_to_the_intended_numbers(dataset, small_rig):
     stored = read_png(dataset / image_path(t, k))
     assert stored.dtype == np.uint16 and np.array_equal(stored, intended)
     assert np.array_equal(read_exr(dataset / image_path(t, k, ".exr")), linear)
-    assert stored.max() <= 2 ** small_rig.sensor.bit_depth - 1
+    assert stored.max() <= 2**small_rig.sensor.bit_depth - 1
 
 
 def test_resume_keeps_finished_views_and_renders_the_rest(tmp_path, dataset, small_rig):
@@ -118,8 +120,17 @@ def test_resume_keeps_finished_views_and_renders_the_rest(tmp_path, dataset, sma
     manifest["complete"] = False
     (copy / "manifest.json").write_text(json.dumps(manifest))
     counter = Counting()
-    render_dataset(load_component("table1-2pin"), small_rig, copy, trials=2, commanded_deg=ANGLES, seed=11,
-                   exr=True, progress=False, renderer_factory=counter)
+    render_dataset(
+        load_component("table1-2pin"),
+        small_rig,
+        copy,
+        trials=2,
+        commanded_deg=ANGLES,
+        seed=11,
+        exr=True,
+        progress=False,
+        renderer_factory=counter,
+    )
     assert counter.renders == 1
     assert (copy / lost).read_bytes() == original  # bit-identical rerun
     assert verify_dataset(copy) == [] and json.loads((copy / "manifest.json").read_text())["complete"]
@@ -139,22 +150,46 @@ def test_modified_image_is_detected_and_never_overwritten(tmp_path, dataset, sma
     assert verify_dataset(copy) == [f"{image_path(0, 1)}: checksum mismatch"]
     tampered = sha256_file(path)
     with pytest.raises(DatasetError, match="checksum"):
-        render_dataset(load_component("table1-2pin"), small_rig, copy, trials=2, commanded_deg=ANGLES, seed=11,
-                       exr=True, progress=False)
+        render_dataset(
+            load_component("table1-2pin"),
+            small_rig,
+            copy,
+            trials=2,
+            commanded_deg=ANGLES,
+            seed=11,
+            exr=True,
+            progress=False,
+        )
     assert sha256_file(path) == tampered
 
 
 def test_other_settings_are_refused(dataset, small_rig):
     with pytest.raises(DatasetError, match="seed"):
-        render_dataset(load_component("table1-2pin"), small_rig, dataset, trials=2, commanded_deg=ANGLES, seed=12,
-                       exr=True, progress=False)
+        render_dataset(
+            load_component("table1-2pin"),
+            small_rig,
+            dataset,
+            trials=2,
+            commanded_deg=ANGLES,
+            seed=12,
+            exr=True,
+            progress=False,
+        )
 
 
 def test_failed_render_is_retried_once(tmp_path, small_rig):
     counter = Counting(fail_on={2}, failures=1)
     out = tmp_path / "set"
-    render_dataset(load_component("table1-2pin"), small_rig, out, trials=1, commanded_deg=ANGLES[:2], seed=1,
-                   progress=False, renderer_factory=counter)
+    render_dataset(
+        load_component("table1-2pin"),
+        small_rig,
+        out,
+        trials=1,
+        commanded_deg=ANGLES[:2],
+        seed=1,
+        progress=False,
+        renderer_factory=counter,
+    )
     assert counter.renders == 3 and verify_dataset(out) == []
 
 
@@ -162,16 +197,32 @@ def test_a_view_that_keeps_failing_stops_without_half_written_files(tmp_path, sm
     counter = Counting(fail_on={2, 3}, failures=2)
     out = tmp_path / "set"
     with pytest.raises(DatasetError, match="trial 0 view 1 failed to render after 2 attempts"):
-        render_dataset(load_component("table1-2pin"), small_rig, out, trials=1, commanded_deg=ANGLES[:2], seed=1,
-                       progress=False, renderer_factory=counter)
+        render_dataset(
+            load_component("table1-2pin"),
+            small_rig,
+            out,
+            trials=1,
+            commanded_deg=ANGLES[:2],
+            seed=1,
+            progress=False,
+            renderer_factory=counter,
+        )
     files = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
     assert files == ["images/trial_0000/view_00.png", "manifest.json", "truth.json"]
     manifest = json.loads((out / "manifest.json").read_text())
     assert list(manifest["checksums"]) == [image_path(0, 0)] and not manifest["complete"]
     # a rerun completes it, keeping view 0
     counter = Counting()
-    render_dataset(load_component("table1-2pin"), small_rig, out, trials=1, commanded_deg=ANGLES[:2], seed=1,
-                   progress=False, renderer_factory=counter)
+    render_dataset(
+        load_component("table1-2pin"),
+        small_rig,
+        out,
+        trials=1,
+        commanded_deg=ANGLES[:2],
+        seed=1,
+        progress=False,
+        renderer_factory=counter,
+    )
     assert counter.renders == 1 and verify_dataset(out) == []
 
 
@@ -183,8 +234,10 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert len(err) == 1 and "--angles" in err[0]
     (tmp_path / "b").mkdir()
     (tmp_path / "b" / "notes.txt").write_text("keep me")
-    assert main(["render", "--component", "table1-2pin", "--angles", "0,90", "--spp", "4",
-                 "--out", str(tmp_path / "b")]) == 2
+    assert (
+        main(["render", "--component", "table1-2pin", "--angles", "0,90", "--spp", "4", "--out", str(tmp_path / "b")])
+        == 2
+    )
     assert "holds no manifest.json" in capsys.readouterr().err
     assert os.listdir(tmp_path / "b") == ["notes.txt"]
 
@@ -192,8 +245,8 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 def test_truth_frame_is_the_first_views_pose_when_it_is_not_at_zero(default_rig):
     # with planned angles the first view may stand at, say, 30 deg: the tips of truth.json are the
     # tips as that view shows them, and every view turns the part by its absolute shaft angle
-    from rig.dataset import truth_payload
-    from rig.motion import GripPose, tips_in_axis_frame
+    from rig.data import truth_payload
+    from rig.sim import GripPose, tips_in_axis_frame
 
     component = load_component("table1-2pin")
     commanded = np.deg2rad([30.0, 75.0, 120.0, 210.0])

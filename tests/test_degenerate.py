@@ -8,6 +8,7 @@ images' checksums and its truth updated, or one of its views replaced by a blank
 merged-pins case is a real render of a custom part whose two pins stand one behind the other at
 the commanded angles.  Detection reads only what the pipeline may know (rig.failures).
 """
+
 import json
 import shutil
 from pathlib import Path
@@ -16,10 +17,10 @@ import cv2
 import numpy as np
 import pytest
 
-from rig.dataset import image_path, render_dataset, sha256_file
-from rig.estimate import estimate_dataset, score_estimates
-from rig.io import write_json_atomic
-from rig.specs import RenderSpec, load_component, load_rig
+from rig.core import RenderSpec, load_component, load_rig, write_json_atomic
+from rig.data import image_path, sha256_file
+from rig.evaluate import estimate_dataset, score_estimates
+from rig.render import render_dataset
 
 pytest.importorskip("mitsuba")
 
@@ -36,8 +37,7 @@ def rig_spec():
 @pytest.fixture(scope="module")
 def base(tmp_path_factory, rig_spec) -> Path:
     out = tmp_path_factory.mktemp("degenerate") / "base"
-    render_dataset(load_component("table1-2pin"), rig_spec, out, trials=4, commanded_deg=ANGLES, seed=7,
-                   progress=False)
+    render_dataset(load_component("table1-2pin"), rig_spec, out, trials=4, commanded_deg=ANGLES, seed=7, progress=False)
     return out
 
 
@@ -49,12 +49,9 @@ def base_estimates(base) -> dict:
 def rerender_trial(folder: Path, trial: int, *, component=None, grip=None, angle_offsets_deg=None) -> None:
     """Render trial ``trial`` of a dataset again with another part, grip or shaft angles than the
     manifest states; store its images, their checksums and the trial's truth (tips and angles)."""
-    from rig.camera import Camera
-    from rig.dataset import render_view
-    from rig.estimate import manifest_specs
-    from rig.motion import GripPose, points_at_views, tips_in_axis_frame
-    from rig.render_mitsuba import MitsubaRenderer, RenderSettings
-    from rig.scene import describe_scene
+    from rig.evaluate import manifest_specs
+    from rig.render import MitsubaRenderer, RenderSettings, render_view
+    from rig.sim import Camera, GripPose, describe_scene, points_at_views, tips_in_axis_frame
 
     manifest = json.loads((folder / "manifest.json").read_text())
     truth = json.loads((folder / "truth.json").read_text())
@@ -68,9 +65,12 @@ def rerender_trial(folder: Path, trial: int, *, component=None, grip=None, angle
     gripped = tips_in_axis_frame(nominal, GripPose(**tt["grip"]), rig.grip.tip_y_mm)
     tt["tips_mm"] = points_at_views(gripped, np.deg2rad(manifest["commanded_deg"][:1]), np.zeros((1, 2)))[0].tolist()
     render = manifest["settings"]["render"]
-    renderer = MitsubaRenderer(describe_scene(component or nominal, rig),
-                               RenderSettings(spp=render["spp"], sampler=render["sampler"]), render["variant"],
-                               verbose=False)
+    renderer = MitsubaRenderer(
+        describe_scene(component or nominal, rig),
+        RenderSettings(spp=render["spp"], sampler=render["sampler"]),
+        render["variant"],
+        verbose=False,
+    )
     seed = manifest["settings"]["seed"]
     for k in range(len(manifest["commanded_deg"])):
         dn, _ = render_view(renderer, rig, Camera.from_spec(rig), tt, manifest["image"]["window_px"], seed, trial, k)
@@ -228,8 +228,15 @@ size_mm = [3.0, 9.0]
 height_mm = 5.0
 """)
     out = tmp_path / "set"
-    render_dataset(load_component(spec), rig_spec, out, trials=2, commanded_deg=[0.0, 2.0, 4.0, 90.0, 180.0, 183.0],
-                   seed=3, progress=False)
+    render_dataset(
+        load_component(spec),
+        rig_spec,
+        out,
+        trials=2,
+        commanded_deg=[0.0, 2.0, 4.0, 90.0, 180.0, 183.0],
+        seed=3,
+        progress=False,
+    )
     est = estimate_dataset(out, "joint", out=out / "estimates-joint.json")
     for t in est["trials"]:
         assert t["tips_mm"] is None and t["reason"] == "pins_merged", t["error"]

@@ -1,9 +1,18 @@
 """Edge operators on synthetic step edges of known sub-pixel position and orientation."""
+
 import numpy as np
 import pytest
 
-from pipeline.edges import (OPERATORS, EdgeOptions, estimate_background, identify, normalise, profile_edges,
-                            row_edges, sample_line)
+from pipeline.edges import (
+    OPERATORS,
+    EdgeOptions,
+    estimate_background,
+    identify,
+    normalise,
+    profile_edges,
+    row_edges,
+    sample_line,
+)
 
 
 def box_filtered_step(edge_px: float, length: int = 40, rising: bool = False) -> np.ndarray:

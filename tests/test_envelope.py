@@ -1,19 +1,29 @@
 """Envelope method (paper 001, sections 3-4): rays, exact and raster envelopes, eq. 18, assignment."""
+
 import numpy as np
 import pytest
 
 from pipeline.camera import rotate_about_axis
-from pipeline.envelope import (Correction, Layout, LineEdges, back_projection_rays, correction_eq18,
-                               estimate_envelope, inscribed_circle_polygon, rigid_fit, view_wedges)
-from rig.camera import Camera, rig_calibration
-from rig.envelope_study import layout_of, line_edges_from_truth
-from rig.motion import GripPose, points_at_views, tips_in_axis_frame
-from rig.specs import load_component
-from rig.truth import tangent_points
+from pipeline.envelope import (
+    Correction,
+    Layout,
+    LineEdges,
+    back_projection_rays,
+    correction_eq18,
+    estimate_envelope,
+    inscribed_circle_polygon,
+    rigid_fit,
+    view_wedges,
+)
+from rig.core import load_component
+from rig.evaluate import layout_of
+from rig.harness import line_edges_from_truth
+from rig.sim import Camera, GripPose, points_at_views, rig_calibration, tangent_points, tips_in_axis_frame
 
 
 def _edges_of_circles(camera, centres_xz, radius, angles_rad):
     """Exact line-L edges of circles (pins) at each view, overlapping silhouettes merged."""
+
     class _Pin:  # the two fields line_edges_from_truth reads
         diameter_mm = 2 * radius
 
@@ -25,7 +35,7 @@ def _edges_of_circles(camera, centres_xz, radius, angles_rad):
 
 
 def _tilted(default_rig):
-    from rig.specs import AxisSpec
+    from rig.core import AxisSpec
 
     rig = default_rig.model_copy(update={"axis": AxisSpec(tilt_deg=(0.3, -0.2))})
     return Camera.from_spec(rig), rig_calibration(rig)
@@ -101,8 +111,12 @@ def test_inscribed_circle_matches_a_linear_program_on_random_convex_polygons():
         edge = np.roll(poly, -1, axis=0) - poly
         outward = np.stack((edge[:, 1], -edge[:, 0]), axis=1)  # hull vertices are counter-clockwise
         outward /= np.linalg.norm(outward, axis=1, keepdims=True)
-        lp = linprog([0.0, 0.0, -1.0], A_ub=np.column_stack((outward, np.ones(len(poly)))),
-                     b_ub=np.einsum("ij,ij->i", outward, poly), bounds=[(None, None)] * 2 + [(0, None)])
+        lp = linprog(
+            [0.0, 0.0, -1.0],
+            A_ub=np.column_stack((outward, np.ones(len(poly)))),
+            b_ub=np.einsum("ij,ij->i", outward, poly),
+            bounds=[(None, None)] * 2 + [(0, None)],
+        )
         assert r == pytest.approx(lp.x[2], abs=1e-9)
         # the centre may be non-unique (two parallel binding edges): check it is inscribed instead
         assert (np.einsum("ij,ij->i", outward, poly) - outward @ centre >= r - 1e-9).all()
@@ -137,7 +151,8 @@ def test_eq18_on_constructed_centres():
     moved = truth.apply(layout)
     for est in (correction_eq18(layout, moved, np.ones(len(layout), bool)), rigid_fit(layout, moved)):
         assert (est.offset_x_mm, est.offset_z_mm, est.rotation_rad) == pytest.approx(
-            (truth.offset_x_mm, truth.offset_z_mm, truth.rotation_rad), abs=1e-12)
+            (truth.offset_x_mm, truth.offset_z_mm, truth.rotation_rad), abs=1e-12
+        )
     # eq. 18 uses only the two farthest usable pins: unusable ones are skipped
     usable = np.ones(len(layout), bool)
     usable[[0, 7]] = False
@@ -146,7 +161,7 @@ def test_eq18_on_constructed_centres():
 
 @pytest.mark.parametrize("method", ["exact", "raster"])
 def test_dp15_with_ghosts_is_assigned_by_layout_not_size(default_rig, method):
-    from rig.occlusion import plan_angles
+    from rig.sim import plan_angles
 
     component = load_component("dp15")
     camera, calibration = Camera.from_spec(default_rig), rig_calibration(default_rig)
@@ -174,8 +189,9 @@ def test_pins_too_close_are_reported_merged_not_misassigned(default_rig, method)
     angles = np.deg2rad([30.0, 60.0, 90.0, 120.0, 150.0, 210.0, 240.0, 270.0, 300.0, 330.0])
     edges = _edges_of_circles(camera, centres, 0.3, angles)
     assert min(len(e.polarity) for e in edges) < 6  # the pair's silhouettes do merge
-    res = estimate_envelope(calibration, edges, angles, Layout(centres, np.full(3, 0.6)), method=method,
-                            resolution_mm=0.004)
+    res = estimate_envelope(
+        calibration, edges, angles, Layout(centres, np.full(3, 0.6)), method=method, resolution_mm=0.004
+    )
     assert list(res.status) == ["merged", "merged", "ok"]
     assert (res.region_of_pin[:2] == -1).all() and np.isnan(res.centres_xz[:2]).all()
     assert np.linalg.norm(res.centres_xz[2] - centres[2]) <= (1e-9 if method == "exact" else 0.004)
@@ -195,7 +211,8 @@ def test_a_split_region_is_reported(default_rig, method):
     mid = (u[:, 2 * first] + u[:, 2 * first + 1]) / 2
     gap = np.column_stack((mid - [0.3, 0.0], mid + [0.3, 0.0]))
     edges[2] = LineEdges(np.column_stack((u, gap)), np.concatenate((view.polarity, [1, -1])))
-    res = estimate_envelope(calibration, edges, angles, Layout(centres, np.full(2, 0.6)), method=method,
-                            resolution_mm=0.004)
+    res = estimate_envelope(
+        calibration, edges, angles, Layout(centres, np.full(2, 0.6)), method=method, resolution_mm=0.004
+    )
     assert list(res.status) == ["split", "ok"]
     assert np.isnan(res.centres_xz[0]).all()

@@ -1,4 +1,5 @@
 """rig estimate / rig score on a tiny rendered set: images in, pins out, scored against truth."""
+
 import json
 import shutil
 
@@ -6,20 +7,28 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.dataset import render_dataset
-from rig.estimate import EstimateError, estimate_dataset, score_dataset
-from rig.specs import load_component
+from rig.core import EstimateError, load_component
+from rig.evaluate import estimate_dataset, score_dataset
+from rig.render import render_dataset
 
 ANGLES = [0.0, 45.0, 135.0, 225.0, 315.0]
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    from rig.specs import load_rig
+    from rig.core import load_rig
 
     out = tmp_path_factory.mktemp("est") / "set"
-    render_dataset(load_component("table1-2pin"), load_rig("default"), out, trials=2, commanded_deg=ANGLES,
-                   seed=3, spp=16, progress=False)
+    render_dataset(
+        load_component("table1-2pin"),
+        load_rig("default"),
+        out,
+        trials=2,
+        commanded_deg=ANGLES,
+        seed=3,
+        spp=16,
+        progress=False,
+    )
     return out
 
 
@@ -67,8 +76,8 @@ def test_features_from_the_rows_of_interest_equal_the_whole_frames(dataset):
     # rig.estimate normalises only the rows pipeline.features reads; nothing outside them matters
     from pipeline.edges import normalise
     from pipeline.features import extract_view
-    from rig.dataset import read_png
-    from rig.estimate import load_manifest, manifest_calibration, manifest_specs, part_model, view_features
+    from rig.data import read_png
+    from rig.evaluate import load_manifest, manifest_calibration, manifest_specs, part_model, view_features
 
     manifest = load_manifest(dataset)
     calibration = manifest_calibration(manifest)
@@ -76,8 +85,16 @@ def test_features_from_the_rows_of_interest_equal_the_whole_frames(dataset):
     image = manifest["image"]
     images = [read_png(dataset / name) for name in manifest["views"][0]["files"]]
     commanded = np.deg2rad(manifest["commanded_deg"])
-    whole = [extract_view(normalise(img, image["black_level_dn"], image["background_dn"]), calibration, model,
-                          commanded[k], tuple(image["window_px"][:2])) for k, img in enumerate(images)]
+    whole = [
+        extract_view(
+            normalise(img, image["black_level_dn"], image["background_dn"]),
+            calibration,
+            model,
+            commanded[k],
+            tuple(image["window_px"][:2]),
+        )
+        for k, img in enumerate(images)
+    ]
     for a, b in zip(whole, view_features(images, manifest, calibration, model)):
         assert np.array_equal(a.valid, b.valid)
         assert np.allclose(a.tips_uv, b.tips_uv, atol=1e-9, equal_nan=True)

@@ -1,4 +1,5 @@
 """rig estimate --method envelope and its score on a tiny rendered DP15 set whose first view is not at 0 deg."""
+
 import json
 
 import numpy as np
@@ -6,11 +7,10 @@ import pytest
 
 from pipeline.envelope import Correction
 from rig.cli import main
-from rig.dataset import render_dataset
-from rig.estimate import EstimateError
-from rig.estimate_envelope import correction_at_shaft_zero, estimate_envelope_dataset, row_pitch_mm
-from rig.occlusion import plan_angles
-from rig.specs import load_component, load_rig
+from rig.core import EstimateError, load_component, load_rig
+from rig.evaluate import correction_at_shaft_zero, estimate_envelope_dataset, row_pitch_mm
+from rig.render import render_dataset
+from rig.sim import plan_angles
 
 
 @pytest.fixture(scope="module")
@@ -62,12 +62,11 @@ def test_cli_envelope_estimate_and_score(dp15, angles, capsys):
     # centres: a pin given a ghost region is off by about its radius (0.3 mm); with commanded angles
     # the 0.5 deg belt error alone moves a centre by up to about r x 0.5 deg (~0.08 mm at 10 mm)
     assert np.abs(np.asarray(s["centre_error_mm"], float)).max() < (0.05 if angles == "fitted" else 0.15)
-    assert len(s["per_pin"]) == 15 and s["max_error_mm"] == pytest.approx(
-        max(max(p["bound_mm"]) for p in s["per_pin"]))
+    assert len(s["per_pin"]) == 15 and s["max_error_mm"] == pytest.approx(max(max(p["bound_mm"]) for p in s["per_pin"]))
 
 
 def test_a_failed_joint_fit_is_a_recorded_failure(dp15, monkeypatch):
-    import rig.estimate_envelope as module
+    import rig.evaluate._envelope as module
 
     monkeypatch.setattr(module, "fit_trial", lambda *a, **k: {"tips_mm": None, "error": "singular", "fit_ms": 1.0})
     est = estimate_envelope_dataset(dp15, "raster", "fitted")

@@ -1,14 +1,20 @@
 """``rig experiment paper-000`` end to end on a reduced plan, its determinism, and ``rig bench``."""
+
 import csv
 import json
 
 import pytest
 
 from rig.cli import main
-from rig.experiments.paper000 import BOUNDS, FIGURES, reduced_plan, run_plan
+from rig.experiments import BOUNDS, FIGURES, reduced_plan, run_plan
 
-PROMISED = ([f"{f.name}.{ext}" for f in FIGURES for ext in ("png", "csv", "json")]
-            + ["table2.csv", "table2.json", "table2.png", "summary.md", "experiment.json"])
+PROMISED = [f"{f.name}.{ext}" for f in FIGURES for ext in ("png", "csv", "json")] + [
+    "table2.csv",
+    "table2.json",
+    "table2.png",
+    "summary.md",
+    "experiment.json",
+]
 
 
 def _rows(path):
@@ -19,8 +25,21 @@ def _rows(path):
 @pytest.fixture(scope="module")
 def reduced_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper-000")
-    code = main(["experiment", "paper-000", "--out", str(out), "--reduced", "--trials", "12",
-                 "--timing-trials", "2", "--workers", "1"])
+    code = main(
+        [
+            "experiment",
+            "paper-000",
+            "--out",
+            str(out),
+            "--reduced",
+            "--trials",
+            "12",
+            "--timing-trials",
+            "2",
+            "--workers",
+            "1",
+        ]
+    )
     return code, out
 
 
@@ -83,9 +102,14 @@ def test_rerun_is_identical_whatever_the_worker_count():
     assert json.dumps(serial["cells"], sort_keys=True) == json.dumps(parallel["cells"], sort_keys=True)
 
 
-@pytest.mark.parametrize("argv", [["experiment", "paper-001", "--out", "x"],
-                                  ["experiment", "paper-000", "--out", "x", "--trials", "1"],
-                                  ["experiment", "paper-000", "--out", "x", "--workers", "0"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["experiment", "paper-001", "--out", "x"],
+        ["experiment", "paper-000", "--out", "x", "--trials", "1"],
+        ["experiment", "paper-000", "--out", "x", "--workers", "0"],
+    ],
+)
 def test_bad_experiment_arguments_exit_2(argv, tmp_path, capsys):
     argv = [a if a != "x" else str(tmp_path / "out") for a in argv]
     assert main(argv) == 2

@@ -8,6 +8,7 @@ taken as complete that is not (every listed file matches its checksum); every re
 what was complete untouched, and the final folder must equal an uninterrupted run's byte for byte
 (the estimates: except the timing fields, rig.estimate.TIMING_FIELDS).
 """
+
 import errno
 import json
 import os
@@ -22,15 +23,26 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.dataset import read_png, verify_dataset
-from rig.estimate import TIMING_FIELDS, without_timings
+from rig.data import read_png, verify_dataset
+from rig.evaluate import TIMING_FIELDS, without_timings
 
 pytest.importorskip("mitsuba")
 
 RIG = [str(Path(sys.executable).parent / "rig")]
 TRIALS = 6
-RENDER = ["render", "--component", "table1-2pin", "--trials", str(TRIALS), "--angles", "0,45,135,225,315", "--spp", "4",
-          "--seed", "5"]
+RENDER = [
+    "render",
+    "--component",
+    "table1-2pin",
+    "--trials",
+    str(TRIALS),
+    "--angles",
+    "0,45,135,225,315",
+    "--spp",
+    "4",
+    "--seed",
+    "5",
+]
 N_VIEWS = TRIALS * 5
 
 
@@ -47,8 +59,9 @@ def image_count(folder: Path) -> int:
     images = folder / "images"
     if not images.is_dir():
         return 0
-    return sum(1 for d in images.iterdir() for f in d.iterdir()
-               if f.name.endswith(".png") and not f.name.startswith("."))
+    return sum(
+        1 for d in images.iterdir() for f in d.iterdir() if f.name.endswith(".png") and not f.name.startswith(".")
+    )
 
 
 def kill_when(cmd, ready, delay_s: float, timeout_s: float = 120.0) -> int | None:
@@ -106,8 +119,10 @@ def kill_and_resume_render(out: Path, seed: int) -> int:
     cmd = [*RIG, *RENDER, "--out", str(out)]
     # each ready() reads ``started`` and ``done_before`` as set just before its own run starts
     wait = float(rng.uniform(0.2, 1.2))
-    points = [(lambda: time.monotonic() - started > wait, 0.0),
-              (lambda: (out / "truth.json").exists(), float(rng.uniform(0.0, 0.05)))]
+    points = [
+        (lambda: time.monotonic() - started > wait, 0.0),
+        (lambda: (out / "truth.json").exists(), float(rng.uniform(0.0, 0.05))),
+    ]
     for _ in range(2):
         step = int(rng.integers(2, 10))
         points.append((lambda step=step: image_count(out) >= done_before + step, float(rng.uniform(0.0, 0.03))))
@@ -190,8 +205,12 @@ def kill_and_resume_estimate(out: Path, method: str, extra: list[str], seed: int
     points = [(lambda: time.monotonic() - started > wait, 0.0)] if method != "envelope" else []
     for _ in range(2):
         step = int(rng.integers(1, 3))
-        points.append((lambda step=step: len(checkpoint_files(out, method)) >= len(saved) + step or result.exists(),
-                       float(rng.uniform(0.0, 0.004 if method != "envelope" else 0.1))))
+        points.append(
+            (
+                lambda step=step: len(checkpoint_files(out, method)) >= len(saved) + step or result.exists(),
+                float(rng.uniform(0.0, 0.004 if method != "envelope" else 0.1)),
+            )
+        )
     kills, checkpointed = 0, {}
     for ready, delay in points:
         saved = {p.name: json.loads(p.read_text()) for p in checkpoint_files(out, method)}  # each one whole
@@ -235,8 +254,8 @@ def test_a_checkpoint_of_other_settings_is_never_reused(tmp_path, reference):
     from dataclasses import asdict
 
     from pipeline.features import FeatureOptions
-    from rig.checkpoint import Checkpoint
-    from rig.estimate import estimate_dataset
+    from rig.data import Checkpoint
+    from rig.evaluate import estimate_dataset
 
     out = tmp_path / "set"
     shutil.copytree(reference, out)
@@ -245,8 +264,11 @@ def test_a_checkpoint_of_other_settings_is_never_reused(tmp_path, reference):
     bogus = {k: v for k, v in record.items() if k != "trial"} | {"tips_mm": [[99.0, 99.0, 99.0]] * 2}
 
     def checkpoint(**options):
-        return Checkpoint(out, "estimates-joint", {"method": "joint", "options": asdict(FeatureOptions(**options)),
-                                                   "outer_iterations": 10})
+        return Checkpoint(
+            out,
+            "estimates-joint",
+            {"method": "joint", "options": asdict(FeatureOptions(**options)), "outer_iterations": 10},
+        )
 
     other = checkpoint(band_rows=10)
     other.save(0, bogus)
@@ -333,7 +355,6 @@ def test_estimate_on_a_full_disk_stops_clearly_and_resumes(small_disk, reference
 
 def test_a_full_disk_injected_at_the_write_layer(tmp_path, reference, monkeypatch, capsys):
     """Where no tmpfs can be mounted: ENOSPC from the OS at the n-th atomic write of `rig render`."""
-    import rig.io
     calls = {"n": 0}
     real_fsync = os.fsync
 
@@ -343,7 +364,7 @@ def test_a_full_disk_injected_at_the_write_layer(tmp_path, reference, monkeypatc
             raise OSError(errno.ENOSPC, "No space left on device")
         return real_fsync(fd)
 
-    monkeypatch.setattr(rig.io.os, "fsync", fsync)
+    monkeypatch.setattr(os, "fsync", fsync)
     out = tmp_path / "set"
     args = RENDER + ["--out", str(out)]
     assert main(args) == 2
@@ -351,7 +372,7 @@ def test_a_full_disk_injected_at_the_write_layer(tmp_path, reference, monkeypatc
     one_line_disk_full(err)
     before = listed_files_are_complete(out)
     assert 0 < len(before) < N_VIEWS and not [p for p in out.rglob(".*") if p.is_file()]
-    monkeypatch.setattr(rig.io.os, "fsync", real_fsync)
+    monkeypatch.setattr(os, "fsync", real_fsync)
     assert main(args) == 0
     assert f"rendered {N_VIEWS - len(before)}, {len(before)} already complete" in capsys.readouterr().out
     assert files_of(out) == files_of(reference)
@@ -359,7 +380,7 @@ def test_a_full_disk_injected_at_the_write_layer(tmp_path, reference, monkeypatc
 
 def test_a_library_reporting_a_full_disk_in_its_own_exception_gives_the_same_error(tmp_path):
     # OpenEXR raises RuntimeError("... No space left on device.") rather than an OSError
-    from rig.io import DiskFullError, atomic_path
+    from rig.core import DiskFullError, atomic_path
 
     target = tmp_path / "view_00.exr"
     target.write_bytes(b"old")
@@ -373,7 +394,7 @@ def test_a_library_reporting_a_full_disk_in_its_own_exception_gives_the_same_err
 
 
 def test_a_second_writer_of_the_same_folder_is_refused(tmp_path, reference, capsys):
-    from rig.io import folder_lock
+    from rig.core import folder_lock
 
     out = tmp_path / "set"
     shutil.copytree(reference, out)

@@ -1,13 +1,23 @@
 """Pin-tip features on constructed silhouettes: assignment, hidden and merged pins, line L."""
+
 import numpy as np
 import pytest
 
 from pipeline.camera import Calibration, ray_directions, rotate_about_axis, to_camera
-from pipeline.features import FeatureOptions, PartModel, axis_lean, edges_on_line_L, extract_view, line_L, predicted_tips_uv
+from pipeline.features import (
+    FeatureOptions,
+    PartModel,
+    axis_lean,
+    edges_on_line_L,
+    extract_view,
+    line_L,
+    predicted_tips_uv,
+)
 
 CAL = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
-MODEL = PartModel(np.array([[6.0, 8.0], [-4.5, 8.0], [9.0, 4.0], [-10.0, 5.0]]), np.full(4, 0.6), -5.0,
-                  ("P1", "P2", "P3", "P4"))
+MODEL = PartModel(
+    np.array([[6.0, 8.0], [-4.5, 8.0], [9.0, 4.0], [-10.0, 5.0]]), np.full(4, 0.6), -5.0, ("P1", "P2", "P3", "P4")
+)
 ORIGIN = (300, 470)  # crop origin in the sensor
 SHAPE = (180, 700)
 SHIFT = np.array([3.3, 0.7])  # the grip's common image shift, px
@@ -125,10 +135,17 @@ def test_sparse_component_search_finds_the_same_tips(dv):
     np.testing.assert_allclose(sparse.tips_uv, centre + [0.0, dv], atol=0.005)
 
 
-@pytest.mark.parametrize("tilt_deg, rows_above_l, max_ratio", [
-    ((0.0, 0.0), 20, 0.55),  # L on a row boundary: one line averages 2 rows, the band 10 (ratio 0.45)
-    ((2.0, -3.0), 3, 0.6),  # one-sided band, 3 rows above L (ratio 0.45), so carrying along the axis's image (not the columns) matters
-])
+@pytest.mark.parametrize(
+    "tilt_deg, rows_above_l, max_ratio",
+    [
+        ((0.0, 0.0), 20, 0.55),  # L on a row boundary: one line averages 2 rows, the band 10 (ratio 0.45)
+        (
+            (2.0, -3.0),
+            3,
+            0.6,
+        ),  # one-sided band, 3 rows above L (ratio 0.45), so carrying along the axis's image (not the columns) matters
+    ],
+)
 def test_line_L_band_cuts_the_noise_of_a_slanted_edge_without_bias(tilt_deg, rows_above_l, max_ratio):
     """A pin side along the (tilted) axis's image crossing L: the band of rows carried along the
     axis's image to L has a fraction of the spread of the samples along L alone, and no bias."""
@@ -165,7 +182,7 @@ def test_a_speck_at_a_hidden_pins_place_is_not_taken_for_it():
     u, v = (np.round(centre[2]) - ORIGIN).astype(int)
     for dv in range(8):  # whatever rows the search samples
         speck = image.copy()
-        speck[v - 3 + dv:v + 1 + dv, u - 2:u + 2] = 0.0
+        speck[v - 3 + dv : v + 1 + dv, u - 2 : u + 2] = 0.0
         f = extract_view(speck, CAL, MODEL, ANGLE, ORIGIN)
         assert f.hidden.tolist() == [False, False, True, False]
         np.testing.assert_allclose(f.tips_uv[[0, 1, 3]], centre[[0, 1, 3]], atol=0.005)

@@ -1,4 +1,5 @@
 """Occlusion-free shooting intervals (paper 001, section 1), angle choice and the silhouette test."""
+
 import json
 
 import numpy as np
@@ -6,8 +7,8 @@ import pytest
 
 from pipeline import occlusion as occ
 from pipeline.silhouettes import silhouettes_touch
-from rig.occlusion import focal_length_px, free_intervals, plan_angles
-from rig.specs import load_component, load_rig
+from rig.core import load_component, load_rig
+from rig.sim import focal_length_px, free_intervals, plan_angles
 
 LZ = 121.0
 FX = 16.0 / 4.8e-3
@@ -65,9 +66,13 @@ def test_mirror_symmetric_layout_gives_mirror_symmetric_intervals(name):
 
 
 def test_four_fold_layout_repeats_every_90_deg():
-    layout = np.array([[5.0, 0.0], [0.0, 5.0], [-5.0, 0.0], [0.0, -5.0], [3.0, 3.0], [-3.0, 3.0], [-3.0, -3.0], [3.0, -3.0]])
+    layout = np.array(
+        [[5.0, 0.0], [0.0, 5.0], [-5.0, 0.0], [0.0, -5.0], [3.0, 3.0], [-3.0, 3.0], [-3.0, -3.0], [3.0, -3.0]]
+    )
     diam = np.full(8, 0.8)
-    free = np.degrees(occ.free_complement(occ.tangent_occluded_arcs(layout, diam, LZ, occ.GripBounds(0.5, 0.01), "box")))
+    free = np.degrees(
+        occ.free_complement(occ.tangent_occluded_arcs(layout, diam, LZ, occ.GripBounds(0.5, 0.01), "box"))
+    )
     shifted = free + 90.0
     shifted[:, 1] -= np.floor(shifted[:, 0] / 360) * 360
     shifted[:, 0] = np.mod(shifted[:, 0], 360)
@@ -83,7 +88,9 @@ def test_tangent_construction_and_exact_test_agree(name, grip):
     tangent = occ.free_complement(occ.tangent_occluded_arcs(part.layout_xz_mm, part.diameters_mm, LZ, bounds, grip))
     angles = np.linspace(0, 2 * np.pi, 10000, endpoint=False)
     away = occ.distance_to_boundary(angles, tangent) > 1e-7
-    gaps = occ.silhouette_gap_px(part.layout_xz_mm, part.diameters_mm, LZ, FX, angles[away], occ.grip_poses(bounds, grip))
+    gaps = occ.silhouette_gap_px(
+        part.layout_xz_mm, part.diameters_mm, LZ, FX, angles[away], occ.grip_poses(bounds, grip)
+    )
     exact_free = gaps.min(axis=1) > 0
     assert np.array_equal(occ.in_intervals(angles[away], tangent), exact_free)
     assert away.mean() > 0.99
@@ -142,8 +149,9 @@ def test_choose_angles_even_on_the_whole_circle_and_largest_k():
     six = np.degrees(occ.choose_angles(two, 6, np.radians(5)))
     assert six == pytest.approx([0, 5, 10, 180, 185, 190], abs=1e-6)
     # two angles in two far-apart intervals go to the ends that spread them most
-    assert np.degrees(occ.choose_angles(np.radians([[0.0, 10.0], [170.0, 175.0]]), 2, np.radians(5))) \
-        == pytest.approx([0.0, 175.0], abs=1e-6)
+    assert np.degrees(occ.choose_angles(np.radians([[0.0, 10.0], [170.0, 175.0]]), 2, np.radians(5))) == pytest.approx(
+        [0.0, 175.0], abs=1e-6
+    )
 
 
 def test_dp15_plan_stays_free_under_belt_error(default_rig):
@@ -154,8 +162,14 @@ def test_dp15_plan_stays_free_under_belt_error(default_rig):
     jitter = np.linspace(-belt, belt, 21)
     true = np.radians(angles[:, None] + jitter[None]).ravel()
     bounds = occ.GripBounds(default_rig.grip.offset_mm, np.radians(default_rig.grip.rotation_deg))
-    gaps = occ.silhouette_gap_px(part.layout_xz_mm, part.diameters_mm, default_rig.camera.distance_to_axis_mm,
-                                 focal_length_px(default_rig), true, occ.grip_poses(bounds, "box"))
+    gaps = occ.silhouette_gap_px(
+        part.layout_xz_mm,
+        part.diameters_mm,
+        default_rig.camera.distance_to_axis_mm,
+        focal_length_px(default_rig),
+        true,
+        occ.grip_poses(bounds, "box"),
+    )
     assert gaps.min() >= 1.0 - 1e-6  # the default 1 px margin holds at every true angle and grip corner
     with pytest.raises(ValueError, match=r"dp15 on default: no 40 .*largest feasible K is \d+"):
         plan_angles(part, default_rig, 40)
@@ -171,6 +185,7 @@ def test_tangent_and_exact_plans_match_at_zero_margin(default_rig):
 
 # --------------------------------------------------------------------------- silhouette detector
 
+
 def _bars(edges_px, width=80, height=30, rows_full=None):
     """Box-filtered image of vertical dark bars [(lo, hi), ...] in px (exact area coverage)."""
     cols = np.arange(width)
@@ -182,8 +197,9 @@ def _bars(edges_px, width=80, height=30, rows_full=None):
     return np.clip(img, 0, 1)
 
 
-@pytest.mark.parametrize("gap, touching", [(3.0, False), (0.3, False), (0.12, False), (0.0, True), (-0.4, True),
-                                           (-8.0, True)])
+@pytest.mark.parametrize(
+    "gap, touching", [(3.0, False), (0.3, False), (0.12, False), (0.0, True), (-0.4, True), (-8.0, True)]
+)
 def test_detector_on_constructed_silhouettes(gap, touching):
     img = _bars([(10.2, 26.7), (26.7 + gap, 43.2 + gap), (60.0, 70.5)])
     assert silhouettes_touch(img, 3) is touching
@@ -199,12 +215,15 @@ def test_detector_uses_rows_where_every_pin_is_full():
 
 # --------------------------------------------------------------------------- command line
 
+
 def test_cli_occlusion_json_and_plot(tmp_path, capsys):
     from rig.cli import main
 
     out, png = tmp_path / "occ.json", tmp_path / "occ.png"
-    assert main(["occlusion", "--component", "table1-3pin", "--rig", "default", "--json", str(out),
-                 "--plot", str(png)]) == 0
+    assert (
+        main(["occlusion", "--component", "table1-3pin", "--rig", "default", "--json", str(out), "--plot", str(png)])
+        == 0
+    )
     payload = json.loads(out.read_text())
     for key in ("free_intervals_deg", "chosen_angles_deg", "method", "elapsed_ms"):
         assert key in payload
@@ -215,17 +234,25 @@ def test_cli_occlusion_json_and_plot(tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["occlusion", "--component", "dp15", "--json", str(out), "--k", "0"]) == 2
     assert "--k must be at least 1" in capsys.readouterr().err
-    assert main(["occlusion", "--component", "dp15", "--json", str(out), "--method", "tangent",
-                 "--margin-px", "1"]) == 2
+    assert (
+        main(["occlusion", "--component", "dp15", "--json", str(out), "--method", "tangent", "--margin-px", "1"]) == 2
+    )
 
 
 def test_renders_agree_with_the_prediction(tmp_path):
     pytest.importorskip("mitsuba")
-    from rig.render_mitsuba import render_silhouettes
+    from rig.render import render_silhouettes
 
     part, rig = load_component("table1-3pin"), load_rig("default")
-    nominal = occ.exact_free_intervals(part.layout_xz_mm, part.diameters_mm, rig.camera.distance_to_axis_mm,
-                                       focal_length_px(rig), occ.GripBounds(0.0, 0.0), 0.0, "nominal")
+    nominal = occ.exact_free_intervals(
+        part.layout_xz_mm,
+        part.diameters_mm,
+        rig.camera.distance_to_axis_mm,
+        focal_length_px(rig),
+        occ.GripBounds(0.0, 0.0),
+        0.0,
+        "nominal",
+    )
     # an angle 0.6 deg inside and one 0.6 deg outside two predicted boundaries, and two far ones
     ends = np.degrees(nominal[:2, 0])
     angles = np.concatenate((ends - 0.6, ends + 0.6, [0.0, 60.0]))
@@ -250,7 +277,7 @@ def test_refine_angles_keeps_the_constraints_and_lowers_the_objective():
 
 
 def test_crb_selection_lowers_the_predicted_error(default_rig):
-    from rig.occlusion import free_intervals, plan_angles, predicted_error_mm
+    from rig.sim import free_intervals, plan_angles, predicted_error_mm
 
     component = load_component("table1-3pin")
     objective = predicted_error_mm(component, default_rig)

@@ -1,12 +1,19 @@
 """The four estimators: exact on noise-free data, clear errors on degenerate input."""
+
 import numpy as np
 import pytest
 
-from pipeline.pose import (AnglePrior, IterativeOptions, fit_iterative, fit_joint, fit_map, fit_noniterative,
-                           fit_shared_centre_circles)
-from rig.camera import rig_calibration
-from rig.simulate import Scenario, simulate_trial, trial_rng
-from rig.specs import load_component
+from pipeline.pose import (
+    AnglePrior,
+    IterativeOptions,
+    fit_iterative,
+    fit_joint,
+    fit_map,
+    fit_noniterative,
+    fit_shared_centre_circles,
+)
+from rig.core import load_component
+from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
 EXACT_MM = 1e-9
 
@@ -128,9 +135,8 @@ def test_too_few_observations_for_free_angles(default_rig):
 def test_first_view_at_a_nonzero_angle(quiet_rig):
     # planned angles need not start at 0: the first view's pose is the truth's frame
     from pipeline.camera import rotate_about_axis
-    from rig.camera import Camera
-    from rig.motion import tips_in_axis_frame
-    from rig.specs import ShootingSpec
+    from rig.core import ShootingSpec
+    from rig.sim import Camera, tips_in_axis_frame
 
     rig = quiet_rig.model_copy(update={"shooting": ShootingSpec(angles_deg=[30.0 + 45.0 * k for k in range(8)])})
     scenario = Scenario.from_specs(load_component("table1-4pin"), rig, angle_error_deg=0.0)

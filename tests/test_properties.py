@@ -7,6 +7,7 @@ specs, ValueError with a message for the pipeline) -- never another exception.
 Profiles: ``ci`` (default; derandomized, so a CI run is reproducible) and ``thorough``
 (HYPOTHESIS_PROFILE=thorough, 2000 examples per property, random).
 """
+
 import json
 import math
 import os
@@ -22,8 +23,10 @@ from pipeline import occlusion as O
 from pipeline import pose as P
 from pipeline.camera import Calibration, project, rotate_about_axis
 
-_COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                                     HealthCheck.function_scoped_fixture])
+_COMMON = dict(
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture],
+)
 settings.register_profile("ci", max_examples=60, derandomize=True, database=None, **_COMMON)
 settings.register_profile("thorough", max_examples=2000, database=None, **_COMMON)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
@@ -39,6 +42,7 @@ def _documented(exc: BaseException) -> None:
 
 
 # --------------------------------------------------------------------------- spec loader
+
 
 def toml_value(value) -> str:
     """A Python value (from a TOML document) written back as TOML (inline tables and arrays)."""
@@ -60,18 +64,49 @@ def toml_document(data: dict) -> str:
 
 
 text = st.text(st.characters(exclude_categories=("Cs",)), max_size=12)
-keys = st.one_of(st.sampled_from(["x_mm", "z_mm", "diameter_mm", "length_mm", "tip", "tip_size_mm", "name",
-                                  "pins", "body", "center_mm", "size_mm", "height_mm", "camera", "spp",
-                                  "focal_length_mm", "angles_deg", "bit_depth", "model", "pin_defaults"]), text)
-leaves = st.one_of(st.booleans(), st.integers(-10 ** 20, 10 ** 20), st.floats(), text,
-                   st.sampled_from([0, 1, -1, 0.0, 0.6, 8.0, 1e300, -0.0, "flat", "chamfered", "belt"]))
-values = st.recursive(leaves, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(keys, inner, max_size=4),
-                      max_leaves=12)
+keys = st.one_of(
+    st.sampled_from(
+        [
+            "x_mm",
+            "z_mm",
+            "diameter_mm",
+            "length_mm",
+            "tip",
+            "tip_size_mm",
+            "name",
+            "pins",
+            "body",
+            "center_mm",
+            "size_mm",
+            "height_mm",
+            "camera",
+            "spp",
+            "focal_length_mm",
+            "angles_deg",
+            "bit_depth",
+            "model",
+            "pin_defaults",
+        ]
+    ),
+    text,
+)
+leaves = st.one_of(
+    st.booleans(),
+    st.integers(-(10**20), 10**20),
+    st.floats(),
+    text,
+    st.sampled_from([0, 1, -1, 0.0, 0.6, 8.0, 1e300, -0.0, "flat", "chamfered", "belt"]),
+)
+values = st.recursive(
+    leaves, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(keys, inner, max_size=4), max_leaves=12
+)
 
-GOOD_COMPONENT = {"name": "probe", "pin_defaults": {"diameter_mm": 0.6, "length_mm": 8.0},
-                  "pins": [{"x_mm": 6.0, "z_mm": 8.0}, {"x_mm": -4.5, "z_mm": 8.0, "tip": "rounded",
-                                                         "tip_size_mm": 0.1}],
-                  "body": {"center_mm": [0.75, 8.0], "size_mm": [13.5, 3.0], "height_mm": 5.0}}
+GOOD_COMPONENT = {
+    "name": "probe",
+    "pin_defaults": {"diameter_mm": 0.6, "length_mm": 8.0},
+    "pins": [{"x_mm": 6.0, "z_mm": 8.0}, {"x_mm": -4.5, "z_mm": 8.0, "tip": "rounded", "tip_size_mm": 0.1}],
+    "body": {"center_mm": [0.75, 8.0], "size_mm": [13.5, 3.0], "height_mm": 5.0},
+}
 
 
 def _paths(obj, prefix=()):
@@ -114,7 +149,7 @@ def _rig_document() -> dict:
 
 
 def _load_or_spec_error(tmp_path, content, loader):
-    from rig.specs import SpecError
+    from rig.core import SpecError
 
     path = tmp_path / "spec.toml"
     path.write_bytes(content if isinstance(content, bytes) else content.encode())
@@ -131,7 +166,7 @@ def _load_or_spec_error(tmp_path, content, loader):
 @example(doc={**GOOD_COMPONENT, "pins": [{"x_mm": True, "z_mm": 8.0}]})  # true was read as 1.0
 @example(doc={"\n": []})  # a newline in a key's name split the message over two lines
 def test_component_loader_gives_a_spec_or_a_spec_error(tmp_path, default_rig, doc):
-    from rig.specs import SpecError, check_fits, load_component
+    from rig.core import SpecError, check_fits, load_component
 
     spec = _load_or_spec_error(tmp_path, toml_document(doc), load_component)
     if spec is not None:
@@ -144,7 +179,7 @@ def test_component_loader_gives_a_spec_or_a_spec_error(tmp_path, default_rig, do
 
 @given(doc=mutated(_rig_document()))
 def test_rig_loader_gives_a_spec_or_a_spec_error(tmp_path, doc):
-    from rig.specs import load_rig
+    from rig.core import load_rig
 
     spec = _load_or_spec_error(tmp_path, toml_document(doc), load_rig)
     if spec is not None:
@@ -153,15 +188,20 @@ def test_rig_loader_gives_a_spec_or_a_spec_error(tmp_path, doc):
 
 @given(raw=st.binary(max_size=300) | st.text(max_size=300))
 def test_spec_loader_on_arbitrary_bytes(tmp_path, raw):
-    from rig.specs import load_component
+    from rig.core import load_component
 
     _load_or_spec_error(tmp_path, raw, load_component)
 
 
 # --------------------------------------------------------------------------- edges
 
-edge_options = st.builds(E.EdgeOptions, operator=st.sampled_from(E.OPERATORS), half_window_px=st.integers(1, 6),
-                         level=st.floats(0.1, 0.9), min_contrast=st.floats(0.0, 1.0))
+edge_options = st.builds(
+    E.EdgeOptions,
+    operator=st.sampled_from(E.OPERATORS),
+    half_window_px=st.integers(1, 6),
+    level=st.floats(0.1, 0.9),
+    min_contrast=st.floats(0.0, 1.0),
+)
 
 
 def _check_profile_edges(found: E.ProfileEdges, n_profiles: int, length: int, options: E.EdgeOptions) -> None:
@@ -174,16 +214,26 @@ def _check_profile_edges(found: E.ProfileEdges, n_profiles: int, length: int, op
     assert np.all(found.contrast >= options.min_contrast)
 
 
-@given(profiles=st.integers(1, 4).flatmap(lambda p: st.integers(2, 48).flatmap(
-    lambda n: st.lists(st.lists(st.floats(-2.0, 3.0), min_size=n, max_size=n), min_size=p, max_size=p))),
-    options=edge_options)
+@given(
+    profiles=st.integers(1, 4).flatmap(
+        lambda p: st.integers(2, 48).flatmap(
+            lambda n: st.lists(st.lists(st.floats(-2.0, 3.0), min_size=n, max_size=n), min_size=p, max_size=p)
+        )
+    ),
+    options=edge_options,
+)
 def test_profile_edges_lie_inside_the_profile(profiles, options):
     prof = np.array(profiles)
     _check_profile_edges(E.profile_edges(prof, options), *prof.shape, options)
 
 
-@given(edge_px=st.floats(10.0, 30.0), falling=st.booleans(), dark=st.floats(0.0, 0.2), bright=st.floats(0.8, 1.2),
-       w=st.integers(1, 6))
+@given(
+    edge_px=st.floats(10.0, 30.0),
+    falling=st.booleans(),
+    dark=st.floats(0.0, 0.2),
+    bright=st.floats(0.8, 1.2),
+    w=st.integers(1, 6),
+)
 def test_area_operator_is_exact_on_a_box_filtered_step(edge_px, falling, dark, bright, w):
     # pixel i covers [i, i + 1): its value is the mean of the step over it
     i = np.arange(40.0)
@@ -194,9 +244,15 @@ def test_area_operator_is_exact_on_a_box_filtered_step(edge_px, falling, dark, b
     assert found.position_px[0] == pytest.approx(edge_px, abs=1e-9)
 
 
-@given(image=st.integers(2, 24).flatmap(lambda h: st.integers(2, 40).flatmap(lambda w: st.lists(
-    st.lists(st.floats(-1.0, 2.0), min_size=w, max_size=w), min_size=h, max_size=h))), data=st.data(),
-    options=edge_options)
+@given(
+    image=st.integers(2, 24).flatmap(
+        lambda h: st.integers(2, 40).flatmap(
+            lambda w: st.lists(st.lists(st.floats(-1.0, 2.0), min_size=w, max_size=w), min_size=h, max_size=h)
+        )
+    ),
+    data=st.data(),
+    options=edge_options,
+)
 def test_row_edges_are_points_on_the_rows(image, data, options):
     img = np.array(image)
     rows = np.array(data.draw(st.lists(st.integers(0, img.shape[0] - 1), min_size=1, max_size=5)))
@@ -207,17 +263,27 @@ def test_row_edges_are_points_on_the_rows(image, data, options):
     assert set(points[1] - 0.5) <= set(rows.astype(float))
 
 
-@given(image=st.integers(2, 40).flatmap(lambda h: st.integers(2, 40).flatmap(lambda w: st.lists(
-    st.lists(st.integers(0, 65535), min_size=w, max_size=w), min_size=h, max_size=h))),
-    black=st.floats(0.0, 500.0), background=st.none() | st.floats(0.0, 70000.0))
+@given(
+    image=st.integers(2, 40).flatmap(
+        lambda h: st.integers(2, 40).flatmap(
+            lambda w: st.lists(st.lists(st.integers(0, 65535), min_size=w, max_size=w), min_size=h, max_size=h)
+        )
+    ),
+    black=st.floats(0.0, 500.0),
+    background=st.none() | st.floats(0.0, 70000.0),
+)
 def test_normalise_is_finite(image, black, background):
     img = np.array(image, np.uint16)
     out = E.normalise(img, black, background)
     assert out.shape == img.shape and np.all(np.isfinite(out))
 
 
-@given(start=st.tuples(st.floats(0, 20), st.floats(0, 20)), end=st.tuples(st.floats(0, 20), st.floats(0, 20)),
-       step=st.floats(0.1, 3.0), same=st.booleans())
+@given(
+    start=st.tuples(st.floats(0, 20), st.floats(0, 20)),
+    end=st.tuples(st.floats(0, 20), st.floats(0, 20)),
+    step=st.floats(0.1, 3.0),
+    same=st.booleans(),
+)
 @example(start=(5.0, 5.0), end=(5.0, 5.0), step=1.0, same=True)  # a zero-length segment gave NaN points
 def test_sample_line_is_finite_or_refused(start, end, step, same):
     img = np.linspace(0.0, 1.0, 20 * 20).reshape(20, 20)
@@ -233,18 +299,24 @@ def test_sample_line_is_finite_or_refused(start, end, step, same):
 
 # --------------------------------------------------------------------------- pose
 
+
 @st.composite
 def pose_problem(draw):
     """Tips, views, observations (projections with noise, some corrupted), a valid mask."""
     n_pins, n_views = draw(st.integers(1, 4)), draw(st.integers(2, 7))  # K < 2: the wrong-shape test
-    tips = np.array(draw(st.lists(st.tuples(st.floats(-15, 15), st.floats(-10, 0), st.floats(-15, 15)),
-                                  min_size=n_pins, max_size=n_pins)))
+    tips = np.array(
+        draw(
+            st.lists(
+                st.tuples(st.floats(-15, 15), st.floats(-10, 0), st.floats(-15, 15)), min_size=n_pins, max_size=n_pins
+            )
+        )
+    )
     commanded = np.array(draw(st.lists(st.floats(0, 2 * np.pi), min_size=n_views, max_size=n_views)))
     error = np.array(draw(st.lists(st.floats(-0.02, 0.02), min_size=n_views, max_size=n_views)))
     truth_angles = commanded - commanded[0] + error
     obs = project(CAL, rotate_about_axis(tips[None], truth_angles[:, None]))
     noise = draw(st.floats(0, 3.0))
-    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     obs = obs + rng.normal(0, noise, obs.shape)
     valid = rng.random((n_views, n_pins)) > draw(st.floats(0, 0.3))
     corrupt = draw(st.sampled_from([None, "nan", "huge", "zero"]))
@@ -269,11 +341,20 @@ def _fit(method, obs, commanded, valid, prior_sigma):
     return P.fit_map(CAL, obs, commanded, prior, valid)
 
 
-@given(problem=pose_problem(), method=st.sampled_from(["noniterative", "iterative", "joint", "map"]),
-       prior_sigma=st.floats(1e-4, 0.1))
-@example(problem=(np.array([[[667.493865, 517.604215]], [[1e12, 1e12]], [[628.566413, 517.320868]]]),
-                  np.array([2.0, 1.0, 0.0]), np.ones((3, 1), bool)), method="joint",
-         prior_sigma=0.0625)  # an observation at 1e12 px: the joint fit returned NaN tips as a result
+@given(
+    problem=pose_problem(),
+    method=st.sampled_from(["noniterative", "iterative", "joint", "map"]),
+    prior_sigma=st.floats(1e-4, 0.1),
+)
+@example(
+    problem=(
+        np.array([[[667.493865, 517.604215]], [[1e12, 1e12]], [[628.566413, 517.320868]]]),
+        np.array([2.0, 1.0, 0.0]),
+        np.ones((3, 1), bool),
+    ),
+    method="joint",
+    prior_sigma=0.0625,
+)  # an observation at 1e12 px: the joint fit returned NaN tips as a result
 def test_pose_fits_return_finite_tips_or_refuse(problem, method, prior_sigma):
     obs, commanded, valid = problem
     try:
@@ -304,6 +385,7 @@ def test_pose_fits_refuse_arrays_of_the_wrong_shape(shape, method):
 
 # --------------------------------------------------------------------------- envelope
 
+
 @st.composite
 def envelope_problem(draw):
     n_views = draw(st.integers(1, 5))
@@ -316,8 +398,7 @@ def envelope_problem(draw):
         edges.append(V.LineEdges(np.array([u, v], float).reshape(2, n), np.array(pol, int)))
     angles = np.array(draw(st.lists(st.floats(0, 2 * np.pi), min_size=n_views, max_size=n_views)))
     n_pins = draw(st.integers(1, 4))
-    centres = np.array(draw(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=n_pins,
-                                     max_size=n_pins)))
+    centres = np.array(draw(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=n_pins, max_size=n_pins)))
     diameters = np.array(draw(st.lists(st.floats(0.3, 1.5), min_size=n_pins, max_size=n_pins)))
     return edges, angles, V.Layout(centres, diameters)
 
@@ -346,14 +427,27 @@ def _circle_edges(centres_xz, radii, angle_rad):
 def envelope_of_discs(draw):
     """Edges of real discs (a gripped layout) at K views: mostly pins the envelope can find."""
     n_pins, n_views = draw(st.integers(1, 4)), draw(st.integers(3, 6))
-    layout = np.array(draw(st.lists(st.tuples(st.floats(-6, 6), st.floats(-6, 6)), min_size=n_pins,
-                                    max_size=n_pins, unique_by=lambda p: (round(p[0]), round(p[1])))))
+    layout = np.array(
+        draw(
+            st.lists(
+                st.tuples(st.floats(-6, 6), st.floats(-6, 6)),
+                min_size=n_pins,
+                max_size=n_pins,
+                unique_by=lambda p: (round(p[0]), round(p[1])),
+            )
+        )
+    )
     diameters = np.array(draw(st.lists(st.floats(0.4, 1.0), min_size=n_pins, max_size=n_pins)))
     shift = np.array(draw(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))))
     start = draw(st.floats(0, 2 * np.pi))
-    angles = np.sort(np.mod(start + np.linspace(0, 2 * np.pi, n_views, endpoint=False)
-                            + np.array(draw(st.lists(st.floats(-0.2, 0.2), min_size=n_views, max_size=n_views))),
-                            2 * np.pi))
+    angles = np.sort(
+        np.mod(
+            start
+            + np.linspace(0, 2 * np.pi, n_views, endpoint=False)
+            + np.array(draw(st.lists(st.floats(-0.2, 0.2), min_size=n_views, max_size=n_views))),
+            2 * np.pi,
+        )
+    )
     angles = angles - angles[0]
     edges = [_circle_edges(layout + shift, diameters / 2, a) for a in angles]
     return edges, angles, V.Layout(layout, diameters)
@@ -364,16 +458,30 @@ def _check_correction(corr):
         assert all(math.isfinite(v) for v in (corr.offset_x_mm, corr.offset_z_mm, corr.rotation_rad))
 
 
-@given(problem=envelope_problem() | envelope_of_discs(), method=st.sampled_from(["exact", "raster"]),
-       grip=st.floats(0.1, 2.0))
+@given(
+    problem=envelope_problem() | envelope_of_discs(),
+    method=st.sampled_from(["exact", "raster"]),
+    grip=st.floats(0.1, 2.0),
+)
 # a view without edges (a blank image) raised IndexError in ViewWedges.wedge_of
-@example(problem=([V.LineEdges(np.zeros((2, 0)), np.zeros(0, int))], np.zeros(1),
-                  V.Layout(np.zeros((1, 2)), np.ones(1))), method="raster", grip=1.0)
+@example(
+    problem=([V.LineEdges(np.zeros((2, 0)), np.zeros(0, int))], np.zeros(1), V.Layout(np.zeros((1, 2)), np.ones(1))),
+    method="raster",
+    grip=1.0,
+)
 def test_envelope_reports_finite_centres_for_every_ok_pin(problem, method, grip):
     edges, angles, layout = problem
     try:
-        res = V.estimate_envelope(CAL0, edges, angles, layout, method=method, resolution_mm=0.02,
-                                  coarse_resolution_mm=0.05, grip_bound_mm=grip)
+        res = V.estimate_envelope(
+            CAL0,
+            edges,
+            angles,
+            layout,
+            method=method,
+            resolution_mm=0.02,
+            coarse_resolution_mm=0.05,
+            grip_bound_mm=grip,
+        )
     except ValueError as exc:
         _documented(exc)
         event("refused")
@@ -396,6 +504,7 @@ def test_envelope_reports_finite_centres_for_every_ok_pin(problem, method, grip)
 
 # --------------------------------------------------------------------------- occlusion
 
+
 @st.composite
 def occlusion_problem(draw):
     n = draw(st.integers(1, 5))
@@ -414,10 +523,12 @@ def _check_intervals(iv):
 
 
 @given(problem=occlusion_problem(), grip=st.sampled_from(["box", "paper", "nominal"]))
-@example(problem=(np.array([[0.0, 9.0], [0.0, 10.0]]), np.ones(2), 10.0, O.GripBounds(1.0, 0.0)),
-         grip="box")  # the camera among the pins gave NaN arcs
-@example(problem=(np.zeros((2, 2)), np.ones(2), 10.0, O.GripBounds(0.0, 0.0)),
-         grip="paper")  # np.mod rounded an arc's start up to 2 pi
+@example(
+    problem=(np.array([[0.0, 9.0], [0.0, 10.0]]), np.ones(2), 10.0, O.GripBounds(1.0, 0.0)), grip="box"
+)  # the camera among the pins gave NaN arcs
+@example(
+    problem=(np.zeros((2, 2)), np.ones(2), 10.0, O.GripBounds(0.0, 0.0)), grip="paper"
+)  # np.mod rounded an arc's start up to 2 pi
 def test_occluded_arcs_and_their_complement_are_consistent(problem, grip):
     layout, diameters, lz, bounds = problem
     try:
@@ -436,8 +547,10 @@ def test_occluded_arcs_and_their_complement_are_consistent(problem, grip):
         assert not np.any(O.in_intervals(mids, arcs) & (np.diff(free, axis=1)[:, 0] > 1e-9))
 
 
-@given(arcs=st.lists(st.tuples(st.floats(-10.0, 10.0), st.floats(0.0, 6.0)), max_size=6),
-       points=st.lists(st.floats(0.0, 2 * np.pi), min_size=1, max_size=20))
+@given(
+    arcs=st.lists(st.tuples(st.floats(-10.0, 10.0), st.floats(0.0, 6.0)), max_size=6),
+    points=st.lists(st.floats(0.0, 2 * np.pi), min_size=1, max_size=20),
+)
 @example(arcs=[(6.0, 3.0), (1.0, 1.0)], points=[2.5])  # an arc through 0 past the first start: 2.5 was "free"
 def test_free_complement_is_the_complement(arcs, points):
     a = np.array([[s, s + w] for s, w in arcs]).reshape(-1, 2)
@@ -451,8 +564,10 @@ def test_free_complement_is_the_complement(arcs, points):
 
 
 @given(problem=occlusion_problem(), margin=st.floats(0.0, 5.0))
-@example(problem=(np.array([[0.0, 1.0], [0.0, -18.0], [3.0, 5.0], [9.0, 4.0]]), np.ones(4), 10.0,
-                  O.GripBounds(0.0, 0.0)), margin=0.0)  # a pin behind the camera gave a "free" interval
+@example(
+    problem=(np.array([[0.0, 1.0], [0.0, -18.0], [3.0, 5.0], [9.0, 4.0]]), np.ones(4), 10.0, O.GripBounds(0.0, 0.0)),
+    margin=0.0,
+)  # a pin behind the camera gave a "free" interval
 def test_exact_free_intervals_keep_the_silhouettes_apart(problem, margin):
     layout, diameters, lz, bounds = problem
     fx = CAL.focal_length_px
@@ -468,11 +583,15 @@ def test_exact_free_intervals_keep_the_silhouettes_apart(problem, margin):
         assert np.all(gaps.min(axis=1) > margin)
 
 
-@given(intervals=st.lists(st.tuples(st.floats(0, 2 * np.pi - 1e-3), st.floats(1e-3, 3.0)), max_size=5),
-       k=st.integers(0, 10), separation_deg=st.floats(0.1, 90.0))
+@given(
+    intervals=st.lists(st.tuples(st.floats(0, 2 * np.pi - 1e-3), st.floats(1e-3, 3.0)), max_size=5),
+    k=st.integers(0, 10),
+    separation_deg=st.floats(0.1, 90.0),
+)
 @example(intervals=[], k=9, separation_deg=1.0)  # np.mod rounded an angle up to 2 pi itself
-@example(intervals=[(3.0, 3.0), (1.2870148770724754, 1.205096807950118)], k=6,
-         separation_deg=1.0)  # an angle a rounding error before its interval raised IndexError
+@example(
+    intervals=[(3.0, 3.0), (1.2870148770724754, 1.205096807950118)], k=6, separation_deg=1.0
+)  # an angle a rounding error before its interval raised IndexError
 def test_chosen_angles_lie_in_the_intervals_and_apart(intervals, k, separation_deg):
     arcs = np.array([[s, s + w] for s, w in intervals]).reshape(-1, 2)
     free = O.free_complement(arcs) if len(arcs) else np.array([[0.0, 2 * np.pi]])

@@ -1,4 +1,5 @@
 """rig regress: the committed set against its baseline, a worsened pipeline, improvements, foreign baselines."""
+
 import dataclasses
 import hashlib
 import json
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.regress import METHODS, make_baseline, metrics
+from rig.harness import METHODS, make_baseline, metrics
 
 DATA = Path(__file__).parent / "data" / "regress-4pin"
 BASELINE = DATA / "baseline.json"
@@ -17,8 +18,11 @@ BASELINE = DATA / "baseline.json"
 
 def snapshot(folder: Path) -> dict:
     """Every file under a folder and its SHA-256."""
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def without_timing(methods: dict) -> dict:
@@ -72,9 +76,9 @@ def test_rerun_gives_identical_statistics():
 
 def _bias_iterative(monkeypatch, bias_x_mm: float) -> None:
     """Worsen one estimator in-process: the iterative fit's tips shifted in x."""
-    import rig.estimate
+    import rig.evaluate._estimate as module
 
-    original = rig.estimate.run_estimator
+    original = module.run_estimator
 
     def biased(name, *args, **kwargs):
         fit = original(name, *args, **kwargs)
@@ -82,7 +86,7 @@ def _bias_iterative(monkeypatch, bias_x_mm: float) -> None:
             return fit
         return dataclasses.replace(fit, tips_mm=fit.tips_mm + np.array([bias_x_mm, 0.0, 0.0]))
 
-    monkeypatch.setattr(rig.estimate, "run_estimator", biased)
+    monkeypatch.setattr(module, "run_estimator", biased)
 
 
 def test_a_worsened_estimator_is_a_regression_named_by_method_and_metric(monkeypatch, tmp_path, capsys):
@@ -103,15 +107,15 @@ def test_a_worsened_estimator_is_a_regression_named_by_method_and_metric(monkeyp
 
 
 def test_a_worsened_envelope_is_a_regression_of_its_pitch(monkeypatch, tmp_path):
-    import rig.estimate_envelope
+    import rig.evaluate._envelope as module
 
-    original = rig.estimate_envelope.estimate_envelope
+    original = module.estimate_envelope
 
     def stretched(*args, **kwargs):  # the pin centres spread by 0.1 %: ~0.01 mm on the 10.5 mm pitch
         res = original(*args, **kwargs)
         return dataclasses.replace(res, centres_xz=res.centres_xz * 1.001)
 
-    monkeypatch.setattr(rig.estimate_envelope, "estimate_envelope", stretched)
+    monkeypatch.setattr(module, "estimate_envelope", stretched)
     out = tmp_path / "regress.json"
     assert main(["regress", str(DATA), "--baseline", str(BASELINE), "--json", str(out)]) == 1
     payload = json.loads(out.read_text())
@@ -144,8 +148,12 @@ def test_a_baseline_with_worse_figures_reports_better(tmp_path, capsys):
     payload = json.loads(out.read_text())
     verdicts = {(r["method"], r["metric"]): r["verdict"] for r in payload["rows"]}
     pin = s["per_pin"][0]["pin"]
-    for key in (("joint", "failures"), ("joint", "max_error_mm"), ("joint", f"{pin} bound_z_mm"),
-                ("envelope", "pitch_max_abs_mm")):
+    for key in (
+        ("joint", "failures"),
+        ("joint", "max_error_mm"),
+        ("joint", f"{pin} bound_z_mm"),
+        ("envelope", "pitch_max_abs_mm"),
+    ):
         assert verdicts.pop(key) == "better"
     assert set(verdicts.values()) == {"same"}
     printed = capsys.readouterr().out
@@ -155,8 +163,26 @@ def test_a_baseline_with_worse_figures_reports_better(tmp_path, capsys):
 
 def test_render_writes_a_baseline_and_one_of_another_set_is_refused(tmp_path, capsys):
     other, other_baseline = tmp_path / "other", tmp_path / "other.json"
-    assert main(["render", "--component", "table1-2pin", "--trials", "2", "--angles", "0,120,240", "--spp", "4",
-                 "--out", str(other), "--baseline", str(other_baseline)]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "--component",
+                "table1-2pin",
+                "--trials",
+                "2",
+                "--angles",
+                "0,120,240",
+                "--spp",
+                "4",
+                "--out",
+                str(other),
+                "--baseline",
+                str(other_baseline),
+            ]
+        )
+        == 0
+    )
     assert main(["regress", str(other), "--baseline", str(other_baseline)]) == 0  # its own set passes
     capsys.readouterr()
     assert main(["regress", str(DATA), "--baseline", str(other_baseline)]) == 2
@@ -188,25 +214,30 @@ def test_a_baseline_of_a_subset_or_other_images_is_refused_naming_the_mismatch(t
     forged["dataset"]["images_sha256"] = "0" * 64
     (tmp_path / "forged.json").write_text(json.dumps(forged))
     capsys.readouterr()
-    for path, named in ((subset_baseline, "trials 3 (baseline) vs 4 (here)"), (tmp_path / "forged.json",
-                                                                              "the images differ")):
+    for path, named in (
+        (subset_baseline, "trials 3 (baseline) vs 4 (here)"),
+        (tmp_path / "forged.json", "the images differ"),
+    ):
         assert main(["regress", str(DATA), "--baseline", str(path)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and named in err[0]
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--baseline", "{data}/manifest.json"], "not a rig regress baseline"),
-    (["--baseline", "{tmp}/missing.json"], "not found"),
-    (["--baseline", "{tmp}/notjson.json"], "not JSON"),
-    (["--baseline", "{tmp}/malformed.json"], "methods.joint"),
-    (["--baseline", "{baseline}", "--tolerance", "-0.1"], "--tolerance"),
-    (["--baseline", "{baseline}", "--tolerance", "five"], "--tolerance"),
-    (["--baseline", "{baseline}", "--tolerance-mm", "nan"], "--tolerance-mm"),
-    (["--baseline", "{baseline}", "--json", "{data}/truth.json"], "truth.json"),
-    (["--write-baseline", "{data}/images/trial_0000/view_00.png"], "images"),
-    ([], "--baseline"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--baseline", "{data}/manifest.json"], "not a rig regress baseline"),
+        (["--baseline", "{tmp}/missing.json"], "not found"),
+        (["--baseline", "{tmp}/notjson.json"], "not JSON"),
+        (["--baseline", "{tmp}/malformed.json"], "methods.joint"),
+        (["--baseline", "{baseline}", "--tolerance", "-0.1"], "--tolerance"),
+        (["--baseline", "{baseline}", "--tolerance", "five"], "--tolerance"),
+        (["--baseline", "{baseline}", "--tolerance-mm", "nan"], "--tolerance-mm"),
+        (["--baseline", "{baseline}", "--json", "{data}/truth.json"], "truth.json"),
+        (["--write-baseline", "{data}/images/trial_0000/view_00.png"], "images"),
+        ([], "--baseline"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2(argv, message, tmp_path, capsys):
     (tmp_path / "notjson.json").write_text("{not json")
     malformed = json.loads(BASELINE.read_text())
@@ -222,7 +253,25 @@ def test_bad_input_is_one_line_exit_2(argv, message, tmp_path, capsys):
 
 def test_render_refuses_a_baseline_path_over_the_dataset_before_rendering(tmp_path, capsys):
     out = tmp_path / "set"
-    assert main(["render", "--component", "table1-2pin", "--trials", "2", "--angles", "0,120,240", "--spp", "4",
-                 "--out", str(out), "--baseline", str(out / "truth.json")]) == 2
+    assert (
+        main(
+            [
+                "render",
+                "--component",
+                "table1-2pin",
+                "--trials",
+                "2",
+                "--angles",
+                "0,120,240",
+                "--spp",
+                "4",
+                "--out",
+                str(out),
+                "--baseline",
+                str(out / "truth.json"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "truth.json" in err[0] and not out.exists()

@@ -1,25 +1,39 @@
 """Meshes, scene, Mitsuba renders, sensor effects and the analytic image truth."""
+
 import math
 
 import numpy as np
 import pytest
 import trimesh
 
-from rig.camera import Camera
-from rig.mesh import PIN_SECTIONS, component_meshes, export_ply, pin_mesh
-from rig.motion import GripPose, points_at_views, tips_in_axis_frame
-from rig.scene import crop_window, describe_scene, part_to_axis
-from rig.sensor import background_dn, distort_points, to_digital, undistort_points
-from rig.specs import PinSpec, SensorSpec, load_component
-from rig.truth import tangent_points, view_truth
+from rig.core import PinSpec, SensorSpec, load_component
+from rig.sim import (
+    PIN_SECTIONS,
+    Camera,
+    GripPose,
+    background_dn,
+    component_meshes,
+    crop_window,
+    describe_scene,
+    distort_points,
+    export_ply,
+    part_to_axis,
+    pin_mesh,
+    points_at_views,
+    tangent_points,
+    tips_in_axis_frame,
+    to_digital,
+    undistort_points,
+    view_truth,
+)
 
 pytest.importorskip("mitsuba")
 
 
 @pytest.fixture(scope="module")
 def renderer_2pin():
-    from rig.render_mitsuba import MitsubaRenderer, RenderSettings
-    from rig.specs import load_rig
+    from rig.core import load_rig
+    from rig.render import MitsubaRenderer, RenderSettings
 
     rig = load_rig("default")
     component = load_component("table1-2pin")
@@ -65,12 +79,12 @@ def test_crop_render_equals_full_render_on_the_crop(renderer_2pin):
     full = renderer.render(None, seed=5)
     x0, y0, w, h = crop_window(component, rig)
     crop = renderer.render((x0, y0, w, h), seed=5)
-    assert np.array_equal(crop, full[y0:y0 + h, x0:x0 + w])
+    assert np.array_equal(crop, full[y0 : y0 + h, x0 : x0 + w])
     assert 0.0 < crop.mean() < 1.0  # the pins are in the crop
     # the pins and body rise above line L out of the crop; below it and beside it is backlight only
     assert full[:y0].min() == 0.0
-    assert full[y0 + h:].min() == 1.0
-    assert full[y0:y0 + h, :x0].min() == 1.0 and full[y0:y0 + h, x0 + w:].min() == 1.0
+    assert full[y0 + h :].min() == 1.0
+    assert full[y0 : y0 + h, :x0].min() == 1.0 and full[y0 : y0 + h, x0 + w :].min() == 1.0
     renderer.set_pose(part_to_axis(GripPose(0.0, 0.0, 0.0), 0.0))
 
 
@@ -84,7 +98,7 @@ def test_render_is_deterministic_per_seed(renderer_2pin):
 
 
 def test_silhouettes_put_the_pins_where_the_projection_does(default_rig):
-    from rig.render_mitsuba import render_silhouettes
+    from rig.render import render_silhouettes
 
     component = load_component("table1-2pin")
     images = render_silhouettes(component, default_rig, [0.0, 90.0], spp=4)
@@ -93,8 +107,9 @@ def test_silhouettes_put_the_pins_where_the_projection_does(default_rig):
     for angle, image in zip([0.0, 90.0], images):
         assert image.shape == (h, w) and image.dtype == np.float32
         assert image.max() == 1.0 and image.min() == 0.0
-        tips = points_at_views(tips_in_axis_frame(component, GripPose(0, 0, 0), -5.0),
-                               np.radians([angle]), np.zeros((1, 2)))[0]
+        tips = points_at_views(
+            tips_in_axis_frame(component, GripPose(0, 0, 0), -5.0), np.radians([angle]), np.zeros((1, 2))
+        )[0]
         for tip in tips:
             u, v = camera.project(tip + (0.0, 1.0, 0.0))  # on the pin's axis, 1 mm above the tip
             assert image[int(v) - y0, int(u) - x0] == 0.0
@@ -103,8 +118,8 @@ def test_silhouettes_put_the_pins_where_the_projection_does(default_rig):
 
 
 def test_rendered_edges_agree_with_the_analytic_projection(default_rig):
-    from rig.check_render import measure
-    from rig.render_mitsuba import RenderSettings
+    from rig.harness import measure
+    from rig.render import RenderSettings
 
     result = measure(default_rig, RenderSettings(spp=64), rows=8, angles_deg=(0.0, 61.0))
     assert result["edges"] >= 12
@@ -115,7 +130,7 @@ def test_rendered_edges_agree_with_the_analytic_projection(default_rig):
 def test_a_grey_offset_would_be_seen_by_the_edge_check():
     """The estimator the check relies on is exact on an ideal box-filtered edge, so a real
     silhouette shift cannot hide behind it."""
-    from rig.check_render import area_sum_edge
+    from rig.harness import area_sum_edge
 
     u = np.arange(100) + 0.5
     for edge in (40.25, 40.9, 41.0):

@@ -4,6 +4,7 @@ The pages are built from real runs (render + estimate + score + rig occlusion --
 a tiny analytic sweep file).  Chromium's DOM dump says whether every image decoded (the page's own
 check) and gives every ``data-key`` cell, which must equal the JSON it names at the precision shown.
 """
+
 import json
 import re
 import shutil
@@ -17,15 +18,23 @@ import pandas as pd
 import pytest
 
 from rig.cli import main
-from rig.report import failure_section
-from rig.report_html import image, page, section
+from rig.report import failure_section, image, page, section
 
 CHROMIUM = Path("/usr/bin/chromium")
-needs_chromium = pytest.mark.skipif(not CHROMIUM.is_file(),
-                                    reason="/usr/bin/chromium missing: install it with scripts/setup.sh")
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--virtual-time-budget=5000"]
+needs_chromium = pytest.mark.skipif(
+    not CHROMIUM.is_file(), reason="/usr/bin/chromium missing: install it with scripts/setup.sh"
+)
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--virtual-time-budget=5000",
+]
 
 SWEEPS = {
     # two axes, analytic: a plot against each; two views are too few for the iterative fit of
@@ -54,17 +63,21 @@ methods = ["joint", "envelope"]
 [grid]
 spp = [4]
 views = [6, 8]
-"""}
+""",
+}
 # per sweep: the plots against the swept axes, and the pitch histogram with the envelope
-SWEEP_IMAGES = {"analytic": ["max error vs angle_error_deg", "max error vs views"],
-                "rendered": ["max error vs views", "pitch error histogram 10.5 mm"]}
+SWEEP_IMAGES = {
+    "analytic": ["max error vs angle_error_deg", "max error vs views"],
+    "rendered": ["max error vs views", "pitch error histogram 10.5 mm"],
+}
 
 
 def chromium(*args: str) -> str:
     profile = tempfile.mkdtemp(prefix="rig-report-chromium-")
     try:
-        done = subprocess.run([str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}", *args],
-                              capture_output=True, text=True, timeout=90)
+        done = subprocess.run(
+            [str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}", *args], capture_output=True, text=True, timeout=90
+        )
     finally:
         shutil.rmtree(profile, ignore_errors=True)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -130,10 +143,11 @@ def assert_shown(text: str, value, key: str) -> None:
         assert text == "-", f"{key}: {text!r} for {value}"
         return
     decimals = len(text.split(".")[1]) if "." in text else 0
-    assert abs(float(text) - value) <= 0.5 * 10.0 ** -decimals * (1 + 1e-9), f"{key}: {text} vs {value}"
+    assert abs(float(text) - value) <= 0.5 * 10.0**-decimals * (1 + 1e-9), f"{key}: {text} vs {value}"
 
 
 # --------------------------------------------------------------------------- a scored dataset
+
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
@@ -142,8 +156,24 @@ def dataset(tmp_path_factory):
     for m in ("iterative", "joint", "envelope"):
         assert main(["estimate", str(out), "--method", m]) == 0
     assert main(["score", str(out)]) == 0
-    assert main(["occlusion", "--component", "table1-4pin", "--json", str(out / "occlusion" / "occlusion.json"),
-                 "--check", str(out / "occlusion" / "check"), "--step-deg", "30", "--spp", "4"]) == 0
+    assert (
+        main(
+            [
+                "occlusion",
+                "--component",
+                "table1-4pin",
+                "--json",
+                str(out / "occlusion" / "occlusion.json"),
+                "--check",
+                str(out / "occlusion" / "check"),
+                "--step-deg",
+                "30",
+                "--spp",
+                "4",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -190,8 +220,13 @@ def test_dataset_page_in_chromium_images_load_and_numbers_match(dataset, tmp_pat
     assert {"methods", "occlusion", "timings"} <= families
     for m in score["methods"]:
         assert {f"methods.{m}.max_error_mm", f"methods.{m}.failures"} <= set(dom.keys)
-    assert {"methods.envelope.pitch_error_mm.max", "timings.joint.fit_ms", "timings.envelope.envelope_ms",
-            "occlusion.check.agreement.agree", "methods.joint.per_pin.3.bound_mm.2"} <= set(dom.keys)
+    assert {
+        "methods.envelope.pitch_error_mm.max",
+        "timings.joint.fit_ms",
+        "timings.envelope.envelope_ms",
+        "occlusion.check.agreement.agree",
+        "methods.joint.per_pin.3.bound_mm.2",
+    } <= set(dom.keys)
     screenshot(page_path, tmp_path)
 
 
@@ -211,12 +246,16 @@ def test_report_refuses_what_it_cannot_use_in_one_line(dataset, tmp_path, capsys
     del older["selection"], older["check"]["spp"]  # as an older rig occlusion wrote it
     (tmp_path / "older.json").write_text(json.dumps(older))
     capsys.readouterr()
-    for args, words in ((["report", str(tmp_path / "none")], "not a folder"),
-                        (["report", str(dataset), "--occlusion", str(tmp_path / "older.json")],
-                         "(no selection, check.spp); rerun rig occlusion"),
-                        (["report", str(tmp_path)], "neither a sweep folder"),
-                        (["report", str(unscored)], "rig score"),
-                        (["report", str(dataset), "--occlusion", str(tmp_path / "no.json")], "--occlusion")):
+    for args, words in (
+        (["report", str(tmp_path / "none")], "not a folder"),
+        (
+            ["report", str(dataset), "--occlusion", str(tmp_path / "older.json")],
+            "(no selection, check.spp); rerun rig occlusion",
+        ),
+        (["report", str(tmp_path)], "neither a sweep folder"),
+        (["report", str(unscored)], "rig score"),
+        (["report", str(dataset), "--occlusion", str(tmp_path / "no.json")], "--occlusion"),
+    ):
         assert main(args) == 2
         err = capsys.readouterr().err
         assert words in err and err.count("\n") == 1 and "Traceback" not in err
@@ -224,6 +263,7 @@ def test_report_refuses_what_it_cannot_use_in_one_line(dataset, tmp_path, capsys
 
 
 # --------------------------------------------------------------------------- a sweep
+
 
 @pytest.fixture(scope="module", params=list(SWEEPS))
 def sweep(request, tmp_path_factory):
@@ -245,8 +285,12 @@ def _sweep_value(key: str, cells: list, trials, run: dict):
         method, field = rest.split(".")
         mine = [c for c in cells if c["method"] == method]
         errs = [c["max_error_mm"] for c in mine if c["max_error_mm"] is not None]
-        return {"trials": sum(c["trials"] for c in mine), "failures": sum(c["failures"] for c in mine),
-                "best_max_error_mm": min(errs), "worst_max_error_mm": max(errs)}[field]
+        return {
+            "trials": sum(c["trials"] for c in mine),
+            "failures": sum(c["failures"] for c in mine),
+            "best_max_error_mm": min(errs),
+            "worst_max_error_mm": max(errs),
+        }[field]
     if family == "timings":
         method, column = rest.split(".")
         return float(trials.loc[trials["method"] == method, column].median())
@@ -292,6 +336,7 @@ def test_sweep_page_plots_every_swept_axis(sweep):
 
 # --------------------------------------------------------------------------- pieces
 
+
 @needs_chromium
 def test_the_image_check_reports_a_broken_image(tmp_path):
     import cv2
@@ -304,11 +349,19 @@ def test_the_image_check_reports_a_broken_image(tmp_path):
 
 
 def test_failures_are_counted_by_reason_or_else_by_error():
-    html = failure_section({"joint": [{"trial": 0, "reason": "pins_merged", "message": "P2 merged in 7 of 8 views"},
-                                      {"trial": 3, "reason": "pins_merged", "message": "P1 merged in 8 of 8 views"},
-                                      {"trial": 5, "error": "singular matrix"}]},
-                           {"joint": [{"trial": 1, "view": 2, "reason": "no_pins_visible", "message": "blank"}]})
+    html = failure_section(
+        {
+            "joint": [
+                {"trial": 0, "reason": "pins_merged", "message": "P2 merged in 7 of 8 views"},
+                {"trial": 3, "reason": "pins_merged", "message": "P1 merged in 8 of 8 views"},
+                {"trial": 5, "error": "singular matrix"},
+            ]
+        },
+        {"joint": [{"trial": 1, "view": 2, "reason": "no_pins_visible", "message": "blank"}]},
+    )
     assert 'data-key="failures.joint.pins_merged">2<' in html and 'data-key="failures.joint.singular matrix">1<' in html
-    assert "trial\u00a00, trial\u00a03" in html and "P2 merged in 7 of 8 views" in html and "merges with another" in html
+    assert (
+        "trial\u00a00, trial\u00a03" in html and "P2 merged in 7 of 8 views" in html and "merges with another" in html
+    )
     assert 'data-key="degraded.joint.no_pins_visible">1<' in html and "trial\u00a01\u00a0view\u00a02" in html
     assert "No failed trials" in failure_section({"joint": []}) and "Left out" not in failure_section({"joint": []})

@@ -1,14 +1,15 @@
 """Motion models and the analytic simulator: bounds, statistics, determinism, the CLI's JSON."""
+
 import json
 
 import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.motion import angle_error_prior, draw_grip, draw_runout, shaft_angle_errors
-from rig.score import max_error_statistic
-from rig.simulate import Scenario, run_cell, simulate_trial, trial_rng
-from rig.specs import ShaftSpec, load_component
+from rig.core import ShaftSpec, load_component
+from rig.evaluate import max_error_statistic
+from rig.harness import run_cell
+from rig.sim import Scenario, angle_error_prior, draw_grip, draw_runout, shaft_angle_errors, simulate_trial, trial_rng
 
 CMD = np.deg2rad(np.arange(8) * 45.0)
 
@@ -98,11 +99,37 @@ def test_iterative_beats_noniterative_at_large_angle_error(default_rig):
 def test_simulate_json_is_reproducible(tmp_path, capsys):
     paths = [tmp_path / "a.json", tmp_path / "b.json"]
     for path in paths:
-        assert main(["simulate", "--component", "table1-2pin", "--trials", "40", "--estimator", "joint",
-                     "--angle-error-deg", "0.3", "--seed", "11", "--json", str(path)]) == 0
+        assert (
+            main(
+                [
+                    "simulate",
+                    "--component",
+                    "table1-2pin",
+                    "--trials",
+                    "40",
+                    "--estimator",
+                    "joint",
+                    "--angle-error-deg",
+                    "0.3",
+                    "--seed",
+                    "11",
+                    "--json",
+                    str(path),
+                ]
+            )
+            == 0
+        )
     a, b = (json.loads(p.read_text()) for p in paths)
-    for key in ("component", "estimator", "trials", "angle_error_deg", "max_error_mm", "max_error_y_mm",
-                "per_pin", "ms_per_solve"):
+    for key in (
+        "component",
+        "estimator",
+        "trials",
+        "angle_error_deg",
+        "max_error_mm",
+        "max_error_y_mm",
+        "per_pin",
+        "ms_per_solve",
+    ):
         assert key in a
     a.pop("ms_per_solve"), b.pop("ms_per_solve")
     assert a == b

@@ -1,4 +1,5 @@
 """Shipped specs load; every kind of bad spec stops the command with one line and exit 2."""
+
 import subprocess
 import sys
 from pathlib import Path
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.specs import SpecError, check_fits, load_component, load_rig
+from rig.core import SpecError, check_fits, load_component, load_rig
 
 PAPER_TABLE1 = [(6, 8), (-4.5, 8), (9, 4), (-10, 5), (6, -8), (-7.6, 8), (14.5, 12), (-13, -18)]
 
@@ -67,11 +68,20 @@ def _bad(tmp_path, text):
 
 BAD_COMPONENTS = {
     "missing field": (GOOD.replace("length_mm = 8.0\n", ""), r"pins\[0\]\.length_mm: required field is missing"),
-    "wrong unit": (GOOD.replace("diameter_mm = 0.6", "diameter_in = 0.024"), r"diameter_in: wrong unit: expected diameter_mm"),
+    "wrong unit": (
+        GOOD.replace("diameter_mm = 0.6", "diameter_in = 0.024"),
+        r"diameter_in: wrong unit: expected diameter_mm",
+    ),
     "unit in value": (GOOD.replace("diameter_mm = 0.6", 'diameter_mm = "0.6 mm"'), r"diameter_mm: expected a number"),
-    "negative diameter": (GOOD.replace("diameter_mm = 0.6", "diameter_mm = -0.6"), r"pins\[0\]\.diameter_mm: must be positive"),
+    "negative diameter": (
+        GOOD.replace("diameter_mm = 0.6", "diameter_mm = -0.6"),
+        r"pins\[0\]\.diameter_mm: must be positive",
+    ),
     "overlap": (GOOD.replace("x_mm = -4.5", "x_mm = 6.3"), r"pins\[1\]: pin P2 overlaps pin P1"),
-    "outside view": (GOOD.replace("x_mm = -4.5", "x_mm = -30.0"), r"pins\[1\]: pin P2 leaves the camera's field of view"),
+    "outside view": (
+        GOOD.replace("x_mm = -4.5", "x_mm = -30.0"),
+        r"pins\[1\]: pin P2 leaves the camera's field of view",
+    ),
     "bad toml": (GOOD.replace("[body]", "[body"), r"invalid TOML"),
 }
 
@@ -105,8 +115,9 @@ def test_unknown_name_lists_the_known_ones(capsys):
 
 def test_cli_exit_code_without_traceback(tmp_path):
     path = _bad(tmp_path, GOOD.replace("diameter_mm = 0.6", "diameter_mm = -0.6"))
-    proc = subprocess.run([sys.executable, "-m", "rig.cli", "simulate", "--component", str(path)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "rig.cli", "simulate", "--component", str(path)], capture_output=True, text=True
+    )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
 

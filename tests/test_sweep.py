@@ -1,5 +1,6 @@
 """rig sweep: the sweep file, Dask runs on a LocalCluster and on a real scheduler with two workers,
 resume after a SIGKILL, a worker killed mid-sweep, failed trials, rendered mode."""
+
 import io
 import json
 import os
@@ -14,17 +15,35 @@ import pandas as pd
 import pytest
 
 from rig.cli import main
-from rig.simulate import Scenario, run_cell
-from rig.sweep_spec import load_sweep
-from rig.sweep_tables import TIMING_COLUMNS
+from rig.harness import run_cell
+from rig.sim import Scenario
+from rig.sweep import TIMING_COLUMNS, load_sweep
 
 SWEEPS = Path(__file__).resolve().parent.parent / "scenes" / "sweeps"
 TINY = SWEEPS / "tiny.toml"
 TINY_RENDERED = SWEEPS / "tiny-rendered.toml"
 BIN = Path(sys.executable).parent
-CONTRACT_COLUMNS = ["cell", "cell_key", "angle_error_deg", "pins", "method", "mode", "trial", "status", "error",
-                    "max_abs_error_xz_mm", "max_abs_error_y_mm", "errors_mm", "pitch_errors_mm", "render_s",
-                    "features_ms", "fit_ms", "envelope_ms", "task_s", "worker"]
+CONTRACT_COLUMNS = [
+    "cell",
+    "cell_key",
+    "angle_error_deg",
+    "pins",
+    "method",
+    "mode",
+    "trial",
+    "status",
+    "error",
+    "max_abs_error_xz_mm",
+    "max_abs_error_y_mm",
+    "errors_mm",
+    "pitch_errors_mm",
+    "render_s",
+    "features_ms",
+    "fit_ms",
+    "envelope_ms",
+    "task_s",
+    "worker",
+]
 
 
 def _table(out: Path) -> pd.DataFrame:
@@ -38,8 +57,10 @@ def _assert_same_numbers(a: pd.DataFrame, b: pd.DataFrame) -> None:
 
 def _cells(out: Path) -> list[dict]:
     """cells.json without its timing fields."""
-    return [{k: v for k, v in c.items() if not k.startswith("median_")}
-            for c in json.loads((out / "cells.json").read_text())]
+    return [
+        {k: v for k, v in c.items() if not k.startswith("median_")}
+        for c in json.loads((out / "cells.json").read_text())
+    ]
 
 
 def _results_files(out: Path) -> list[Path]:
@@ -84,21 +105,55 @@ def scheduler(tmp_path_factory):
     sched_file = tmp / "scheduler.json"
     procs = []
     try:
-        procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--scheduler-file", str(sched_file),
-                                       "--port", "0", "--no-dashboard", "--host", "127.0.0.1"],
-                                      start_new_session=True, env=_env(), cwd=tmp,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    str(BIN / "dask"),
+                    "scheduler",
+                    "--scheduler-file",
+                    str(sched_file),
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                start_new_session=True,
+                env=_env(),
+                cwd=tmp,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         end = time.monotonic() + 60
         while not sched_file.is_file():
             assert time.monotonic() < end and procs[0].poll() is None, "the Dask scheduler did not start"
             time.sleep(0.1)
         address = json.loads(sched_file.read_text())["address"]
         for i in range(2):
-            procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
-                                           "--no-dashboard", "--local-directory", str(tmp / f"w{i}"),
-                                           "--name", f"w{i}"],
-                                          start_new_session=True, env=_env(), cwd=tmp,
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        str(BIN / "dask"),
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                        "--local-directory",
+                        str(tmp / f"w{i}"),
+                        "--name",
+                        f"w{i}",
+                    ],
+                    start_new_session=True,
+                    env=_env(),
+                    cwd=tmp,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
         from distributed import Client
 
         with Client(address, timeout="30s") as client:
@@ -156,7 +211,7 @@ def test_grid_growth_keeps_a_cells_draws(tmp_path):
 
 def test_occlusion_free_angles_are_planned_per_cell(tmp_path):
     """angles = "auto" gives each cell rig render --angles auto's plan for its own K views."""
-    from rig.occlusion import plan_angles
+    from rig.sim import plan_angles
 
     path = tmp_path / "auto.toml"
     path.write_text('component = "dp15"\ntrials = 4\nangles = "auto"\n[grid]\nviews = [6, 8]\n')
@@ -181,9 +236,14 @@ def test_scheduler_with_two_workers_gives_the_local_numbers(reference, scheduler
 
 def test_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, scheduler, tmp_path):
     out = tmp_path / "killed-worker"
-    proc = subprocess.Popen([str(BIN / "rig"), "sweep", str(TINY), "--out", str(out), "--scheduler",
-                             scheduler["address"], "--quiet"], start_new_session=True, env=_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [str(BIN / "rig"), "sweep", str(TINY), "--out", str(out), "--scheduler", scheduler["address"], "--quiet"],
+        start_new_session=True,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         _wait_for_files(out, 15, proc)
         victim = scheduler["workers"][1]
@@ -206,8 +266,13 @@ def test_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, schedul
 
 def test_sigkilled_sweep_resumes_with_only_the_missing_trials(reference, tmp_path):
     out = tmp_path / "killed"
-    proc = subprocess.Popen([str(BIN / "rig"), "sweep", str(TINY), "--out", str(out), "--workers", "2", "--quiet"],
-                            start_new_session=True, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [str(BIN / "rig"), "sweep", str(TINY), "--out", str(out), "--workers", "2", "--quiet"],
+        start_new_session=True,
+        env=_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         _wait_for_files(out, 15, proc)
         os.killpg(proc.pid, signal.SIGKILL)  # the client and its LocalCluster's workers
@@ -232,10 +297,10 @@ def test_sigkilled_sweep_resumes_with_only_the_missing_trials(reference, tmp_pat
 def test_failed_trial_is_recorded_and_the_sweep_goes_on(reference, tmp_path, monkeypatch):
     from distributed import Client
 
-    import rig.simulate
+    import rig.sweep._task as task
     from rig.sweep import run_sweep
 
-    real = rig.simulate.simulate_trial
+    real = task.simulate_trial
     bad = {}
 
     def flaky(scenario, rng):
@@ -246,7 +311,7 @@ def test_failed_trial_is_recorded_and_the_sweep_goes_on(reference, tmp_path, mon
             raise RuntimeError("injected failure")
         return trial
 
-    monkeypatch.setattr(rig.simulate, "simulate_trial", flaky)
+    monkeypatch.setattr(task, "simulate_trial", flaky)
     sweep = load_sweep(TINY)
     with Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=":0") as client:
         run = run_sweep(sweep, tmp_path / "failing", client=client, progress=False)
@@ -263,7 +328,7 @@ def test_failed_trial_is_recorded_and_the_sweep_goes_on(reference, tmp_path, mon
     entry = next(c for c in run["cells"] if c["cell"] == cell and c["method"] == "joint")
     assert entry["failures"] == 1 and entry["ok"] == sweep.spec.trials - 1
     assert entry["failure_reasons"] == {"RuntimeError: injected failure": 1}
-    from rig.score import max_error_statistic
+    from rig.evaluate import max_error_statistic
 
     errors = np.array([json.loads(s) for s in ok[(ok["cell"] == cell) & (ok["method"] == "joint")]["errors_mm"]])
     assert entry["max_error_mm"] == max_error_statistic(errors)["max_error_mm"]
@@ -272,9 +337,8 @@ def test_failed_trial_is_recorded_and_the_sweep_goes_on(reference, tmp_path, mon
 def test_rendered_sweep_matches_rig_render_and_resumes(tmp_path):
     from distributed import Client
 
-    from rig.dataset import render_dataset
-    from rig.estimate import estimate_dataset
-    from rig.estimate_envelope import estimate_envelope_dataset
+    from rig.evaluate import estimate_dataset, estimate_envelope_dataset
+    from rig.render import render_dataset
     from rig.sweep import run_sweep
 
     sweep = load_sweep(TINY_RENDERED)
@@ -287,8 +351,15 @@ def test_rendered_sweep_matches_rig_render_and_resumes(tmp_path):
         assert (table["render_s"] > 0).all() and table["pitch_errors_mm"].ne("").sum() == 2
         # the same trials through rig render and rig estimate: the same images and the same errors
         ds = tmp_path / "dataset"
-        render_dataset(cell.component, cell.rig, ds, trials=sweep.spec.trials, commanded_deg=cell.commanded_deg,
-                       seed=cell.seed, progress=False)
+        render_dataset(
+            cell.component,
+            cell.rig,
+            ds,
+            trials=sweep.spec.trials,
+            commanded_deg=cell.commanded_deg,
+            seed=cell.seed,
+            progress=False,
+        )
         for t in range(sweep.spec.trials):
             for k in range(len(cell.commanded_deg)):
                 name = f"trial_{t:04d}/view_{k:02d}.png"
@@ -315,19 +386,21 @@ BAD_SWEEPS = [
     ("trials = 4\n[grid]\nbit_depth = [10]\n", "grid.bit_depth[0]"),
     ("trials = 4\n[grid]\nangle_error_deg = [-1]\n", "grid.angle_error_deg[0]: must be >= 0"),
     ("trials = 4\n[grid]\nspp = [4]\n", "grid.spp: applies to rendered mode only"),
-    ("trials = 4\nmode = \"rendered\"\n[[cells]]\nnoise_um = 1.0\n", "cells[0].noise_um: applies to analytic mode"),
-    ("trials = 4\nmode = \"rendered\"\n[[cells]]\nspp = 5\n", "cells[0].spp: the stratified sampler needs a square"),
+    ('trials = 4\nmode = "rendered"\n[[cells]]\nnoise_um = 1.0\n', "cells[0].noise_um: applies to analytic mode"),
+    ('trials = 4\nmode = "rendered"\n[[cells]]\nspp = 5\n', "cells[0].spp: the stratified sampler needs a square"),
     ("trials = 4\n[grid]\npins = [99]\n", "grid.pins: no component named 'table1-99pin'"),
-    ("trials = 4\n[grid]\ncomponent = [\"nope\"]\n", "grid.component: no component named 'nope'"),
-    ("trials = 4\nmethods = [\"envelope\"]\n[grid]\nviews = [4]\n", "methods: 'envelope' is not a method of analytic"),
+    ('trials = 4\n[grid]\ncomponent = ["nope"]\n', "grid.component: no component named 'nope'"),
+    ('trials = 4\nmethods = ["envelope"]\n[grid]\nviews = [4]\n', "methods: 'envelope' is not a method of analytic"),
     ("trials = 4\n[grid]\nviews = [1]\n", "grid.views[0]: must be >= 2"),
     ("trials = 4\n", "grid: give either [grid] or [[cells]]"),
     ("trials = 0\n[grid]\nviews = [4]\n", "trials: must be positive"),
     ("trials = 4\n[grid]\nviews = 4\n", "grid.views"),
     ("trials = 4\n[[cells]]\nviews = 4\n[[cells]]\nviews = 4\n", "cells[1]: cell views=4 is listed twice"),
-    ("trials = 4\nangles = \"auto\"\n[grid]\nviews = [80]\n",
-     "grid (cell views=80).angles: auto: table1-4pin on default: no 80 occlusion-free shooting angles"),
-    ("trials = 4\nangles = \"every\"\n[grid]\nviews = [4]\n", "angles: "),
+    (
+        'trials = 4\nangles = "auto"\n[grid]\nviews = [80]\n',
+        "grid (cell views=80).angles: auto: table1-4pin on default: no 80 occlusion-free shooting angles",
+    ),
+    ('trials = 4\nangles = "every"\n[grid]\nviews = [4]\n', "angles: "),
 ]
 
 
@@ -353,7 +426,7 @@ def test_a_different_sweep_into_the_same_folder_is_refused(reference, tmp_path, 
 
 
 def test_a_folder_being_written_is_refused(reference, capsys):
-    from rig.io import folder_lock
+    from rig.core import folder_lock
 
     with folder_lock(reference, "another rig sweep"):
         assert main(["sweep", str(TINY), "--out", str(reference)]) == 2
@@ -369,7 +442,7 @@ def test_progress_lines_without_a_terminal():
     meter = Progress(sweep, {(0, t) for t in range(n - 1)}, stream=stream)
     meter.update(0)
     for cell in (1, 2, 3):
-        for t in range(n):
+        for _ in range(n):
             meter.update(cell)
     lines = stream.getvalue().splitlines()
     assert lines[0].startswith(f"cells 1/4  trials {n}/{4 * n}  ") and "trials/s" in lines[0] and "ETA" in lines[0]

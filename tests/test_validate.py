@@ -1,20 +1,34 @@
 """rig validate with the envelope: the whole chain on a tiny rendered DP15 set at the occlusion-free angles."""
+
 import json
 
 import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.occlusion import plan_angles
-from rig.specs import load_component, load_rig
-from rig.validate import format_tables
+from rig.core import load_component, load_rig
+from rig.harness import format_tables
+from rig.sim import plan_angles
 
 
 @pytest.fixture(scope="module")
 def validated(tmp_path_factory):
     folder = tmp_path_factory.mktemp("validate")
-    args = ["validate", "--component", "dp15", "--trials", "2", "--spp", "4", "--angles", "auto",
-            "--out", str(folder / "set"), "--json", str(folder / "v.json")]
+    args = [
+        "validate",
+        "--component",
+        "dp15",
+        "--trials",
+        "2",
+        "--spp",
+        "4",
+        "--angles",
+        "auto",
+        "--out",
+        str(folder / "set"),
+        "--json",
+        str(folder / "v.json"),
+    ]
     assert main(args) == 0
     return folder
 
@@ -57,11 +71,16 @@ def test_validate_prints_tables_2_and_3(validated):
 
 
 def test_table_2_without_a_row_says_so():
-    methods = {"envelope": {"pitch_mm": None, "settings": {"envelope": "exact", "angles": "fitted"},
-                            "pitch_error_mm": {"n": 0}, "abs_pitch_error_mm": {"n": 0},
-                            "correction_error": {k: {"n": 0} for k in ("x_mm", "z_mm", "theta_deg")},
-                            "stage_ms": {"edges_ms_per_image": 1.0, "fit_ms": 2.0, "envelope_ms": 3.0,
-                                         "total_ms": 13.0}}}
+    methods = {
+        "envelope": {
+            "pitch_mm": None,
+            "settings": {"envelope": "exact", "angles": "fitted"},
+            "pitch_error_mm": {"n": 0},
+            "abs_pitch_error_mm": {"n": 0},
+            "correction_error": {k: {"n": 0} for k in ("x_mm", "z_mm", "theta_deg")},
+            "stage_ms": {"edges_ms_per_image": 1.0, "fit_ms": 2.0, "envelope_ms": 3.0, "total_ms": 13.0},
+        }
+    }
     text = format_tables(methods)
     assert "not defined" in text and "mean" not in text.split("Table 3")[0]
 

@@ -1,0 +1,76 @@
+"""``rig envelope-study``: the envelope method on a component in analytic mode (paper 001, Table 2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rig.core import load_component, load_rig, write_json_atomic
+from rig.harness import run_study
+
+from ._common import add_spec_arguments
+
+PAPER_TABLE2_MM = {"mean": 0.0091, "std": 0.0053, "max": 0.0152, "min": 0.0015}
+
+
+def cmd_envelope_study(args) -> int:
+    component, rig = load_component(args.component), load_rig(args.rig)
+    rows = []
+    for error in args.angle_error_deg:
+        for angles in args.angles:
+            for method in args.envelope:
+                rows.append(
+                    run_study(
+                        component,
+                        rig,
+                        trials=args.trials,
+                        seed=args.seed,
+                        angle_error_deg=error,
+                        angles=angles,
+                        method=method,
+                        resolution_mm=args.resolution_mm,
+                    )
+                )
+    print(
+        f"{'belt deg':>8} {'angles':>9} {'envelope':>8} | {'|e| mean':>8} {'std':>7} {'max':>7} {'min':>7} "
+        f"| {'e mean':>8} | {'dx':>7} {'dz':>7} {'dth deg':>7} (rigid, max |err|) | {'ms':>6}"
+    )
+    print(
+        f"{'paper':>8} {'':>9} {'':>8} | "
+        + " ".join(f"{PAPER_TABLE2_MM[k]:>{8 if k == 'mean' else 7}.4f}" for k in ("mean", "std", "max", "min"))
+    )
+    for r in rows:
+        a, e, c = r["abs_pitch_error_mm"], r["pitch_error_mm"], r["correction_error"]["rigid"]
+        print(
+            f"{r['angle_error_deg']:>8g} {r['angles']:>9} {r['method']:>8} | {a['mean']:>8.4f} {a['std']:>7.4f} "
+            f"{a['max']:>7.4f} {a['min']:>7.4f} | {e['mean']:>8.4f} | {c['x_mm']['max']:>7.4f} "
+            f"{c['z_mm']['max']:>7.4f} {c['theta_deg']['max']:>7.4f}                    | {r['time_ms']['mean']:>6.1f}"
+        )
+    if args.json is not None:
+        write_json_atomic(args.json, {"paper_table2_mm": PAPER_TABLE2_MM, "runs": rows})
+    return 0
+
+
+def add_commands(sub) -> None:
+    """Register ``rig envelope-study`` on the CLI's subparsers."""
+    p = sub.add_parser(
+        "envelope-study",
+        help="the envelope method in analytic mode, paper 001's Table 2",
+        description="Exact line-L edges from the true geometry plus the rig's edge noise, the envelope "
+        "(exact and/or raster) with commanded or true view angles at the occlusion-free "
+        "shooting angles; pitch error e = k - 2.77 mm and correction errors against truth.",
+    )
+    add_spec_arguments(p, "dp15")
+    p.add_argument("--trials", type=int, default=30, help="trials per cell (default 30, as the paper)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--angle-error-deg",
+        type=float,
+        nargs="+",
+        default=[0.05, 0.5],
+        help="belt angle error amplitudes, deg (default 0.05 0.5)",
+    )
+    p.add_argument("--angles", nargs="+", choices=("commanded", "true"), default=["commanded", "true"])
+    p.add_argument("--envelope", nargs="+", choices=("exact", "raster"), default=["exact", "raster"])
+    p.add_argument("--resolution-mm", type=float, default=0.002, help="raster cell size, mm (default 0.002)")
+    p.add_argument("--json", type=Path, default=None, help="write the runs as JSON here")
+    p.set_defaults(func=cmd_envelope_study)

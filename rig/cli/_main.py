@@ -1,0 +1,184 @@
+"""The ``rig`` command line.  Each subcommand is a thin layer over the library."""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from rig import __version__
+from rig.core import (
+    SCENES_DIR,
+    DiskFullError,
+    FolderBusyError,
+    SpecError,
+    UsageError,
+    software_versions,
+    write_json_atomic,
+)
+from rig.evaluate import ESTIMATORS
+from rig.harness import simulate_payload
+from rig.render import ensure_libllvm, mitsuba_variants
+
+from . import _envelope as cli_envelope
+from . import _estimate as cli_estimate
+from . import _experiment as cli_experiment
+from . import _occlusion as cli_occlusion
+from . import _regress as cli_regress
+from . import _render as cli_render
+from . import _report as cli_report
+from . import _sweep as cli_sweep
+from ._common import EXIT_USAGE, add_spec_arguments
+
+
+def format_simulation(payload: dict) -> str:
+    est = payload["estimator"] + (f" (M={payload['outer_iterations']})" if payload["outer_iterations"] else "")
+    lines = [
+        f"{payload['component']} on {payload['rig']}: {est}, {payload['trials']} trials, "
+        f"{payload['views']} views, angle error {payload['angle_error_deg']:g} deg "
+        f"({payload['angle_error_model']}), seed {payload['seed']}",
+        f"  {'pin':<5}{'mean x':>9}{'std x':>9}{'mean z':>9}{'std z':>9}{'|m|+3s x':>10}{'|m|+3s z':>10}  (um)",
+    ]
+    for pin in payload["per_pin"]:
+        m, s, b = (np.asarray(pin[k]) * 1e3 for k in ("mean_mm", "std_mm", "bound_mm"))
+        lines.append(f"  {pin['pin']:<5}{m[0]:9.2f}{s[0]:9.2f}{m[2]:9.2f}{s[2]:9.2f}{b[0]:10.2f}{b[2]:10.2f}")
+    lines.append(
+        f"  max_error_mm {payload['max_error_mm']:.4f}   max_error_y_mm {payload['max_error_y_mm']:.4f}   "
+        f"ms_per_solve {payload['ms_per_solve']:.3f}   converged {payload['converged_fraction']:.0%}"
+    )
+    return "\n".join(lines)
+
+
+def cmd_simulate(args) -> int:
+    if args.outer_iterations is not None and args.estimator != "iterative":
+        raise UsageError(f"--outer-iterations applies only to --estimator iterative, not {args.estimator}")
+    payload = simulate_payload(
+        args.component,
+        args.rig,
+        args.estimator,
+        args.trials,
+        args.seed,
+        angle_error_deg=args.angle_error_deg,
+        outer_iterations=10 if args.outer_iterations is None else args.outer_iterations,
+        views=args.views,
+        noise_um=args.noise_um,
+        resolution_px=args.resolution_px,
+    )
+    print(format_simulation(payload))
+    if args.json:
+        print(f"wrote {write_json_atomic(args.json, payload)}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    rows = []
+    print(
+        f"analytic mode, rig {args.rig}, angle error {args.angle_error_deg:g} deg, {args.trials} trials per cell, "
+        f"seed {args.seed}; max_error = max over pins and x, z of |mean| + 3 std"
+    )
+    for component in ("table1-2pin", "table1-8pin"):
+        for estimator in ESTIMATORS:
+            p = simulate_payload(
+                component, args.rig, estimator, args.trials, args.seed, angle_error_deg=args.angle_error_deg
+            )
+            rows.append(p)
+            print(
+                f"  {component:<12} {estimator:<13} max_error {p['max_error_mm'] * 1e3:7.2f} um   "
+                f"y {p['max_error_y_mm'] * 1e3:6.2f} um   {p['ms_per_solve']:6.3f} ms/solve",
+                flush=True,
+            )
+    if args.json:
+        print(f"wrote {write_json_atomic(args.json, {'cells': rows})}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    print(f"rig {__version__}, Python {platform.python_version()} on {platform.machine()}")
+    for name, version in software_versions().items():
+        if name not in ("rig", "python"):
+            print(f"  {name:<8} {version}")
+    llvm = ensure_libllvm(verbose=False)
+    print(f"  libLLVM  {llvm or 'none >= 16 found'}")
+    print(f"  mitsuba variants: {', '.join(mitsuba_variants())}")
+
+    for kind in ("components", "rigs"):
+        names = sorted(p.stem for p in (SCENES_DIR / kind).glob("*.toml"))
+        print(f"  {kind}: {', '.join(names)}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rig", description="Validation rig for rotational-vision pin localisation.")
+    parser.add_argument("--version", action="version", version=f"rig {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "simulate",
+        help="the paper's Monte-Carlo study in analytic mode (no rendering)",
+        description="Analytic Monte-Carlo of one cell: project the true tips in closed form, add the "
+        "paper's image errors, run an estimator on every trial and report the error statistic.",
+    )
+    add_spec_arguments(p, "table1-4pin")
+    p.add_argument("--trials", type=int, default=2000, help="Monte-Carlo trials (default 2000)")
+    p.add_argument(
+        "--angle-error-deg", type=float, default=None, help="shaft angle error amplitude A, deg (default: the rig's)"
+    )
+    p.add_argument("--estimator", default="iterative", help="noniterative, iterative, joint or map (default iterative)")
+    p.add_argument(
+        "--outer-iterations",
+        type=int,
+        default=None,
+        help="M of the iterative fit (default 10; 1 = non-iterative); only with --estimator iterative",
+    )
+    p.add_argument(
+        "--views", type=int, default=None, help="K views spread evenly over the circle (default: the rig's angles)"
+    )
+    p.add_argument(
+        "--noise-um", type=float, default=None, help="image noise amplitude at the sensor, um (default: the rig's)"
+    )
+    p.add_argument("--resolution-px", type=float, default=None, help="edge quantisation, px (default: the rig's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
+    p.add_argument("--json", type=Path, default=None, help="write the result as JSON here")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("demo", help="compare the four estimators on the 2- and 8-pin parts (analytic mode)")
+    add_spec_arguments(p, rig_only=True)
+    p.add_argument("--trials", type=int, default=2000)
+    p.add_argument("--angle-error-deg", type=float, default=0.5)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", type=Path, default=None)
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("info", help="versions, the libLLVM drjit will use, Mitsuba variants and the known specs")
+    p.set_defaults(func=cmd_info)
+
+    cli_render.add_commands(sub)
+    cli_occlusion.add_commands(sub)
+    cli_experiment.add_commands(sub)
+    cli_estimate.add_commands(sub)
+
+    cli_envelope.add_commands(sub)
+    cli_sweep.add_commands(sub)
+    cli_report.add_commands(sub)
+    cli_regress.add_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (SpecError, UsageError, DiskFullError, FolderBusyError) as exc:  # a full disk: a rerun resumes
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("rig: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,160 @@
+"""``rig render`` and ``rig check-render``: thin layers over rig.dataset and rig.check_render."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rig.core import (
+    DatasetError,
+    UsageError,
+    check_fits,
+    load_component,
+    load_rig,
+    software_versions,
+    write_json_atomic,
+)
+from rig.data import completed_views
+from rig.harness import check_render
+from rig.render import render_dataset
+from rig.sim import commanded_angles, component_meshes, export_ply
+
+from ._common import add_spec_arguments
+from ._regress import refuse_dataset_file, write_baseline
+
+
+def cmd_render(args) -> int:
+    component = load_component(args.component)
+    rig = load_rig(args.rig)
+    check_fits(component, rig)
+    angles = commanded_angles(args.angles, component, rig)
+    if args.spp is not None and args.spp < 1:
+        raise UsageError(f"--spp must be at least 1, got {args.spp}")
+    refuse_dataset_file(args.baseline, args.out, "--baseline")
+    done_before = completed_views(args.out)  # views a killed run finished: verified, not rendered again
+    try:
+        manifest = render_dataset(
+            component,
+            rig,
+            args.out,
+            trials=args.trials,
+            commanded_deg=angles,
+            seed=args.seed,
+            spp=args.spp,
+            crop=args.crop,
+            exr=args.exr,
+            variant=args.variant,
+            software=software_versions(),
+            force=args.force,
+        )
+    except (DatasetError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    rendered = completed_views(args.out) - done_before
+    print(
+        f"wrote {manifest.parent} ({args.trials} trials x {len(angles)} views; rendered {rendered}, "
+        f"{done_before} already complete)"
+    )
+    if args.baseline is not None:  # the current pipeline's statistics on the finished set, for rig regress
+        print(f"wrote {write_baseline(manifest.parent, args.baseline)} (baseline for rig regress)")
+    return 0
+
+
+def cmd_check_render(args) -> int:
+    rig = load_rig(args.rig)
+    if args.rows < 4:
+        raise UsageError(f"--rows must be at least 4, got {args.rows}")
+
+    def report(r):
+        s = r["setting"]
+        print(
+            f"  {s['method']:<6} {s['sampler']:<11} {s['rfilter']:<8} spp {s['spp']:>4}   "
+            f"bias L {r['bias_px'].get('left', float('nan')):+.5f}  R {r['bias_px'].get('right', float('nan')):+.5f} px"
+            f"   std {r['std_px']:.5f} px   {r['edges']} edges   {r['render_s']:.2f} s",
+            flush=True,
+        )
+
+    try:
+        payload = check_render(rig, rows=args.rows, variant=args.variant, progress=report)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    print(
+        f"default {payload['default']}: max_abs_bias_px {payload['max_abs_bias_px']:.5f}, "
+        f"std_px {payload['std_px']:.5f}; recommended {payload['recommended']}"
+    )
+    if args.json:
+        print(f"wrote {write_json_atomic(args.json, payload)}")
+    return 0
+
+
+def cmd_mesh(args) -> int:
+    component, rig = load_component(args.component), load_rig(args.rig)
+    meshes = component_meshes(component, rig.grip.tip_y_mm)
+    for path in export_ply(meshes, args.out):
+        mesh = meshes[path.stem]
+        print(f"wrote {path} ({len(mesh.faces)} faces, watertight {mesh.is_watertight})")
+    return 0
+
+
+def add_commands(sub) -> None:
+    """Register ``render``, ``check-render`` and ``mesh`` on the ``rig`` parser's subparsers."""
+    p = sub.add_parser(
+        "mesh",
+        help="write a part's meshes (pins with their tips, body) as PLY for inspection",
+        description="The meshes the renderer uses, in the component frame (mm; tips at the rig's "
+        "grip.tip_y_mm), one binary PLY per pin and one for the body.",
+    )
+    add_spec_arguments(p)
+    p.add_argument("--out", type=Path, required=True, help="folder to write the PLY files into")
+    p.set_defaults(func=cmd_mesh)
+
+    p = sub.add_parser(
+        "render",
+        help="render a part's trials with Mitsuba into a regression image set",
+        description="Render trials of a component on a rig (true shaft angles, runout, grip, tilt and "
+        "sensor effects) into a dataset folder: manifest.json, truth.json and the images. "
+        "An interrupted run resumes: completed views are verified by checksum, not redone.",
+    )
+    add_spec_arguments(p)
+    p.add_argument("--trials", type=int, default=1, help="trials (default 1)")
+    p.add_argument(
+        "--angles",
+        default="paper",
+        help="paper (k*45 deg), auto (occlusion-free plan), auto-crb (the same, placed to lower the "
+        "Cramer-Rao bound) or a list: 0,45,90",
+    )
+    p.add_argument("--out", type=Path, required=True, help="dataset folder (new, or one to resume)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
+    p.add_argument("--spp", type=int, default=None, help="samples per pixel (default: the rig's [render] spp)")
+    p.add_argument("--exr", action="store_true", help="also store the linear image of each view as EXR")
+    p.add_argument(
+        "--crop",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="render only the window around the tips and line L (default) or full frames",
+    )
+    p.add_argument("--variant", default=None, help="Mitsuba variant (default: cuda_ad_mono, llvm_ad_mono, scalar_rgb)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace a different dataset in --out: removes only the rig's own files there "
+        "(manifest, truth, listed images, estimates, score) and reports the rest",
+    )
+    p.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="after the render, run the pipeline on the set and write its baseline for rig regress here",
+    )
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser(
+        "check-render",
+        help="rendered silhouette edges vs the analytic projection, per setting",
+        description="Render pins at known positions and angles and compare each silhouette edge "
+        "(area-sum estimator along rows) with the analytic tangent projection.",
+    )
+    add_spec_arguments(p, rig_only=True)
+    p.add_argument("--rows", type=int, default=24, help="image rows around line L measured per view (default 24)")
+    p.add_argument("--variant", default=None)
+    p.add_argument("--json", type=Path, default=None, help="write the measurement as JSON here")
+    p.set_defaults(func=cmd_check_render)

@@ -1,0 +1,39 @@
+"""``rig report``: a thin layer over rig.report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rig.core import ReportError, UsageError
+from rig.report import write_report
+
+
+def cmd_report(args) -> int:
+    try:
+        path, report = write_report(args.dir, args.occlusion, args.out)
+    except ReportError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): {report.summary}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    """Register ``rig report`` on the CLI's subparsers."""
+    p = sub.add_parser(
+        "report",
+        help="a static HTML page of a sweep or a scored dataset (DIR/report.html)",
+        description="One self-contained HTML page (images inlined, no external resources) of a "
+        "rig sweep output folder or of a dataset folder after rig estimate (or rig validate) "
+        "and rig score: summary, error tables and plots per method, pitch error, "
+        "timings per stage, failures by reason, occlusion and provenance.",
+    )
+    p.add_argument("dir", type=Path, help="sweep output folder or scored dataset folder")
+    p.add_argument(
+        "--occlusion",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="rig occlusion --json output (or a folder holding it) to show; default DIR/occlusion/",
+    )
+    p.add_argument("--out", type=Path, default=None, help="write the page here (default DIR/report.html)")
+    p.set_defaults(func=cmd_report)

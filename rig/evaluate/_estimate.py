@@ -1,0 +1,406 @@
+"""Images in, pin positions out: run the pipeline on a dataset folder, and score it against truth.
+
+:func:`estimate_dataset` reads ``manifest.json`` and the images only (never ``truth.json``): it
+builds the calibration and the nominal part model from the manifest, normalises each image by the
+manifest's black and background levels, extracts the tip features of every view
+(:func:`pipeline.features.extract_view`) and runs one pose estimator per trial.  Observations of
+hidden or merged pins are withheld through the fit's ``valid`` mask.  :func:`score_dataset` compares
+the estimates with ``truth.json``.  Results are written beside the dataset
+(``estimates-METHOD.json``, ``score.json``), atomically, never over its images or truth.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.camera import Calibration
+from pipeline.edges import normalise
+from pipeline.features import FeatureOptions, PartModel, extract_view, rows_of_interest
+from rig.core import ComponentSpec, DatasetError, EstimateError, RigSpec, write_json_atomic
+from rig.data import Checkpoint, check_dataset, check_manifest
+from rig.sim import Scenario
+
+from . import _failures as failures
+from ._estimators import ESTIMATORS, run_estimator
+from ._model import part_model
+from ._score import max_error_statistic
+
+
+def load_manifest(folder: str | Path, verify_images: bool = True) -> dict:
+    """The manifest, checked by :mod:`rig.dataset_check` (with every image verified against it
+    unless ``verify_images`` is false); EstimateError with the checker's one-line message."""
+
+    try:
+        manifest = check_dataset(folder) if verify_images else check_manifest(folder)
+    except DatasetError as exc:
+        raise EstimateError(str(exc)) from None
+    return manifest
+
+
+def manifest_calibration(manifest: dict) -> Calibration:
+    """The calibration the pipeline may use; refuses lens distortion, which the features do not model."""
+    cal = dict(manifest["calibration"])
+    distortion = cal.pop("distortion", [0.0] * 5)
+    if any(abs(float(k)) > 0 for k in distortion):
+        raise EstimateError("the manifest's calibration has lens distortion, which rig estimate does not undistort yet")
+    return Calibration(
+        float(cal["focal_length_mm"]),
+        float(cal["pixel_pitch_mm"]),
+        tuple(float(c) for c in cal["principal_point_px"]),
+        float(cal["axis_distance_mm"]),
+        tuple(float(a) for a in cal["axis_tilt_rad"]),
+    )
+
+
+def manifest_specs(manifest: dict) -> tuple[ComponentSpec, RigSpec]:
+    settings = manifest.get("settings", {})
+    if "component" not in settings or "rig" not in settings:
+        raise EstimateError("manifest.json has no settings.component / settings.rig (the part model)")
+    return ComponentSpec.model_validate(settings["component"]), RigSpec.model_validate(settings["rig"])
+
+
+def open_dataset(folder: str | Path):
+    """What a pipeline run may know of a dataset: (manifest, calibration, component, rig, part model)."""
+    manifest = load_manifest(folder)
+    component, rig = manifest_specs(manifest)
+    return manifest, manifest_calibration(manifest), component, rig, part_model(component, rig)
+
+
+def view_features(
+    images: list[np.ndarray],
+    manifest: dict,
+    calibration: Calibration,
+    model: PartModel,
+    options: FeatureOptions = FeatureOptions(),
+) -> list:
+    """Features of every view of one trial: list of :class:`pipeline.features.ViewFeatures`.
+
+    The nominal part is predicted at each view's commanded shaft angle itself (the layout is the
+    gripped part at shaft angle 0), not at its angle from the first view.
+    """
+    image = manifest["image"]
+    x0, y0, w, h = image["window_px"]
+    black, background = float(image["black_level_dn"]), float(image["background_dn"])
+    commanded = np.deg2rad(np.asarray(manifest["commanded_deg"], float))
+    out = []
+    for k, img in enumerate(images):
+        v0, v1 = rows_of_interest(calibration, model, commanded[k], (x0, y0, w, h), options)
+        band = normalise(img[v0 - y0 : v1 - y0], black, background)  # only the rows the features read
+        out.append(extract_view(band, calibration, model, commanded[k], (x0, v0), options))
+    return out
+
+
+# fields of an estimates payload that are measured times: they differ between two runs of the same
+# input (and a resumed run keeps the times the first run measured for the trials it finished)
+TIMING_FIELDS = (
+    "features_ms",
+    "fit_ms",
+    "check_ms",
+    "edges_ms_per_image",
+    "envelope_ms",
+    "total_ms",
+    "median_ms_per_part",
+    "median_envelope_ms",
+)
+
+
+# per-trial fields that estimate_trial returns as arrays (restored as arrays when read back)
+_ARRAY_FIELDS = ("valid", "hidden", "merged", "tips_uv", "tips_mm", "views_used", "view_angles_rad", "rejected_tips_mm")
+
+
+def without_timings(payload: dict) -> dict:
+    """An estimates payload without its :data:`TIMING_FIELDS` (top level and per trial): what two
+    runs of the same method and options on the same dataset agree on exactly."""
+    out = {k: v for k, v in payload.items() if k not in TIMING_FIELDS}
+    out["trials"] = [{k: v for k, v in t.items() if k not in TIMING_FIELDS} for t in payload["trials"]]
+    return out
+
+
+def record_arrays(record: dict, fields=_ARRAY_FIELDS) -> dict:
+    """A trial record read back from JSON with its array fields as numpy arrays again."""
+    out = dict(record)
+    for k in fields:
+        if out.get(k) is not None:
+            out[k] = np.asarray(out[k])
+    if "edges_L_uv" in out:
+        out["edges_L_uv"] = [np.asarray(e, float) for e in out["edges_L_uv"]]
+    return out
+
+
+def estimate_dataset(
+    folder: str | Path,
+    method: str,
+    *,
+    options: FeatureOptions = FeatureOptions(),
+    outer_iterations: int = 10,
+    out: str | Path | None = None,
+) -> dict:
+    """Estimate every trial of a dataset with one estimator; resumable.
+
+    Each finished trial is checkpointed (:class:`rig.checkpoint.Checkpoint`, under
+    ``DIR/.estimates-METHOD-KEY.partial/``), so a run killed part-way and started again computes only
+    the trials it had not finished, and ends with the same payload as an uninterrupted run except
+    the :data:`TIMING_FIELDS`.  The checkpoint is removed once the payload is written to ``out``
+    (or, without ``out``, returned).
+
+    Parameters
+    ----------
+    folder : dataset folder (manifest.json and images; truth.json is not read)
+    method : one of :data:`rig.simulate.ESTIMATORS`
+    out : write the payload here (atomically) before removing the checkpoint
+
+    Returns
+    -------
+    dict (the JSON of ``rig estimate``): per trial ``tips_mm`` (N, 3) or null with ``error`` and
+    ``reason`` (a code of :data:`rig.failures.REASONS`) when there is no estimate,
+    ``valid``/``hidden``/``merged`` (K, N), ``notes`` (what was left out, :func:`rig.failures.notes`),
+    ``converged``, ``rms_px``, ``features_ms`` and ``fit_ms`` (excluding image reading); the
+    observations ``tips_uv`` (K, N, 2) and line-L edges.
+    """
+
+    if method not in ESTIMATORS:
+        raise EstimateError(f"unknown method '{method}' (choose from {', '.join(ESTIMATORS)})")
+    folder = Path(folder)
+    manifest, calibration, component, rig, model = open_dataset(folder)
+    commanded_deg = np.asarray(manifest["commanded_deg"], float)
+    scenario = Scenario.from_specs(component, rig)
+    checkpoint = Checkpoint(
+        folder,
+        f"estimates-{method}",
+        {"method": method, "options": asdict(options), "outer_iterations": outer_iterations},
+    )
+    with checkpoint.lock():
+        done = checkpoint.records(
+            manifest["views"],
+            lambda images: estimate_trial(
+                images, method, manifest, calibration, model, scenario, options, outer_iterations
+            ),
+        )
+        trials = [record_arrays(done[entry["trial"]]) for entry in manifest["views"]]
+        payload = {
+            "dataset": str(folder),
+            "method": method,
+            "pins": list(model.names),
+            "commanded_deg": commanded_deg.tolist(),
+            "feature_options": {
+                "operator": options.edge.operator,
+                "half_window_px": options.edge.half_window_px,
+                "band_rows": options.band_rows,
+                "band_gap_rows": options.band_gap_rows,
+            },
+            "failures": sum(t["tips_mm"] is None for t in trials),
+            "median_ms_per_part": float(np.median([t["features_ms"] + t["fit_ms"] for t in trials])),
+            "trials": trials,
+        }
+        if out is not None:
+            write_json_atomic(out, payload)
+        checkpoint.clear()
+    return payload
+
+
+def estimate_trial(
+    images: list[np.ndarray],
+    method: str,
+    manifest: dict,
+    calibration: Calibration,
+    model: PartModel,
+    scenario: Scenario,
+    options: FeatureOptions = FeatureOptions(),
+    outer_iterations: int = 10,
+) -> dict:
+    """Features of one trial's views, then one pose estimator: the record of a trial in
+    :func:`estimate_dataset` (without its ``trial`` number).
+
+    Parameters
+    ----------
+    images : the trial's K images as stored (digital numbers), in view order
+    manifest : the dataset's manifest (or one built in memory with the same ``image`` and
+        ``commanded_deg`` entries)
+    scenario : :meth:`rig.simulate.Scenario.from_specs` of the manifest's specs (the MAP prior)
+    """
+    commanded_deg = np.asarray(manifest["commanded_deg"], float)
+    start = time.perf_counter()
+    feats = view_features(images, manifest, calibration, model, options)
+    features_ms = (time.perf_counter() - start) * 1e3
+    obs = np.stack([f.tips_uv for f in feats])
+    valid = np.stack([f.valid for f in feats])
+    record = {
+        "valid": valid,
+        "hidden": np.stack([f.hidden for f in feats]),
+        "merged": np.stack([f.merged for f in feats]),
+        "tips_uv": obs,
+        "edges_L_uv": [f.edges_L_uv for f in feats],
+        "features_ms": features_ms,
+    }
+    record.update(fit_trial(method, scenario, obs, valid, commanded_deg, calibration, model, outer_iterations))
+    record.update(assess_fit(record, method, scenario, obs, commanded_deg, calibration, model))
+    return record
+
+
+def assess_fit(
+    record: dict,
+    method: str,
+    scenario: Scenario,
+    obs: np.ndarray,
+    commanded_deg: np.ndarray,
+    calibration: Calibration,
+    model: PartModel,
+) -> dict:
+    """What a trial's features and fit say about its own trustworthiness (:mod:`rig.failures`).
+
+    A trial without an estimate gets the ``reason`` of its failure; one with an estimate is
+    rejected (``tips_mm`` None, the fit's tips kept as ``rejected_tips_mm``) when a fitted view angle
+    is beyond the rig's angle-error model or a tip outside the grip's volume.  The non-iterative
+    fit takes the commanded angles as true, and a failed fit has none, so those trials' angles are
+    checked with a joint fit to the same observations.
+
+    Returns
+    -------
+    dict with ``reason`` (None or a code), ``notes`` (list), ``check_ms``; on rejection also
+    ``tips_mm`` (None), ``error`` (the message) and ``rejected_tips_mm``
+    """
+    start = time.perf_counter()
+    valid, hidden, merged = record["valid"], record["hidden"], record["merged"]
+    used = record.get("views_used", np.asarray(valid).any(axis=1))
+    out = {"reason": None, "notes": failures.notes(valid, hidden, merged, used, model.names)}
+    # the angles to check: the fit's own, else (the non-iterative fit takes the commanded angles as
+    # true; a failed fit has none) those of a joint fit to the same observations
+    angles = record.get("view_angles_rad") if method != "noniterative" else None
+    if angles is None and method != "joint":
+        angles = fit_trial("joint", scenario, obs, valid, commanded_deg, calibration, model).get("view_angles_rad")
+    beyond = failures.angle_check(angles, commanded_deg, scenario.rig) if angles is not None else None
+    if record["tips_mm"] is None:
+        out["reason"], out["error"] = failures.unfittable(valid, hidden, merged, model.names, record["error"])
+        if out["reason"] == "fit_failed" and beyond:  # the views are there, the shaft was not where commanded
+            out["reason"], out["error"] = beyond[0], f"{beyond[1]} ({record['error']})"
+    else:
+        found = beyond or failures.volume_check(record["tips_mm"], model, commanded_deg, scenario.rig)
+        if found:
+            out.update(reason=found[0], error=found[1], tips_mm=None, rejected_tips_mm=record["tips_mm"])
+    out["check_ms"] = (time.perf_counter() - start) * 1e3
+    return out
+
+
+def fit_trial(
+    method: str,
+    scenario: Scenario,
+    obs: np.ndarray,
+    valid: np.ndarray,
+    commanded_deg: np.ndarray,
+    calibration: Calibration,
+    model: PartModel,
+    outer_iterations: int = 10,
+) -> dict:
+    """One pose estimator on one trial's tip observations.
+
+    Parameters
+    ----------
+    obs : (K, N, 2) tip features, px; valid : (K, N) observations that may enter the fit
+    commanded_deg : (K,) commanded shaft angles, deg
+
+    Returns
+    -------
+    dict with ``views_used`` (K,), ``tips_mm`` (N, 3) or None with ``error``, and on success
+    ``converged``, ``rms_px`` and ``view_angles_rad`` (K,) from the first view (NaN for left-out
+    views); ``fit_ms`` the fit's time, ms
+    """
+    commanded = np.deg2rad(commanded_deg)
+    unseen = [model.names[p] for p in range(model.n_pins) if not valid[:, p].any()]
+    start = time.perf_counter()
+    # a later view in which no pin is measurable (all merged or hidden) carries no information
+    # on its angle: it is left out of the fit rather than failing the trial
+    used = valid.any(axis=1)
+    used[0] = True
+    record = {"views_used": used}
+    try:
+        # the MAP prior is built from the scenario's commanded angles: give it the fitted views'
+        fitted = replace(scenario, commanded_deg=tuple(commanded_deg[used]))
+        fit = run_estimator(method, fitted, obs[used], commanded[used], calibration, outer_iterations, valid[used])
+    except ValueError as exc:
+        record.update(tips_mm=None, error=f"{exc}" + (f" (never seen: {', '.join(unseen)})" if unseen else ""))
+    else:
+        bad = not np.all(np.isfinite(fit.tips_mm))
+        record.update(
+            tips_mm=None if bad else fit.tips_mm,
+            error="non-finite estimate" if bad else None,
+            converged=bool(fit.converged),
+            rms_px=fit.rms_px,
+            view_angles_rad=_scatter(used, fit.view_angles_rad),
+        )
+    record["fit_ms"] = (time.perf_counter() - start) * 1e3
+    return record
+
+
+def _scatter(used: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Per-view values of the fitted views back at their view index (NaN for left-out views)."""
+    out = np.full(used.shape, np.nan)
+    out[used] = values
+    return out
+
+
+def score_estimates(estimates: dict, truth: dict) -> dict:
+    """Estimates of one method against truth: per-pin tip errors and the papers' statistic.
+
+    A trial without an estimate is a failure, listed with its reason and left out of the
+    statistic, which is then exactly the statistic of the other trials alone.
+
+    Returns
+    -------
+    dict with method, trials, failures, failed (trial, reason, message, error), failure_reasons
+    ({reason: count}), degraded (trial, view or pin, reason, message: what was left out of trials
+    that kept their estimate), degraded_reasons, max_error_mm, max_error_y_mm, per_pin, errors_mm
+    (per trial (N, 3) or null)
+    """
+    by_trial = {t["trial"]: t for t in truth["trials"]}
+    errors, per_trial = [], []
+    failed, degraded = failure_records(estimates)
+    for t in estimates["trials"]:
+        if t["tips_mm"] is None:
+            per_trial.append(None)
+            continue
+        e = np.asarray(t["tips_mm"], float) - np.asarray(by_trial[t["trial"]]["tips_mm"], float)
+        errors.append(e)
+        per_trial.append(e)
+    out = {
+        "method": estimates["method"],
+        "trials": len(estimates["trials"]),
+        "failures": len(failed),
+        "failed": failed,
+        "failure_reasons": failures.count_reasons(failed),
+        "degraded": degraded,
+        "degraded_reasons": failures.count_reasons(degraded),
+        "errors_mm": per_trial,
+    }
+    if len(errors) >= 2:
+        out.update(max_error_statistic(np.stack(errors), estimates["pins"]))
+    else:
+        out.update(max_error_mm=None, max_error_y_mm=None, per_pin=None)
+    return out
+
+
+def failure_records(estimates: dict, has_estimate: str = "tips_mm") -> tuple[list[dict], list[dict]]:
+    """The failed trials (trial, reason, message, error) and the notes of the others (trial, view
+    or pin, reason, message) of an estimates payload; a record written before trials had reasons
+    counts as ``fit_failed``."""
+    failed, degraded = [], []
+    for t in estimates["trials"]:
+        if t[has_estimate] is None:
+            failed.append(
+                {
+                    "trial": t["trial"],
+                    "reason": t.get("reason") or "fit_failed",
+                    "message": t.get("error"),
+                    "error": t.get("error"),
+                }
+            )
+        else:
+            degraded += [{"trial": t["trial"], **n} for n in t.get("notes", [])]
+    return failed, degraded
+
+
+def estimates_path(folder: str | Path, method: str) -> Path:
+    return Path(folder) / f"estimates-{method}.json"

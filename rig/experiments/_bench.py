@@ -1,0 +1,117 @@
+"""Solve-time benchmark of the pose estimators (paper 000, Table 2) and the machine it ran on.
+
+Times are wall-clock per solve of one part (all pins, all views), measured in this process with
+``time.perf_counter`` on simulated trials of the default rig; the simulation itself is not timed.
+The estimators are those of :mod:`rig.experiments.estimators` (joint and MAP with the runout modelled).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rig.core import PAPER_TABLE2_MS, TABLE2_PINS, TABLE2_VIEWS, load_component, load_rig, machine_info
+from rig.evaluate import ESTIMATORS
+from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
+
+from ._solver import Solver
+
+
+def spread(samples_ms: np.ndarray) -> dict:
+    """Median and spread of a set of solve times (ms)."""
+    s = np.asarray(samples_ms, float)
+    p10, p25, p50, p75, p90 = np.percentile(s, [10, 25, 50, 75, 90])
+    return {
+        "median": float(p50),
+        "mean": float(s.mean()),
+        "p10": float(p10),
+        "p90": float(p90),
+        "iqr": float(p75 - p25),
+        "n": int(s.size),
+    }
+
+
+def time_solves(
+    n_pins: int,
+    n_views: int,
+    trials: int = 200,
+    seed: int = 0,
+    rig_name: str = "default",
+    estimators=ESTIMATORS,
+    angle_error_deg: float | None = None,
+) -> dict:
+    """Time each estimator on the same ``trials`` simulated parts of ``n_pins`` pins in ``n_views`` views.
+
+    Returns
+    -------
+    dict estimator -> :func:`spread` of its solve times, ms
+    """
+    rig = load_rig(rig_name)
+    scenario = Scenario.from_specs(
+        load_component(f"table1-{n_pins}pin"), rig, views=n_views, angle_error_deg=angle_error_deg
+    )
+    solve = Solver(scenario, rig_calibration(rig))
+    parts = [simulate_trial(scenario, trial_rng(seed, t)) for t in range(trials)]
+    out = {}
+    for name in estimators:
+        solve(name, parts[0].observations_uv, parts[0].commanded_rad)  # warm-up
+        times = np.empty(trials)
+        for t, part in enumerate(parts):
+            start = time.perf_counter()
+            solve(name, part.observations_uv, part.commanded_rad)
+            times[t] = (time.perf_counter() - start) * 1e3
+        out[name] = spread(times)
+    return out
+
+
+def monte_carlo_cell(scenario: Scenario, name: str, trials: int, seed: int) -> dict:
+    """Wall time of one Monte-Carlo cell (simulation and solves) and the spread of its solve times."""
+    solve = Solver(scenario, rig_calibration(scenario.rig))
+    times = np.empty(trials)
+    start = time.perf_counter()
+    for t in range(trials):
+        part = simulate_trial(scenario, trial_rng(seed, t))
+        tic = time.perf_counter()
+        solve(name, part.observations_uv, part.commanded_rad)
+        times[t] = (time.perf_counter() - tic) * 1e3
+    return {"cell_s": time.perf_counter() - start, "solve_ms": spread(times)}
+
+
+def run_bench(
+    trials: int = 200, cell_trials: int = 2000, seed: int = 0, rig_name: str = "default", progress=None
+) -> dict:
+    """The Table-2 grid for every estimator, then one Monte-Carlo cell (8 pins, 8 views) per estimator.
+
+    ``progress`` is called with a one-line message before each measurement.
+    """
+    machine_before = machine_info()
+    solve_ms = {name: {} for name in ESTIMATORS}
+    for n_pins in TABLE2_PINS:
+        for n_views in TABLE2_VIEWS:
+            if progress:
+                progress(f"{n_pins} pins x {n_views} views")
+            for name, stats in time_solves(n_pins, n_views, trials, seed, rig_name).items():
+                solve_ms[name][f"{n_pins}x{n_views}"] = stats
+    rig = load_rig(rig_name)
+    scenario = Scenario.from_specs(load_component("table1-8pin"), rig)
+    cell = {}
+    for name in ESTIMATORS:
+        if progress:
+            progress(f"{cell_trials}-trial cell, {name}")
+        cell[name] = monte_carlo_cell(scenario, name, cell_trials, seed)
+    return {
+        "trials_per_grid_cell": trials,
+        "seed": seed,
+        "rig": rig_name,
+        "solve_ms": solve_ms,
+        "monte_carlo_cell": {
+            "component": "table1-8pin",
+            "views": len(scenario.commanded_deg),
+            "angle_error_deg": scenario.angle_error_deg,
+            "trials": cell_trials,
+            "estimators": cell,
+        },
+        "paper_table2_ms": {f"{p}x{v}": ms for p, row in PAPER_TABLE2_MS.items() for v, ms in zip(TABLE2_VIEWS, row)},
+        "machine": {"before": machine_before, "after": machine_info()},
+    }

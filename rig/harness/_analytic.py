@@ -1,0 +1,125 @@
+"""Analytic Monte-Carlo cells: many simulated trials, one estimator run and timed on each."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from rig.core import UsageError, load_component, load_rig, progress_bar, software_versions
+from rig.evaluate import ESTIMATORS, max_error_statistic, run_estimator
+from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
+
+
+@dataclass
+class CellResult:
+    errors_mm: np.ndarray  # (T, N, 3)
+    solve_ms: np.ndarray  # (T,)
+    converged: np.ndarray  # (T,) bool
+
+    def summary(self, pin_names) -> dict:
+        out = max_error_statistic(self.errors_mm, pin_names)
+        out["ms_per_solve"] = float(np.median(self.solve_ms))
+        out["converged_fraction"] = float(self.converged.mean())
+        return out
+
+
+def run_cell(
+    scenario: Scenario, estimator: str, trials: int, seed: int, outer_iterations: int = 10, progress=None
+) -> CellResult:
+    """Monte-Carlo cell: ``trials`` independent trials, the estimator timed on each.
+
+    ``progress`` is called with the number of trials completed since its last call.
+    """
+    if trials < 2:
+        raise ValueError(f"--trials must be at least 2, got {trials}")
+    calibration = rig_calibration(scenario.rig)
+    n_pins = len(scenario.component.pins)
+    errors = np.empty((trials, n_pins, 3))
+    solve_ms = np.empty(trials)
+    converged = np.empty(trials, bool)
+    run_estimator(
+        estimator,
+        scenario,
+        simulate_trial(scenario, trial_rng(seed, 0)).observations_uv,
+        scenario.commanded_rad,
+        calibration,
+        outer_iterations,
+    )  # warm caches before timing
+    for t in range(trials):
+        trial = simulate_trial(scenario, trial_rng(seed, t))
+        start = time.perf_counter()
+        fit = run_estimator(
+            estimator, scenario, trial.observations_uv, trial.commanded_rad, calibration, outer_iterations
+        )
+        solve_ms[t] = (time.perf_counter() - start) * 1e3
+        errors[t] = fit.tips_mm - trial.tips_mm
+        converged[t] = fit.converged
+        if progress is not None and (t + 1) % 50 == 0:
+            progress(50)
+    if progress is not None and trials % 50:
+        progress(trials % 50)
+    return CellResult(errors, solve_ms, converged)
+
+
+def simulate_payload(
+    component_name,
+    rig_name,
+    estimator,
+    trials,
+    seed,
+    *,
+    angle_error_deg=None,
+    outer_iterations=10,
+    views=None,
+    noise_um=None,
+    resolution_px=None,
+    progress=True,
+) -> dict:
+    """Run one analytic Monte-Carlo cell and return the JSON payload of ``rig simulate``."""
+
+    if estimator not in ESTIMATORS:
+        raise UsageError(f"unknown estimator '{estimator}' (choose from {', '.join(ESTIMATORS)})")
+    if outer_iterations < 1:
+        raise UsageError(f"--outer-iterations must be at least 1, got {outer_iterations}")
+    component = load_component(component_name)
+    rig = load_rig(rig_name)
+    try:
+        scenario = Scenario.from_specs(
+            component,
+            rig,
+            angle_error_deg=angle_error_deg,
+            views=views,
+            noise_um=noise_um,
+            quantisation_px=resolution_px,
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if trials < 2:
+        raise UsageError(f"--trials must be at least 2, got {trials}")
+    bar = progress_bar(trials, f"{component.name} {estimator}") if progress else None
+    try:
+        cell = run_cell(
+            scenario, estimator, trials, seed, outer_iterations, progress=bar.update if bar is not None else None
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    summary = cell.summary([p.name for p in component.pins])
+    return {
+        "component": component.name,
+        "rig": rig.name,
+        "estimator": estimator,
+        "outer_iterations": outer_iterations if estimator == "iterative" else None,
+        "trials": trials,
+        "seed": seed,
+        "angle_error_deg": scenario.angle_error_deg,
+        "angle_error_model": rig.shaft.model,
+        "views": len(scenario.commanded_deg),
+        "commanded_deg": list(scenario.commanded_deg),
+        "noise_um": scenario.noise_um,
+        "resolution_px": scenario.quantisation_px,
+        **summary,
+        "software": software_versions(),
+    }

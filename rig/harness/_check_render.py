@@ -1,0 +1,169 @@
+"""Geometric truth check of the renderer: rendered silhouette edges against the analytic projection.
+
+Pins at known positions are rendered at several shaft angles (with the rig's axis tilt); along
+image rows near line L each silhouette edge is measured with the area-sum estimator (the sum of
+the normalised profile across the edge, exact for a box-filtered straight edge) and compared with
+where the pin's tangent generator from the optical centre crosses the row centre
+(:func:`rig.truth.edge_u_at_row`).  Bias and spread are reported per render setting.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from rig.core import AxisSpec, ComponentSpec, RigSpec, RunoutSpec
+from rig.render import MitsubaRenderer, RenderSettings
+from rig.sim import Camera, GripPose, describe_scene, edge_u_at_row, part_to_axis, view_truth
+
+HALF_WINDOW_PX = 4  # estimator window: the edge's pixel +- this many
+
+
+CLEARANCE_PX = 7  # an edge is measured only if no other edge is this close in its row
+
+
+# (x_mm, z_mm, diameter_mm): spread over radii and sizes so edges fall at many sub-pixel phases
+CHECK_PINS = ((0.0, 0.0, 1.0), (6.0, 3.0, 0.6), (-8.0, -4.0, 1.0), (11.0, -7.0, 0.8), (-3.5, 9.0, 0.64))
+
+
+CHECK_ANGLES_DEG = (0.0, 23.0, 61.0, 137.0)
+
+
+DEFAULT_SETTINGS = (
+    RenderSettings(16, "multijitter"),
+    RenderSettings(64, "multijitter"),
+    RenderSettings(256, "multijitter"),
+    RenderSettings(64, "stratified"),
+    RenderSettings(64, "independent"),
+    RenderSettings(64, "multijitter", "native", "box"),
+    RenderSettings(64, "ldsampler", "native", "box"),
+    RenderSettings(64, "independent", "native", "box"),
+    RenderSettings(64, "multijitter", "native", "gaussian"),
+)
+
+
+def check_component() -> ComponentSpec:
+    """The check's part: flat pins of several diameters at known positions."""
+    pins = [
+        {"name": f"C{i + 1}", "x_mm": x, "z_mm": z, "diameter_mm": d, "length_mm": 8.0}
+        for i, (x, z, d) in enumerate(CHECK_PINS)
+    ]
+    return ComponentSpec.model_validate(
+        {"name": "check", "pins": pins, "body": {"center_mm": [0.0, 0.0], "size_mm": [2.0, 2.0], "height_mm": 1.0}}
+    )
+
+
+def check_rig(rig: RigSpec) -> RigSpec:
+    """The rig with a small axis tilt (so edges are slanted) and no runout."""
+    return rig.model_copy(update={"axis": AxisSpec(tilt_deg=(0.3, -0.2)), "runout": RunoutSpec(amplitude_um=0.0)})
+
+
+def area_sum_edge(row: np.ndarray, x0: int, u_guess: float, background_left: bool) -> float:
+    """Sub-pixel u of one edge in a row of a linear image (background 1, pin 0).
+
+    ``row[i]`` is pixel x0 + i; the window is ``HALF_WINDOW_PX`` pixels either side of the
+    guess and must hold exactly one edge.
+    """
+    lo = int(math.floor(u_guess)) - HALF_WINDOW_PX
+    hi = lo + 2 * HALF_WINDOW_PX + 1
+    light = float(np.sum(np.clip(row[lo - x0 : hi - x0], 0.0, 1.0), dtype=np.float64))
+    return lo + light if background_left else hi - light
+
+
+def measure(
+    rig: RigSpec,
+    settings: RenderSettings,
+    *,
+    rows: int = 24,
+    angles_deg=CHECK_ANGLES_DEG,
+    variant: str | None = None,
+    seed: int = 0,
+) -> dict:
+    """Edge residuals (measured - analytic, px) of one setting; see the module notes."""
+    rig = check_rig(rig)
+    component = check_component()
+    camera = Camera.from_spec(rig)
+    renderer = MitsubaRenderer(describe_scene(component, rig), settings, variant, verbose=False)
+    grip = GripPose(0.0, 0.0, 0.0)
+    width, height = camera.resolution_px
+    y0 = int(round(camera.principal_point_px[1])) - rows // 2
+    residuals = {"left": [], "right": []}
+    per_edge = []
+    elapsed = 0.0
+    for a, angle in enumerate(angles_deg):
+        truth = view_truth(camera, component, grip, rig.grip.tip_y_mm, math.radians(angle), (0.0, 0.0))
+        lines = [(pin, side) for pin in range(len(truth)) for side in range(2)]
+        us = np.array(
+            [[edge_u_at_row(truth[p]["silhouette_lines_uv"][s], y0 + j + 0.5) for j in range(rows)] for p, s in lines]
+        )
+        x0 = max(int(us.min()) - 2 * HALF_WINDOW_PX, 0)
+        x1 = min(int(us.max()) + 2 * HALF_WINDOW_PX + 2, width)
+        renderer.set_pose(part_to_axis(grip, math.radians(angle)))
+        start = time.perf_counter()
+        image = renderer.render((x0, y0, x1 - x0, rows), seed + a)
+        elapsed += time.perf_counter() - start
+        for e, (p, side) in enumerate(lines):
+            found = []
+            for j in range(rows):
+                others = np.delete(us[:, j], e)
+                if np.min(np.abs(others - us[e, j])) < CLEARANCE_PX:
+                    continue  # another silhouette's edge is inside the estimator's window
+                if any(us[2 * q, j] < us[e, j] < us[2 * q + 1, j] for q in range(len(truth)) if q != p):
+                    continue  # hidden in another pin's silhouette (in front of it or behind it)
+                u = area_sum_edge(image[j], x0, us[e, j], background_left=side == 0)
+                found.append(u - us[e, j])
+            if found:
+                residuals["left" if side == 0 else "right"] += found
+                per_edge.append(float(np.mean(found)))
+    both = np.array(residuals["left"] + residuals["right"])
+    bias = {side: float(np.mean(v)) for side, v in residuals.items() if v}
+    return {
+        "setting": asdict(settings),
+        "variant": renderer.variant,
+        "bias_px": bias,
+        "max_abs_bias_px": max(abs(b) for b in bias.values()),
+        "mean_px": float(both.mean()),
+        "std_px": float(both.std(ddof=1)),
+        "max_abs_edge_bias_px": float(np.max(np.abs(per_edge))),
+        "max_abs_px": float(np.max(np.abs(both))),
+        "edges": len(per_edge),
+        "samples": int(both.size),
+        "render_s": elapsed,
+    }
+
+
+def check_render(
+    rig: RigSpec,
+    settings=DEFAULT_SETTINGS,
+    *,
+    rows: int = 24,
+    angles_deg=CHECK_ANGLES_DEG,
+    variant: str | None = None,
+    progress=None,
+) -> dict:
+    """Measure every setting; pick as recommended the cheapest crop-invariant (``ray``) one whose
+    bias is within 0.005 px and single-row spread within 0.01 px."""
+    results = []
+    for s in settings:
+        results.append(measure(rig, s, rows=rows, angles_deg=angles_deg, variant=variant))
+        if progress is not None:
+            progress(results[-1])
+    default = RenderSettings(rig.render.spp, rig.render.sampler)
+    chosen = next((r for r in results if r["setting"] == asdict(default)), None)
+    good = [
+        r for r in results if r["setting"]["method"] == "ray" and r["max_abs_bias_px"] <= 0.005 and r["std_px"] <= 0.01
+    ]
+    recommended = min(good, key=lambda r: r["setting"]["spp"])["setting"] if good else None
+    return {
+        "default": asdict(default),
+        "max_abs_bias_px": chosen["max_abs_bias_px"] if chosen else None,
+        "std_px": chosen["std_px"] if chosen else None,
+        "recommended": recommended,
+        "rows": rows,
+        "angles_deg": list(angles_deg),
+        "pins": [list(p) for p in CHECK_PINS],
+        "settings": results,
+    }

@@ -1,0 +1,264 @@
+"""Occlusion planning as a job: the plan's payload and the render check of its predictions."""
+
+from __future__ import annotations
+
+import io
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pipeline import occlusion as occ
+from pipeline.silhouettes import silhouettes_touch
+from rig.core import ComponentSpec, RigSpec, UsageError, write_bytes_atomic
+from rig.render import render_silhouettes
+from rig.sim import OcclusionPlan, focal_length_px, free_intervals, predicted_error_mm, split_at_zero
+
+FAR_DEG = 0.5  # a disagreement farther than this from a predicted boundary counts as a real one
+
+
+SHEET_TILES = 24  # renders on the contact sheet
+
+
+def occlusion_payload(
+    component: ComponentSpec,
+    rig: RigSpec,
+    *,
+    k: int,
+    method: str,
+    grip: str,
+    margin_px: float,
+    min_separation_deg: float,
+    selection: str = "even",
+) -> tuple[dict, OcclusionPlan]:
+    """The JSON of ``rig occlusion`` without the check, and the plan it came from."""
+    if k < 1:
+        raise UsageError(f"--k must be at least 1, got {k}")
+    if min_separation_deg <= 0:
+        raise UsageError(f"--min-separation-deg must be positive, got {min_separation_deg:g}")
+    try:
+        plan = free_intervals(component, rig, method=method, grip=grip, margin_px=margin_px)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    usable = np.deg2rad(plan.usable_deg)
+    separation = np.deg2rad(min_separation_deg)
+    predicted_um = {}
+    try:
+        chosen, problem = occ.choose_angles(usable, k, separation), None
+        objective = predicted_error_mm(component, rig)
+        predicted_um["even"] = objective(chosen) * 1e3
+        if selection == "crb":
+            chosen = occ.refine_angles(chosen, usable, separation, objective)
+            predicted_um["crb"] = objective(chosen) * 1e3
+        chosen = np.rad2deg(chosen)
+    except ValueError as exc:
+        chosen, problem = np.zeros(0), str(exc)
+    # the paper's own construction beside the chosen method, before the belt shrink
+    constructions = {}
+    for name, m, g, mp in (
+        ("tangent_box", "tangent", "box", 0.0),
+        ("tangent_paper_six", "tangent", "paper", 0.0),
+        (f"exact_box_margin_{margin_px:g}px", "exact", "box", margin_px),
+    ):
+        other = free_intervals(component, rig, method=m, grip=g, margin_px=mp)
+        constructions[name] = {"intervals_deg": split_at_zero(other.free_deg), "elapsed_ms": other.elapsed_ms}
+    payload = {
+        "component": component.name,
+        "rig": rig.name,
+        "method": method,
+        "grip": grip,
+        "margin_px": margin_px,
+        "belt_error_deg": plan.belt_deg,
+        "grip_bounds": {"offset_mm": rig.grip.offset_mm, "rotation_deg": rig.grip.rotation_deg},
+        "camera_radius_mm": rig.camera.distance_to_axis_mm,
+        "pin_diameters_mm": sorted(set(component.diameters_mm.tolist())),
+        "free_intervals_deg": split_at_zero(plan.usable_deg),
+        "free_intervals_unshrunk_deg": split_at_zero(plan.free_deg),
+        "constructions": constructions,
+        "k": k,
+        "min_separation_deg": min_separation_deg,
+        "chosen_angles_deg": chosen.tolist(),
+        "selection": selection,
+        "predicted_error_um": predicted_um,  # worst pin's CRB (1 sigma), angles free: per selection
+        "largest_feasible_k": occ.max_count(usable, separation, limit=int(360 // min_separation_deg) + 1),
+        "problem": problem,
+        "elapsed_ms": plan.elapsed_ms,
+    }
+    return payload, plan
+
+
+def _figure_png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return buf.getvalue()
+
+
+def polar_plot_png(component: ComponentSpec, plan: OcclusionPlan, chosen_deg, title: str) -> bytes:
+    """Polar plot: commanded angle around (drawn where the camera sits relative to the part),
+    occluded / free / usable arcs on the camera circle, the layout inside, the chosen angles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(6.4, 6.8))
+    ax = fig.add_subplot(projection="polar")
+    # commanded angle theta puts the camera at (Lz sin t, -Lz cos t) of the part: 0 at the bottom
+    ax.set_theta_zero_location("S")
+    ax.set_theta_direction(1)
+    ring = np.linspace(0, 2 * np.pi, 721)
+    ax.plot(ring, np.full_like(ring, 1.0), color="#d62728", lw=6, solid_capstyle="butt", label="occluded")
+    for label, ivs, colour, lw in (
+        ("free", plan.free_deg, "#98df8a", 6),
+        ("usable (belt shrunk)", plan.usable_deg, "#2ca02c", 10),
+    ):
+        for i, (a, b) in enumerate(np.deg2rad(ivs)):
+            t = np.linspace(a, b, max(2, int(np.degrees(b - a) * 4)))
+            ax.plot(
+                t, np.full_like(t, 1.0), color=colour, lw=lw, solid_capstyle="butt", label=label if i == 0 else None
+            )
+    for i, a in enumerate(np.deg2rad(np.asarray(chosen_deg, float))):
+        ax.plot([a, a], [0.72, 1.12], color="#1f77b4", lw=1.2, label="chosen" if i == 0 else None)
+    # layout at scale inside the ring: a pin at (x, z) is seen from the camera side at angle
+    # atan2(x, -z) in the same convention, radius scaled so the farthest pin sits at 0.6
+    xz = component.layout_xz_mm
+    r = np.hypot(xz[:, 0], xz[:, 1])
+    scale = 0.6 / max(r.max() + component.diameters_mm.max(), 1e-9)
+    ax.scatter(
+        np.arctan2(xz[:, 0], -xz[:, 1]),
+        r * scale,
+        s=(component.diameters_mm * scale * 180) ** 2 + 4,
+        color="black",
+        label="pins (to scale)",
+    )
+    ax.set_rmax(1.2)
+    ax.set_rticks([])
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="lower left", bbox_to_anchor=(-0.12, -0.14), fontsize=7, ncol=3)
+    data = _figure_png(fig)
+    plt.close(fig)
+    return data
+
+
+def contact_sheet_png(images, angles_deg, predicted_free, observed_free, title: str) -> bytes:
+    """Tiles of renders, each labelled with its angle and both verdicts (red when they differ)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(images)
+    cols = 4
+    rows = max(1, int(np.ceil(n / cols)))
+    h, w = images[0].shape
+    fig, axes = plt.subplots(rows, cols, figsize=(cols * 3.2, rows * 3.2 * h / w + 0.8), squeeze=False)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, img, a, p, o in zip(axes.ravel(), images, angles_deg, predicted_free, observed_free):
+        ax.imshow(np.clip(img, 0, 1), cmap="gray", vmin=0, vmax=1, interpolation="nearest")
+        verdict = lambda free: "free" if free else "touch"  # noqa: E731
+        ax.set_title(
+            f"{a:.1f} deg  pred {verdict(p)} / obs {verdict(o)}", fontsize=7, color="black" if p == o else "#d62728"
+        )
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    data = _figure_png(fig)
+    plt.close(fig)
+    return data
+
+
+def _sheet_subset(angles, predicted, observed, distance, count=SHEET_TILES) -> np.ndarray:
+    """Indices for the contact sheet: every disagreement first, then the nearest angle on each
+    side of each predicted boundary, then evenly spread angles, at most ``count``."""
+    pick = list(np.flatnonzero(predicted != observed))
+    near = np.argsort(distance)
+    pick += [i for i in near if i not in pick][: max(0, count // 2 - len(pick))]
+    spread = np.linspace(0, len(angles) - 1, count).round().astype(int)
+    pick += [i for i in spread if i not in pick]
+    return np.array(sorted(pick[:count]))
+
+
+def render_check(
+    component: ComponentSpec, rig: RigSpec, out_dir: Path, *, step_deg: float, spp: int, usable_deg: np.ndarray
+) -> dict:
+    """Render the part (nominal grip) every ``step_deg``, detect touching silhouettes in each image
+    alone, and compare with the exact prediction for that same pose (no grip error, margin 0)."""
+
+    if not 0 < step_deg <= 90:
+        raise UsageError(f"--step-deg must be in (0, 90], got {step_deg:g}")
+    angles = np.arange(0.0, 360.0 - 1e-9, step_deg)
+    lz = rig.camera.distance_to_axis_mm
+    nominal = occ.exact_free_intervals(
+        component.layout_xz_mm,
+        component.diameters_mm,
+        lz,
+        focal_length_px(rig),
+        occ.GripBounds(0.0, 0.0),
+        0.0,
+        "nominal",
+    )
+    predicted_free = occ.in_intervals(np.deg2rad(angles), nominal)
+    distance = np.rad2deg(occ.distance_to_boundary(np.deg2rad(angles), nominal))
+    start = time.perf_counter()
+    images = render_silhouettes(component, rig, angles, spp=spp, crop=True)
+    render_s = time.perf_counter() - start
+    n = len(component.pins)
+    observed_free = np.array([not silhouettes_touch(img, n) for img in images])
+    renders = out_dir / "renders"
+    for a, img in zip(angles, images):
+        ok, png = cv2.imencode(".png", np.round(np.clip(img, 0, 1) * 65535).astype(np.uint16))
+        write_bytes_atomic(renders / f"view_{a:07.3f}.png", png.tobytes())
+    disagree = predicted_free != observed_free
+    far = disagree & (distance > FAR_DEG)
+    planned = occ.in_intervals(np.deg2rad(angles), np.deg2rad(usable_deg))
+    pick = _sheet_subset(angles, predicted_free, observed_free, distance)
+    sheet = out_dir / "contact_sheet.png"
+    write_bytes_atomic(
+        sheet,
+        contact_sheet_png(
+            [images[i] for i in pick],
+            angles[pick],
+            predicted_free[pick],
+            observed_free[pick],
+            f"{component.name} on {rig.name}: renders at nominal grip, {spp} spp (red: verdicts differ)",
+        ),
+    )
+    return {
+        "dir": str(out_dir),
+        "step_deg": step_deg,
+        "spp": spp,
+        "views": len(angles),
+        "prediction": "exact test at the rendered pose (nominal grip, margin 0 px)",
+        "predicted_free_intervals_deg": split_at_zero(np.rad2deg(nominal)),
+        "agreement": {
+            "agree": int((~disagree).sum()),
+            "disagree": int(disagree.sum()),
+            "disagree_far": int(far.sum()),
+            "far_deg": FAR_DEG,
+        },
+        "confusion": {
+            "predicted_free": {
+                "observed_free": int((predicted_free & observed_free).sum()),
+                "observed_touch": int((predicted_free & ~observed_free).sum()),
+            },
+            "predicted_touch": {
+                "observed_free": int((~predicted_free & observed_free).sum()),
+                "observed_touch": int((~predicted_free & ~observed_free).sum()),
+            },
+        },
+        "disagreements": [
+            {
+                "angle_deg": float(angles[i]),
+                "predicted": "free" if predicted_free[i] else "touch",
+                "observed": "free" if observed_free[i] else "touch",
+                "distance_to_boundary_deg": float(distance[i]),
+            }
+            for i in np.flatnonzero(disagree)
+        ],
+        "planned_views_swept": int(planned.sum()),
+        "planned_views_observed_touching": int((planned & ~observed_free).sum()),
+        "contact_sheet": str(sheet),
+        "contact_sheet_angles_deg": angles[pick].tolist(),
+        "render_s": render_s,
+    }

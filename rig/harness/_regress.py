@@ -1,0 +1,443 @@
+"""Regression checks: the current pipeline on a stored image set against a stored baseline.
+
+A *baseline* (:func:`make_baseline`) is the per-method statistics of the pipeline on one dataset,
+with the identity of that dataset (:func:`dataset_identity`: digests of its manifest's settings, its
+image checksums and its truth), the software versions and the pipeline settings.  :func:`regress`
+reruns the pipeline on the dataset (reading it only, as ``rig estimate`` and ``rig score`` do but
+without writing beside it), refuses a baseline made for another dataset, and compares every
+statistic with :func:`compare`: each is a "lower is better" magnitude (mm, or a failure count).
+
+Methods are the pose estimators of :data:`rig.simulate.ESTIMATORS` and ``envelope``, the envelope of
+paper 001 with exact polygons and the joint fit's view angles (``rig validate``'s headline).  Per
+method: ``failures``, ``max_error_mm`` (max over pins of |mean| + 3 std of the x and z errors over
+trials), ``max_error_y_mm`` (pose methods), every pin's |mean| + 3 std per coordinate, and for the
+envelope the pitch error e = k - pitch over pins adjacent in a row: |mean|, std and max |e|.  Times
+per part are recorded and reported, never compared.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import json
+import math
+import os
+import tempfile
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from pipeline.features import FeatureOptions
+from rig.core import BaselineError, EstimateError
+from rig.data import verify_dataset
+from rig.evaluate import (
+    estimate_dataset,
+    estimate_envelope_dataset,
+    layout_of,
+    load_manifest,
+    manifest_specs,
+    score_envelope,
+    score_estimates,
+)
+
+SCHEMA_VERSION = 1
+
+
+KIND = "rig regress baseline"
+
+
+POSE_METHODS = ("noniterative", "iterative", "joint", "map")
+
+
+METHODS = (*POSE_METHODS, "envelope")
+
+
+ENVELOPE_SETTINGS = {"envelope": "exact", "angles": "fitted"}
+
+
+# two figures closer than this are the same: far below anything physical, above the last-digit
+# differences a different CPU's floating point may give
+SAME_MM = 1e-9
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """How much worse a statistic may get before it is a regression.
+
+    A figure in mm regresses when it grows by more than ``max(relative * |baseline|, absolute_mm)``;
+    a failure count regresses when it grows at all.
+    """
+
+    relative: float = 0.05
+    absolute_mm: float = 0.0001
+
+    def check(self) -> None:
+        for name, value in (("relative", self.relative), ("absolute_mm", self.absolute_mm)):
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"tolerance {name} must be a finite number >= 0, got {value}")
+
+    def allowed_mm(self, baseline_mm: float) -> float:
+        return max(self.relative * abs(baseline_mm), self.absolute_mm)
+
+
+def _digest(payload) -> str:
+    """SHA-256 of a JSON value in canonical form (sorted keys, no whitespace)."""
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def dataset_identity(folder: str | Path) -> dict:
+    """What makes a dataset the one a baseline belongs to.
+
+    Returns
+    -------
+    dict with ``component``, ``rig``, ``seed``, ``trials``, ``views`` and ``commanded_deg`` (to name
+    a mismatch) and the SHA-256 of the manifest's ``settings`` (``settings_sha256``), of its image
+    checksums (``images_sha256``) and of ``truth.json``'s content (``truth_sha256``).
+
+    Raises
+    ------
+    rig.estimate.EstimateError : not a complete dataset, truth.json missing, or an image that is
+        missing or fails its checksum.
+    """
+
+    folder = Path(folder)
+    manifest = load_manifest(folder)
+    truth_path = folder / "truth.json"
+    if not truth_path.is_file():
+        raise EstimateError(f"{truth_path} not found: nothing to score against")
+    problems = verify_dataset(folder)
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise EstimateError(f"{folder}: {problems[0]}{more}")
+    settings = manifest.get("settings", {})
+    return {
+        "component": settings.get("component", {}).get("name"),
+        "rig": settings.get("rig", {}).get("name"),
+        "seed": settings.get("seed"),
+        "trials": len(manifest["views"]),
+        "views": len(manifest["commanded_deg"]),
+        "commanded_deg": manifest["commanded_deg"],
+        "settings_sha256": _digest(settings),
+        "images_sha256": _digest(sorted(manifest["checksums"].items())),
+        "truth_sha256": _digest(json.loads(truth_path.read_text())),
+    }
+
+
+def check_identity(baseline: dict, identity: dict, baseline_name: str = "the baseline") -> None:
+    """Refuse a baseline made for another dataset, naming what differs (:class:`BaselineError`)."""
+    theirs = baseline["dataset"]
+    named = ("component", "rig", "seed", "trials", "views", "commanded_deg")
+    diffs = [
+        f"{k} {_short(theirs.get(k))} (baseline) vs {_short(identity[k])} (here)"
+        for k in named
+        if theirs.get(k) != identity[k]
+    ]
+    if not diffs:  # the same kind of set: say which of its contents differ
+        diffs = [
+            what
+            for key, what in (
+                ("settings_sha256", "the render settings differ"),
+                ("images_sha256", "the images differ"),
+                ("truth_sha256", "truth.json differs"),
+            )
+            if theirs.get(key) != identity[key]
+        ]
+    if diffs:
+        raise BaselineError(
+            f"{baseline_name} was made for a different dataset: {', '.join(diffs)}; "
+            f"write one for this set with rig regress DIR --write-baseline PATH"
+        )
+
+
+def _short(value) -> str:
+    if isinstance(value, list):
+        return ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value)
+    return str(value)
+
+
+def _finite_or_none(value):
+    """A float for JSON: None for a missing or non-finite figure."""
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def method_statistics(folder: str | Path, method: str, truth: dict, envelope: dict = ENVELOPE_SETTINGS) -> dict:
+    """The pipeline's statistics of one method on a dataset.
+
+    Parameters
+    ----------
+    method : a pose estimator or ``envelope``
+    truth : the dataset's truth.json
+    envelope : ``envelope`` and ``angles`` of the envelope run
+
+    Returns
+    -------
+    dict with ``failures``, ``max_error_mm``, ``max_error_y_mm`` (None for the envelope), ``per_pin``
+    (pin, ``bound_mm`` = |mean| + 3 std per coordinate: x, y, z; the envelope's x, z) or None with
+    fewer than 2 estimated trials; the envelope's ``pitch_error_mm`` (``abs_mean``, ``std``,
+    ``max_abs``, ``n``); and ``median_ms_per_part``.
+    """
+
+    if method == "envelope":
+        est = estimate_envelope_dataset(folder, envelope["envelope"], envelope["angles"])
+        component, _ = manifest_specs(json.loads((Path(folder) / "manifest.json").read_text()))  # checked by the run
+        score = score_envelope(est, truth, layout_of(component))
+        e = score["pitch_error_mm"]
+        pitch = (
+            {"abs_mean": abs(e["mean"]), "std": e["std"], "max_abs": max(abs(e["max"]), abs(e["min"])), "n": e["n"]}
+            if e["n"]
+            else {"abs_mean": None, "std": None, "max_abs": None, "n": 0}
+        )
+        extra = {"pitch_error_mm": pitch}
+    elif method in POSE_METHODS:
+        est = estimate_dataset(folder, method)
+        score = score_estimates(est, truth)
+        extra = {}
+    else:
+        raise BaselineError(f"unknown method '{method}' (choose from {', '.join(METHODS)})")
+    per_pin = (
+        None
+        if score["per_pin"] is None
+        else [{"pin": p["pin"], "bound_mm": [_finite_or_none(b) for b in p["bound_mm"]]} for p in score["per_pin"]]
+    )
+    return {
+        "failures": score["failures"],
+        "max_error_mm": _finite_or_none(score["max_error_mm"]),
+        "max_error_y_mm": _finite_or_none(score["max_error_y_mm"]),
+        "per_pin": per_pin,
+        **extra,
+        "median_ms_per_part": est["median_ms_per_part"],
+    }
+
+
+def pipeline_settings(envelope: dict = ENVELOPE_SETTINGS) -> dict:
+    """The settings the pipeline ran with: feature options, iterations, the envelope run."""
+
+    iterations = inspect.signature(estimate_dataset).parameters["outer_iterations"].default
+    return {
+        "feature_options": _jsonable(asdict(FeatureOptions())),
+        "outer_iterations": iterations,
+        "envelope": dict(envelope),
+    }
+
+
+def _jsonable(value):
+    return json.loads(json.dumps(value, default=str))
+
+
+@contextmanager
+def read_only_view(folder: str | Path):
+    """A scratch folder showing a dataset through links (manifest.json, truth.json, images/), for
+    the estimate runs, which keep per-trial checkpoints beside the dataset they read: the dataset
+    itself is only ever read (it may be on a read-only share, or committed to a repository)."""
+    folder = Path(folder).resolve()
+    with tempfile.TemporaryDirectory(prefix="rig-regress-") as scratch:
+        for name in ("manifest.json", "truth.json", "images"):
+            os.symlink(folder / name, Path(scratch) / name)
+        yield Path(scratch)
+
+
+def run_pipeline(folder: str | Path, methods=METHODS, envelope: dict = ENVELOPE_SETTINGS) -> dict:
+    """Statistics of every method on a dataset: method -> :func:`method_statistics` (the dataset is
+    only read, through :func:`read_only_view`)."""
+    truth = json.loads((Path(folder) / "truth.json").read_text())
+    with read_only_view(folder) as view:
+        return {m: method_statistics(view, m, truth, envelope) for m in methods}
+
+
+def make_baseline(folder: str | Path, *, software: dict | None = None, methods=METHODS) -> dict:
+    """A baseline of the current pipeline on a dataset.
+
+    Returns
+    -------
+    dict (the JSON of ``--write-baseline``): ``schema_version``, ``kind``, ``dataset``
+    (:func:`dataset_identity`), ``software``, ``pipeline`` (:func:`pipeline_settings`) and
+    ``methods`` (:func:`method_statistics` per method).
+    """
+    identity = dataset_identity(folder)
+    return baseline_payload(identity, run_pipeline(folder, methods), software)
+
+
+def baseline_payload(identity: dict, methods: dict, software: dict | None = None) -> dict:
+    """A baseline from a dataset's identity and the statistics of the current pipeline on it."""
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "kind": KIND,
+        "dataset": identity,
+        "software": software or {},
+        "pipeline": pipeline_settings(),
+        "methods": methods,
+    }
+
+
+def load_baseline(path: str | Path) -> dict:
+    """Read a baseline, refusing anything else (:class:`BaselineError`)."""
+    path = Path(path)
+    if not path.is_file():
+        raise BaselineError(f"{path} not found")
+    try:
+        baseline = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise BaselineError(f"{path}: not JSON ({exc})") from None
+    if not isinstance(baseline, dict) or baseline.get("kind") != KIND:
+        raise BaselineError(
+            f"{path}: not a rig regress baseline (no kind '{KIND}'); "
+            f"write one with rig regress DIR --write-baseline PATH"
+        )
+    version = baseline.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise BaselineError(f"{path}: schema_version {version}, this rig reads {SCHEMA_VERSION}")
+    methods = baseline.get("methods")
+    if not isinstance(methods, dict) or not methods or not isinstance(baseline.get("dataset"), dict):
+        raise BaselineError(f"{path}: no methods or dataset in the baseline")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise BaselineError(f"{path}: unknown method {unknown[0]} (rig regress knows {', '.join(METHODS)})")
+    for method, stats in methods.items():
+        try:
+            metrics(stats)
+        except (KeyError, TypeError, AttributeError):
+            raise BaselineError(f"{path}: methods.{method}: not the statistics rig regress writes") from None
+    envelope = baseline.get("pipeline", {}).get("envelope", ENVELOPE_SETTINGS)
+    if envelope != ENVELOPE_SETTINGS:
+        raise BaselineError(f"{path}: envelope settings {envelope}, rig regress runs {ENVELOPE_SETTINGS}")
+    return baseline
+
+
+def metrics(stats: dict) -> dict:
+    """One method's statistics as flat figures: name -> (value, unit), unit ``mm`` or ``count``.
+
+    Headline figures first, then each pin's bound per coordinate (``PIN bound_x_mm``)."""
+    out = {"failures": (stats["failures"], "count"), "max_error_mm": (stats["max_error_mm"], "mm")}
+    if "pitch_error_mm" in stats:
+        p = stats["pitch_error_mm"]
+        out.update(
+            {
+                "pitch_abs_mean_mm": (p["abs_mean"], "mm"),
+                "pitch_std_mm": (p["std"], "mm"),
+                "pitch_max_abs_mm": (p["max_abs"], "mm"),
+            }
+        )
+        axes = "xz"
+    else:
+        out["max_error_y_mm"] = (stats["max_error_y_mm"], "mm")
+        axes = "xyz"
+    for pin in stats["per_pin"] or []:
+        for axis, value in zip(axes, pin["bound_mm"]):
+            out[f"{pin['pin']} bound_{axis}_mm"] = (value, "mm")
+    return out
+
+
+def verdict(baseline, now, unit: str, tolerance: Tolerance) -> str:
+    """``same``, ``better``, ``worse`` (within the tolerance) or ``REGRESSION`` for one figure."""
+    if baseline is None or now is None:
+        if baseline is None and now is None:
+            return "same"
+        return "better" if baseline is None else "REGRESSION"  # a figure lost: too few estimates
+    change = now - baseline
+    if unit == "count":
+        return "same" if change == 0 else "better" if change < 0 else "REGRESSION"
+    if abs(change) <= SAME_MM:
+        return "same"
+    if change < 0:
+        return "better"
+    return "worse" if change <= tolerance.allowed_mm(baseline) else "REGRESSION"
+
+
+def compare(baseline_methods: dict, now_methods: dict, tolerance: Tolerance) -> list[dict]:
+    """Every figure of the baseline's methods against now: rows of method, metric, unit, baseline,
+    now, change (None where either is missing), allowed (the tolerance, mm; 0 for counts) and
+    verdict.  A pin's bound is marked ``per_pin``."""
+    rows = []
+    for method, stats in baseline_methods.items():
+        then, now = metrics(stats), metrics(now_methods[method])
+        for name, (b, unit) in then.items():
+            n = now.get(name, (None, unit))[0]
+            rows.append(
+                {
+                    "method": method,
+                    "metric": name,
+                    "unit": unit,
+                    "baseline": b,
+                    "now": n,
+                    "change": None if b is None or n is None else n - b,
+                    "allowed": 0 if unit == "count" or b is None else tolerance.allowed_mm(b),
+                    "per_pin": " bound_" in name,
+                    "verdict": verdict(b, n, unit, tolerance),
+                }
+            )
+    return rows
+
+
+def regress(
+    folder: str | Path,
+    baseline: dict,
+    tolerance: Tolerance = Tolerance(),
+    *,
+    baseline_name: str = "the baseline",
+    software: dict | None = None,
+) -> dict:
+    """The current pipeline on a dataset against a baseline.
+
+    Returns
+    -------
+    dict (the JSON of ``rig regress``): ``dataset``, ``identity``, ``tolerance``, ``rows``
+    (:func:`compare`), ``counts`` per verdict, ``regressions`` (the rows that regressed),
+    ``methods`` (the statistics now), ``timing_ms`` (method -> baseline and now median ms per part),
+    ``software`` and ``pipeline`` (baseline and now).
+
+    Raises
+    ------
+    BaselineError : the baseline belongs to another dataset.
+    """
+    tolerance.check()
+    identity = dataset_identity(folder)
+    check_identity(baseline, identity, baseline_name)
+    now = run_pipeline(folder, list(baseline["methods"]))
+    rows = compare(baseline["methods"], now, tolerance)
+    counts = {v: sum(r["verdict"] == v for r in rows) for v in ("same", "better", "worse", "REGRESSION")}
+    return {
+        "dataset": str(folder),
+        "identity": identity,
+        "tolerance": {"relative": tolerance.relative, "absolute_mm": tolerance.absolute_mm},
+        "rows": rows,
+        "counts": counts,
+        "regressions": [r for r in rows if r["verdict"] == "REGRESSION"],
+        "methods": now,
+        "timing_ms": {
+            m: {"baseline": baseline["methods"][m].get("median_ms_per_part"), "now": now[m]["median_ms_per_part"]}
+            for m in now
+        },
+        "software": {"baseline": baseline.get("software", {}), "now": software or {}},
+        "pipeline": {"baseline": baseline.get("pipeline"), "now": pipeline_settings()},
+    }
+
+
+def _figure(value, unit: str, signed: bool = False) -> str:
+    if value is None:
+        return "-"
+    if unit == "count":
+        return f"{value:+d}" if signed else f"{value:d}"
+    return f"{value:+.6f}" if signed else f"{value:.6f}"
+
+
+def format_rows(rows: list[dict], show_all: bool = False) -> str:
+    """The comparison table: headline figures always, a pin's bound only when not ``same`` (or all)."""
+    shown = [r for r in rows if show_all or not r["per_pin"] or r["verdict"] != "same"]
+    w = max([14] + [len(r["method"]) + 2 for r in shown])
+    m = max([16] + [len(r["metric"]) + 2 for r in shown])
+    lines = [f"  {'method':<{w}}{'metric':<{m}}{'baseline':>11}{'now':>11}{'change':>11}{'':>9}  verdict"]
+    for r in shown:
+        relative = f"{r['change'] / r['baseline']:+.1%}" if r["unit"] == "mm" and r["change"] and r["baseline"] else ""
+        lines.append(
+            f"  {r['method']:<{w}}{r['metric']:<{m}}{_figure(r['baseline'], r['unit']):>11}"
+            f"{_figure(r['now'], r['unit']):>11}{_figure(r['change'], r['unit'], True):>11}{relative:>9}"
+            f"  {r['verdict']}"
+        )
+    hidden = [r for r in rows if r not in shown]
+    if hidden:
+        lines.append(f"  (and {len(hidden)} per-pin bounds, all same; --all prints them)")
+    return "\n".join(lines)

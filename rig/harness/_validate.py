@@ -1,0 +1,265 @@
+"""``rig validate``: the whole chain on rendered trials, scored, beside analytic mode and paper 001.
+
+:func:`validate_payload` renders (or resumes) a dataset at the chosen commanded angles, runs every
+pose estimator and the envelope of paper 001 on its images (never its truth), scores them against
+truth.json, and runs analytic mode on the same seed.  The envelope runs twice: exact polygons with
+the joint fit's angles (the headline, ``methods`` -> ``envelope``) and exact polygons with the
+commanded angles (``methods`` -> ``envelope_commanded``).  :func:`format_tables` prints paper 001's
+Table 2 (pitch error) and Table 3 (time per stage) beside ours.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from rig.core import (
+    PAPER_TABLE2_MM,
+    PAPER_TABLE3_MS,
+    DatasetError,
+    EstimateError,
+    UsageError,
+    check_fits,
+    load_component,
+    load_rig,
+    software_versions,
+)
+from rig.evaluate import (
+    ESTIMATORS,
+    abs_stats,
+    estimate_dataset,
+    estimate_envelope_dataset,
+    estimates_path,
+    layout_of,
+    pitch_errors,
+    score_envelope,
+    score_estimates,
+)
+from rig.render import render_dataset
+from rig.sim import Scenario, commanded_angles
+
+from ._analytic import run_cell
+
+# (key in methods, envelope, angle source); the first is the headline
+ENVELOPE_RUNS = (("envelope", "exact", "fitted"), ("envelope_commanded", "exact", "commanded"))
+
+
+def feature_noise_px(folder: Path, estimates: dict) -> np.ndarray:
+    """(2,) std of the measured tip features minus their truth (u, v), px, over valid observations."""
+    truth = json.loads((folder / "truth.json").read_text())
+    diffs = []
+    for t, tt in zip(estimates["trials"], truth["trials"]):
+        obs = np.asarray(t["tips_uv"], float)
+        exact = np.array([[p["tip_center_uv"] for p in v["pins"]] for v in tt["views"]])
+        diffs.append((obs - exact)[np.asarray(t["valid"], bool)])
+    d = np.concatenate(diffs)
+    return d.std(axis=0, ddof=1)
+
+
+def _mean_or_none(values) -> float | None:
+    v = np.asarray([x for x in values if x is not None], float)
+    return float(v.mean()) if len(v) else None
+
+
+def stage_times_ms(estimates: dict) -> dict:
+    """Paper 001's Table 3 for envelope estimates: means over trials, ms.
+
+    ``edges_ms_per_image`` (normalising and line-L edges; with fitted angles the whole feature
+    extraction), ``fit_ms`` (the joint fit; None with commanded angles), ``envelope_ms`` (regions,
+    inscribed circles and corrections: the paper's envelope and pin-centre columns together) and
+    ``total_ms`` (all images' edges + fit + envelope, image reading excluded)."""
+    trials = estimates["trials"]
+    return {
+        "edges_ms_per_image": _mean_or_none(t["edges_ms_per_image"] for t in trials),
+        "fit_ms": _mean_or_none(t["fit_ms"] for t in trials),
+        "envelope_ms": _mean_or_none(t["envelope_ms"] for t in trials if t["centres_xz_mm"] is not None),
+        "total_ms": _mean_or_none(t["total_ms"] for t in trials),
+    }
+
+
+def abs_pitch_error_mm(estimates: dict, layout, pitch_mm: float | None) -> dict:
+    """|e| = |k - pitch| over every trial's adjacent pairs, mm: mean, std, max, min, n ({"n": 0} when
+    the part has no two pins in a row or no centres)."""
+
+    e = (
+        [
+            pitch_errors(layout, np.asarray(t["centres_xz_mm"], float), pitch_mm)
+            for t in estimates["trials"]
+            if t["centres_xz_mm"] is not None
+        ]
+        if pitch_mm is not None
+        else []
+    )
+    return abs_stats(np.abs(np.concatenate(e))) if e else {"n": 0}
+
+
+def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, angles=None, progress=True) -> dict:
+    """Render, estimate with every pose method and the envelope, score; and the analytic figures of the same trials.
+
+    Parameters
+    ----------
+    angles : ``--angles`` (paper, auto or a comma list, deg; :func:`rig.cli_render.commanded_angles`),
+        or None for the rig's ``[shooting] angles_deg``
+
+    Returns
+    -------
+    dict (the JSON of ``rig validate``): ``methods`` per pose method (max_error_mm, max_error_y_mm,
+    failures, failed, per_pin) and ``envelope`` / ``envelope_commanded`` (those, plus settings,
+    pitch_mm, pitch_error_mm and abs_pitch_error_mm, correction_error and correction_error_rigid,
+    stage_ms), ``analytic`` and ``analytic_rig_noise`` for the pose methods, ``ms_per_part`` (median).
+    """
+
+    if trials < 2:
+        raise UsageError(f"--trials must be at least 2, got {trials}")
+    component, rig = load_component(component_name), load_rig(rig_name)
+    check_fits(component, rig)
+    out = Path(out)
+    commanded = list(rig.shooting.angles_deg) if angles is None else commanded_angles(angles, component, rig)
+    layout = layout_of(component)
+    try:
+        render_dataset(
+            component,
+            rig,
+            out,
+            trials=trials,
+            commanded_deg=commanded,
+            seed=seed,
+            spp=spp,
+            progress=progress,
+            software=software_versions(),
+        )
+        truth = json.loads((out / "truth.json").read_text())
+        methods, timing = {}, {}
+        for m in ESTIMATORS:
+            est = estimate_dataset(out, m, out=estimates_path(out, m))  # a killed run resumes from its checkpoint
+            s = score_estimates(est, truth)
+            methods[m] = {k: s[k] for k in ("max_error_mm", "max_error_y_mm", "failures", "failed", "per_pin")}
+            timing[m] = est["median_ms_per_part"]
+        noise_source = est
+        for key, envelope, source in ENVELOPE_RUNS:
+            # the headline run is what `rig score` reads
+            est = estimate_envelope_dataset(
+                out, envelope, source, out=estimates_path(out, "envelope") if key == "envelope" else None
+            )
+            s = score_envelope(est, truth, layout)
+            methods[key] = {
+                k: s[k]
+                for k in (
+                    "settings",
+                    "max_error_mm",
+                    "max_error_y_mm",
+                    "failures",
+                    "failed",
+                    "per_pin",
+                    "pitch_mm",
+                    "pitch_error_mm",
+                    "correction_error",
+                    "correction_error_rigid",
+                )
+            }
+            methods[key]["abs_pitch_error_mm"] = abs_pitch_error_mm(est, layout, s["pitch_mm"])
+            methods[key]["stage_ms"] = stage_times_ms(est)
+            timing[key] = est["median_ms_per_part"]
+    except (DatasetError, EstimateError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    sigma = feature_noise_px(out, noise_source)
+    pitch_um = rig.camera.pixel_pitch_um
+    pin_names = [p.name for p in component.pins]
+    # analytic mode on the same seed: trial t has the same grip, angles and runout as rendered trial t
+    analytic = {}
+    for label, scenario in (
+        (
+            "analytic",
+            Scenario.from_specs(component, rig, noise_um=float(3 * sigma.mean() * pitch_um), quantisation_px=0.0),
+        ),
+        ("analytic_rig_noise", Scenario.from_specs(component, rig)),
+    ):
+        analytic[label] = {}
+        for m in ESTIMATORS:
+            s = run_cell(scenario, m, trials, seed).summary(pin_names)
+            analytic[label][m] = {
+                "max_error_mm": s["max_error_mm"],
+                "max_error_y_mm": s["max_error_y_mm"],
+                "failures": 0,
+            }
+    return {
+        "component": component.name,
+        "rig": rig.name,
+        "trials": trials,
+        "seed": seed,
+        "dataset": str(out),
+        "commanded_deg": commanded,
+        "angle_error_deg": rig.shaft.amplitude_deg,
+        "feature_noise_px": sigma.tolist(),
+        "matched_noise_um": float(3 * sigma.mean() * pitch_um),
+        "methods": methods,
+        "analytic": analytic["analytic"],
+        "analytic_rig_noise": analytic["analytic_rig_noise"],
+        "ms_per_part": timing,
+        "software": software_versions(),
+    }
+
+
+def _cell(v, fmt: str, width: int) -> str:
+    return f"{'-' if v is None else format(v, fmt):>{width}}"
+
+
+def format_tables(methods: dict) -> str:
+    """Paper 001's Table 2 (pitch error, mm) and Table 3 (time per stage, ms) beside the envelope runs'."""
+    runs = [(key, methods[key]) for key, *_ in ENVELOPE_RUNS if key in methods]
+    pitch = next((s["pitch_mm"] for _, s in runs if s["pitch_mm"] is not None), None)
+    lines = []
+    if pitch is None:
+        lines.append("  Table 2 (pitch error): not defined, no two pins of this part share a row")
+    else:
+        n = max(s["pitch_error_mm"].get("n", 0) for _, s in runs)
+        lines.append(
+            f"  Table 2, pitch error e = k - {pitch:g} mm over adjacent pins in a row, mm "
+            f"({n} pairs; the paper's sign convention is not stated, so ours is shown signed and as |e|)"
+        )
+        lines.append(f"  {'':<36}{'mean':>9}{'std':>9}{'max':>9}{'min':>9}")
+        lines.append(
+            f"  {'paper 001: DP15, hardware':<36}"
+            + "".join(f"{PAPER_TABLE2_MM[k]:9.4f}" for k in ("mean", "std", "max", "min"))
+        )
+        for _, s in runs:
+            label = f"{s['settings']['envelope']}, {s['settings']['angles']} angles"
+            for name, stats, fmt in (
+                (f"{label}: e", s["pitch_error_mm"], "+9.4f"),
+                (f"{label}: |e|", s["abs_pitch_error_mm"], "9.4f"),
+            ):
+                lines.append(
+                    f"  {name:<36}"
+                    + "".join(
+                        _cell(stats.get(k), fmt if k != "std" else "9.4f", 9) for k in ("mean", "std", "max", "min")
+                    )
+                )
+    lines.append(
+        "  Table 3, time per part, ms (means over trials; ours: Python on this machine, image reading excluded; "
+        "our envelope includes the pin centres; with fitted angles edges/img is the whole feature "
+        "extraction, tips included)"
+    )
+    lines.append(f"  {'':<36}{'edges/img':>10}{'envelope':>10}{'centres':>10}{'fit':>10}{'total':>10}")
+    p = PAPER_TABLE3_MS
+    lines.append(
+        f"  {'paper 001: DP15, C++, i5-5200U':<36}{p['edges_ms_per_image']:10.3f}{p['envelope_ms']:10.3f}"
+        f"{p['centres_ms']:10.3f}{'-':>10}{p['total_ms']:10.3f}"
+    )
+    for _, s in runs:
+        t = s["stage_ms"]
+        label = f"{s['settings']['envelope']}, {s['settings']['angles']} angles"
+        lines.append(
+            f"  {label:<36}{_cell(t['edges_ms_per_image'], '.3f', 10)}{_cell(t['envelope_ms'], '.3f', 10)}"
+            f"{'incl.':>10}{_cell(t['fit_ms'], '.3f', 10)}{_cell(t['total_ms'], '.3f', 10)}"
+        )
+    for _, s in runs:
+        c = s["correction_error"]
+        if c["x_mm"].get("n"):
+            lines.append(
+                f"  correction (eq. 18) max |error|, {s['settings']['angles']} angles: "
+                f"x {c['x_mm']['max_abs']:.4f} mm, z {c['z_mm']['max_abs']:.4f} mm, "
+                f"theta {c['theta_deg']['max_abs']:.4f} deg"
+            )
+    return "\n".join(lines)

@@ -1,0 +1,52 @@
+"""``rig report DIR``: one static, self-contained HTML page (DIR/report.html) of a run.
+
+DIR is either a sweep output folder (``rig sweep``: sweep.json, cells.json, trials.parquet; see
+:mod:`rig.report_sweep`) or a scored dataset folder (``rig estimate`` + ``rig score`` or
+``rig validate`` + ``rig score``: manifest.json, score.json; see :mod:`rig.report_dataset`).  Either page has a
+header saying what was run, a summary table, then error tables and plots per method, the envelope's
+pitch error, timings per stage, failures by reason, occlusion (:mod:`rig.report_occlusion`) and
+provenance.  Images are inlined, the CSS is inline and the one script only checks the images
+(:mod:`rig.report_html`), so the file opens from disk anywhere.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rig.core import ReportError, write_bytes_atomic
+
+from ._common import Report
+from ._dataset import dataset_report
+from ._html import page
+from ._sweep import sweep_report
+
+
+def build_report(folder: str | Path, occlusion: str | Path | None = None) -> Report:
+    """The report of a sweep or a scored dataset folder.
+
+    Raises
+    ------
+    ReportError when DIR is neither, or lacks what the page needs (the message says what to run)
+    """
+    folder = Path(folder)
+    occlusion = Path(occlusion) if occlusion is not None else None
+    if not folder.is_dir():
+        raise ReportError(f"{folder}: not a folder")
+    if (folder / "sweep.json").is_file():
+        return sweep_report(folder, occlusion)
+    if (folder / "manifest.json").is_file():
+        return dataset_report(folder, occlusion)
+    raise ReportError(
+        f"{folder}: neither a sweep folder (sweep.json; rig sweep) nor a dataset folder "
+        f"(manifest.json; rig render or rig validate)"
+    )
+
+
+def write_report(
+    folder: str | Path, occlusion: str | Path | None = None, out: str | Path | None = None
+) -> tuple[Path, Report]:
+    """Build the report and write it atomically to ``out`` (default DIR/report.html)."""
+    report = build_report(folder, occlusion)
+    html = page(report.title, report.subtitle, report.sections)
+    path = write_bytes_atomic(Path(out) if out is not None else Path(folder) / "report.html", html.encode())
+    return path, report

@@ -1,0 +1,165 @@
+"""Occlusion-free shooting intervals and shooting angles of a component on a rig (degrees).
+
+The rig's side of :mod:`pipeline.occlusion`: it reads the nominal layout, the camera and the
+grip and belt error bounds from the specs and reports in degrees.  The belt error bound is the
+shaft's ``amplitude_deg`` (for the ``normal`` model that is its 3-sigma value, for ``belt`` the
+scale of its terms).  The grip bounds are taken as hard limits, although the rig draws the grip
+from a normal law whose 3-sigma they are.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline import occlusion as occ
+from pipeline.bounds import tip_crb
+from rig.core import ComponentSpec, RigSpec
+
+from ._analytic import Scenario
+from ._camera import rig_calibration
+from ._motion import GripPose, points_at_views, tips_in_axis_frame
+
+DEFAULT_MARGIN_PX = 1.0  # least gap between two silhouettes in a planned view
+
+
+DEFAULT_MIN_SEPARATION_DEG = 5.0  # views closer than this add little baseline to triangulate from
+
+
+METHODS = ("exact", "tangent")
+
+
+GRIP_SCHEMES = ("box", "paper", "nominal")
+
+
+@dataclass(frozen=True)
+class OcclusionPlan:
+    """Free intervals (deg, [start, end] with start in [0, 360)) before and after the belt shrink."""
+
+    method: str
+    grip: str
+    margin_px: float
+    belt_deg: float
+    free_deg: np.ndarray  # (M, 2); an interval through 0 has end > 360
+    usable_deg: np.ndarray  # free_deg shrunk by belt_deg at each end
+    elapsed_ms: float
+
+
+def focal_length_px(rig: RigSpec) -> float:
+    return rig.camera.focal_length_mm / (rig.camera.pixel_pitch_um * 1e-3)
+
+
+def grip_bounds(rig: RigSpec) -> occ.GripBounds:
+    return occ.GripBounds(rig.grip.offset_mm, float(np.deg2rad(rig.grip.rotation_deg)))
+
+
+def free_intervals(
+    component: ComponentSpec,
+    rig: RigSpec,
+    *,
+    method: str = "exact",
+    grip: str = "box",
+    margin_px: float = DEFAULT_MARGIN_PX,
+    belt_deg: float | None = None,
+) -> OcclusionPlan:
+    """Free shooting intervals of ``component`` on ``rig``.
+
+    Parameters
+    ----------
+    method : ``exact`` (visual-angle test with ``margin_px``) or ``tangent`` (paper 001, eq. 1-8;
+        silhouettes that do not overlap, no margin)
+    grip : ``box`` (every grip pose within the rig's bounds), ``paper`` (the six extremes of
+        paper 001) or ``nominal``
+    belt_deg : belt angle error bound (default the rig's shaft amplitude_deg)
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method '{method}' (choose from {', '.join(METHODS)})")
+    if grip not in GRIP_SCHEMES:
+        raise ValueError(f"unknown grip scheme '{grip}' (choose from {', '.join(GRIP_SCHEMES)})")
+    if method == "tangent" and margin_px != 0:
+        raise ValueError("the tangent construction has no pixel margin: use --margin-px 0 or method exact")
+    belt = rig.shaft.amplitude_deg if belt_deg is None else belt_deg
+    layout, diameters, lz = component.layout_xz_mm, component.diameters_mm, rig.camera.distance_to_axis_mm
+    start = time.perf_counter()
+    if method == "tangent":
+        free = occ.free_complement(occ.tangent_occluded_arcs(layout, diameters, lz, grip_bounds(rig), grip))
+    else:
+        free = occ.exact_free_intervals(layout, diameters, lz, focal_length_px(rig), grip_bounds(rig), margin_px, grip)
+    usable = occ.shrink_intervals(free, np.deg2rad(belt))
+    elapsed = (time.perf_counter() - start) * 1e3
+    return OcclusionPlan(method, grip, margin_px, belt, np.rad2deg(free), np.rad2deg(usable), elapsed)
+
+
+SELECTIONS = ("even", "crb")
+
+
+def predicted_error_mm(component: ComponentSpec, rig: RigSpec):
+    """Objective for :func:`pipeline.occlusion.refine_angles`: the Cramer-Rao bound (1 sigma, mm)
+    of the worst pin and horizontal coordinate for the nominal part shot at the given absolute
+    angles, view angles free as in the joint fit, with the rig's image noise and runout."""
+
+    scenario = Scenario.from_specs(component, rig)
+    calibration = rig_calibration(rig)
+    gripped = tips_in_axis_frame(component, GripPose(0.0, 0.0, 0.0), rig.grip.tip_y_mm)
+    sigma_px, runout_mm = scenario.image_sigma_px(), scenario.runout_sigma_mm()
+
+    def objective(angles_rad: np.ndarray) -> float:
+        angles = np.sort(angles_rad)
+        tips = points_at_views(gripped, angles[:1], np.zeros((1, 2)))[0]
+        cov = tip_crb(calibration, tips, angles - angles[0], sigma_px, None, runout_mm)
+        return float(np.sqrt(cov[:, [0, 2], [0, 2]].max()))
+
+    return objective
+
+
+def plan_angles(
+    component: ComponentSpec,
+    rig: RigSpec,
+    k: int = 8,
+    *,
+    min_separation_deg: float = DEFAULT_MIN_SEPARATION_DEG,
+    margin_px: float = DEFAULT_MARGIN_PX,
+    method: str = "exact",
+    grip: str = "box",
+    selection: str = "even",
+) -> np.ndarray:
+    """K commanded shooting angles (deg, ascending in [0, 360)) free of occlusion at every grip
+    pose within the rig's bounds and every true angle within its belt error.
+
+    ``selection``: ``even`` spreads them as evenly as the intervals allow
+    (:func:`pipeline.occlusion.choose_angles`); ``crb`` then moves them inside the intervals to
+    lower the worst pin's Cramer-Rao bound (:func:`pipeline.occlusion.refine_angles` with
+    :func:`predicted_error_mm`).
+
+    Raises
+    ------
+    ValueError when K such angles at least ``min_separation_deg`` apart do not exist; the message
+    names the component and rig and gives the largest feasible K.
+    """
+    if selection not in SELECTIONS:
+        raise ValueError(f"unknown angle selection '{selection}' (choose from {', '.join(SELECTIONS)})")
+    plan = free_intervals(component, rig, method=method, grip=grip, margin_px=margin_px)
+    usable = np.deg2rad(plan.usable_deg)
+    try:
+        angles = occ.choose_angles(usable, k, np.deg2rad(min_separation_deg))
+    except ValueError as exc:
+        raise ValueError(
+            f"{component.name} on {rig.name}: {exc} (margin {margin_px:g} px, "
+            f"belt error {plan.belt_deg:g} deg, grip {grip})"
+        ) from None
+    if selection == "crb":
+        angles = occ.refine_angles(angles, usable, np.deg2rad(min_separation_deg), predicted_error_mm(component, rig))
+    return np.rad2deg(angles)
+
+
+def split_at_zero(intervals_deg: np.ndarray) -> list[list[float]]:
+    """Intervals as [start, end] pairs inside [0, 360]: one through 0 becomes two."""
+    out = []
+    for start, end in np.asarray(intervals_deg, float).reshape(-1, 2):
+        if end > 360.0 and end - start < 360.0:
+            out += [[0.0, end - 360.0], [start, 360.0]]
+        else:
+            out.append([start, min(end, 360.0)])
+    return sorted(out)

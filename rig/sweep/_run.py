@@ -1,0 +1,356 @@
+"""``rig sweep``: a sweep's trials as Dask tasks, their results written as they arrive, resumable.
+
+:func:`run_sweep` writes the resolved definition to ``DIR/sweep.json`` (or checks that the one
+there is the same), submits one task per (cell, trial) that has no results file yet
+(:func:`rig.sweep_task.run_trial`) to a Dask cluster (a LocalCluster of worker processes, or the
+scheduler at an address), and writes each task's rows to ``DIR/results/cell_CCCC/trial_TTTT.json``
+as its result comes back: only the client writes results, once per (cell, trial), so a task that
+Dask recomputes after losing a worker is not counted twice.  When every task is back it rebuilds
+the tables from all results files (:mod:`rig.sweep_tables`) and writes ``run.json``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+from asyncio import CancelledError
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from rig.core import FolderBusyError, SweepError, atomic_path, folder_lock, write_bytes_atomic, write_json_atomic
+
+from ._spec import Cell, Sweep, definition
+from ._tables import cell_summaries, cells_frame, trial_table
+from ._task import error_message, rows_json, run_trial
+
+WORKER_WAIT_S = 120  # how long a run waits for the first worker of a remote scheduler
+
+
+def results_path(out: Path, cell: int, trial: int) -> Path:
+    return Path(out) / "results" / f"cell_{cell:04d}" / f"trial_{trial:04d}.json"
+
+
+def cell_payload(sweep: Sweep, cell: Cell, images_dir: str | None) -> dict:
+    """What a worker needs to run the cell's trials: plain values only."""
+    return {
+        "mode": sweep.spec.mode,
+        "cell": cell.index,
+        "cell_key": cell.key,
+        "seed": cell.seed,
+        "methods": list(cell.methods),
+        "component_json": cell.component.model_dump_json(),
+        "rig_json": cell.rig.model_dump_json(),
+        "crop": sweep.spec.crop,
+        "images_dir": images_dir,
+    }
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    names = []
+    for key in sorted(set(old) | set(new)):
+        if (
+            key == "cells"
+            and old.get(key) != new.get(key)
+            and old.get("grid") == new.get("grid")
+            and old.get("cell_list") == new.get("cell_list")
+        ):
+            a, b = old.get("cells") or [], new.get("cells") or []
+            first = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
+            names.append(f"cells[{first}] (the resolved component or rig specs)")
+        elif old.get(key) != new.get(key):
+            names.append(key)
+    return names
+
+
+def prepare_out(sweep: Sweep, out: Path, software: dict) -> dict:
+    """Write ``sweep.json`` into a new (or empty) folder, or check that the one there is this sweep's.
+
+    Raises
+    ------
+    SweepError : the folder holds a different sweep, or something that is not a sweep.
+    """
+    record = definition(sweep)
+    path = out / "sweep.json"
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise SweepError(f"{path} is not readable JSON ({exc}); choose another --out") from None
+        old_def = {k: v for k, v in old.items() if k != "software"}
+        new_def = json.loads(json.dumps(record))
+        if old_def != new_def:
+            raise SweepError(
+                f"{out} holds a different sweep ({', '.join(_differences(old_def, new_def))} "
+                f"differ); choose another --out"
+            )
+        return old
+    if out.exists() and any(out.iterdir()):
+        raise SweepError(f"{out} is not empty and holds no sweep.json; choose another --out")
+    write_json_atomic(path, {**record, "software": software})
+    return record
+
+
+def load_results(sweep: Sweep, out: Path) -> tuple[dict, list[str]]:
+    """The results files of the sweep's (cell, trial)s: ((cell, trial) -> result, unreadable files).
+
+    A file that does not read back (it cannot be half-written, but could be damaged) is listed
+    and its trial computed again."""
+    results, bad = {}, []
+    for cell in sweep.cells:
+        for t in range(sweep.spec.trials):
+            path = results_path(out, cell.index, t)
+            if not path.is_file():
+                continue
+            try:
+                result = json.loads(path.read_text())
+                if (result["cell"], result["trial"]) != (cell.index, t) or {r["method"] for r in result["rows"]} != set(
+                    cell.methods
+                ):
+                    raise ValueError("another trial's rows")
+            except (ValueError, KeyError, TypeError):
+                bad.append(str(path))
+                continue
+            results[(cell.index, t)] = result
+    return results, bad
+
+
+class Progress:
+    """Cells done, trials done, trials/s and ETA on stderr: one line updated in place on a terminal,
+    a plain line every few seconds otherwise."""
+
+    def __init__(self, sweep: Sweep, done: set, enabled: bool = True, stream=None):
+        self.trials = sweep.spec.trials
+        self.total = sweep.tasks
+        self.left = {c.index: self.trials for c in sweep.cells}
+        for cell, _ in done:
+            self.left[cell] -= 1
+        self.done = len(done)
+        self.computed = 0
+        # sys.stderr as it is now, not as it was at import (a caller may have replaced it since)
+        self.enabled, self.stream = enabled, stream if stream is not None else sys.stderr
+        self.tty = enabled and self.stream.isatty()
+        self.start = time.perf_counter()
+        self.last = 0.0
+
+    def update(self, cell: int) -> None:
+        self.left[cell] -= 1
+        self.done += 1
+        self.computed += 1
+        now = time.perf_counter()
+        if self.enabled and (self.tty or now - self.last >= 5.0 or self.done == self.total):
+            self.last = now
+            self._show(now)
+
+    def line(self, now: float | None = None) -> str:
+        elapsed = (now or time.perf_counter()) - self.start
+        rate = self.computed / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
+        cells = sum(v == 0 for v in self.left.values())
+        eta_text = f"{eta:.0f} s" if np.isfinite(eta) else "-"
+        return f"cells {cells}/{len(self.left)}  trials {self.done}/{self.total}  {rate:.2f} trials/s  ETA {eta_text}"
+
+    def _show(self, now: float) -> None:
+        if self.tty:
+            self.stream.write("\r" + self.line(now) + "\033[K")
+        else:
+            self.stream.write(self.line(now) + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def open_client(scheduler: str | None, workers: int | None):
+    """(client, cluster or None, label): the scheduler at ``scheduler``, or a LocalCluster of
+    ``workers`` processes (default: the machine's cores), one thread each."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except TimeoutError:
+            client.close()
+            raise SweepError(f"no Dask worker joined the scheduler at {scheduler} within {WORKER_WAIT_S} s") from None
+        return client, None, scheduler
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
+    )
+    return Client(cluster), cluster, f"LocalCluster({n})"
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client=None,
+    progress: bool = True,
+    software: dict | None = None,
+) -> dict:
+    """Run (or resume) a sweep into folder ``out`` and write its tables.
+
+    Parameters
+    ----------
+    sweep : :func:`rig.sweep_spec.load_sweep`
+    out : output folder (created; one holding the same sweep is resumed)
+    scheduler : a Dask scheduler's address (``tcp://host:8786``); None: a LocalCluster
+    workers : LocalCluster worker processes (default: the machine's cores)
+    client : an open ``distributed.Client`` to use instead (tests)
+
+    Returns
+    -------
+    dict: the content of ``run.json`` plus ``cells`` (the per-cell summaries).
+
+    Raises
+    ------
+    SweepError
+    """
+    if workers is not None and workers < 1:
+        raise SweepError(f"--workers must be at least 1, got {workers}")
+    if workers is not None and scheduler:
+        raise SweepError("--workers sizes the LocalCluster; with --scheduler the cluster has its own workers")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SweepError(f"--out {out} is a file, not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with folder_lock(out, "rig sweep"):  # two runs into one folder would compute the same trials twice
+            return _run_locked(sweep, out, scheduler, workers, client, progress, software or {})
+    except FolderBusyError as exc:
+        raise SweepError(str(exc)) from None
+
+
+def _run_locked(sweep: Sweep, out: Path, scheduler, workers, client, progress: bool, software: dict) -> dict:
+    started = _now()
+    prepare_out(sweep, out, software)
+    images_dir = None
+    if sweep.spec.images is not None:
+        images_dir = str((out / sweep.spec.images).resolve())  # an absolute path in the file stays as it is
+    results, bad = load_results(sweep, out)
+    for path in bad:
+        print(f"rig: {path} does not read back as this sweep's results; computing that trial again", file=sys.stderr)
+    todo = [(c, t) for c in sweep.cells for t in range(sweep.spec.trials) if (c.index, t) not in results]
+    run = {
+        "sweep": sweep.spec.name,
+        "mode": sweep.spec.mode,
+        "started_utc": started,
+        "tasks": sweep.tasks,
+        "tasks_skipped": sweep.tasks - len(todo),
+        "tasks_computed": 0,
+        "tasks_lost": 0,
+        "lost": [],
+    }
+    meter = Progress(sweep, set(results), enabled=progress)
+    if todo:
+        own = client is None
+        t0 = time.perf_counter()
+        if own:
+            client, cluster, label = open_client(scheduler, workers)
+        else:
+            cluster, label = None, "given client"
+        run["cluster_start_s"] = time.perf_counter() - t0
+        try:
+            info = client.scheduler_info(n_workers=-1)["workers"]
+            run.update(scheduler=label, workers=len(info), worker_threads=sum(w["nthreads"] for w in info.values()))
+            _compute(sweep, out, client, todo, images_dir, results, run, meter)
+        finally:
+            meter.close()
+            if own:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    else:
+        run.update(scheduler=None, workers=0, worker_threads=0)
+    table = trial_table(sweep, results)
+    summaries = cell_summaries(sweep, table)
+    tables = {
+        "trials.parquet": lambda p: table.to_parquet(p, index=False),
+        "trials.csv": lambda p: table.to_csv(p, index=False),
+        "cells.csv": lambda p: cells_frame(summaries).to_csv(p, index=False),
+    }
+    for name, write in tables.items():
+        with atomic_path(out / name) as tmp:
+            write(tmp)
+    write_json_atomic(out / "cells.json", summaries)
+    run["finished_utc"] = _now()
+    run["complete"] = len(results) == sweep.tasks
+    run["failed_rows"] = int((table["status"] != "ok").sum())
+    run["software"] = software
+    previous = out / "run.json"
+    history = []
+    if previous.is_file():
+        try:
+            old = json.loads(previous.read_text())
+            history = old.pop("history", []) + [old]
+        except json.JSONDecodeError:
+            pass
+    write_json_atomic(previous, {**run, "history": history})
+    return {**run, "cells": summaries}
+
+
+def _compute(sweep: Sweep, out: Path, client, todo, images_dir, results: dict, run: dict, meter: Progress) -> None:
+    """Submit the missing tasks and write each result as it arrives; fill ``run``'s timings."""
+
+    from distributed import as_completed
+
+    digest = hashlib.sha256(json.dumps(definition(sweep), sort_keys=True).encode()).hexdigest()[:12]
+    payloads = {c.index: cell_payload(sweep, c, images_dir) for c in sweep.cells}
+    start = meter.start = time.perf_counter()
+    futures = [
+        client.submit(run_trial, payloads[c.index], t, key=f"rig-sweep-{digest}-{c.index}-{t}", pure=False)
+        for c, t in todo
+    ]
+    task_s = []
+    for future in as_completed(futures):
+        try:
+            # a result lost with its worker after it was done is computed again: result() waits for it
+            result = future.result()
+        except (Exception, CancelledError) as exc:  # lost for good (e.g. its worker died every time it ran it)
+            cell, trial = (int(x) for x in str(future.key).rsplit("-", 2)[1:])
+            run["tasks_lost"] += 1
+            if len(run["lost"]) < 10:
+                run["lost"].append({"cell": cell, "trial": trial, "error": error_message(exc)})
+            continue
+        key = (result["cell"], result["trial"])
+        if key in results:  # cannot happen with one future per key; a guard against writing twice
+            continue
+        write_bytes_atomic(results_path(out, *key), rows_json(result).encode())
+        results[key] = result
+        task_s.append(result["task_s"])
+        run["tasks_computed"] += 1
+        meter.update(result["cell"])
+        future.release()
+    wall = time.perf_counter() - start
+    slots = max(run["worker_threads"], 1)
+    n = len(task_s)
+    run["wall_s"] = wall
+    run["trials_per_s"] = n / wall if wall > 0 else None
+    if n:
+        # client-side wall time per task beyond the work done inside the workers, for all worker slots
+        overhead = (wall * slots - sum(task_s)) / n
+        median = float(np.median(task_s))
+        run["overhead"] = {
+            "sum_task_s": float(sum(task_s)),
+            "median_task_s": median,
+            "per_task_s": overhead,
+            "fraction_of_median_task": overhead / median if median else None,
+            "formula": "(wall_s x worker_threads - sum task_s) / tasks",
+        }

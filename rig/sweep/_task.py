@@ -1,0 +1,295 @@
+"""One task of a sweep, as a Dask worker runs it: one trial of one cell, every method of the cell.
+
+:func:`run_trial` takes the cell's payload (its specs as JSON-able dicts, seed, methods, mode) and
+the trial number, and returns the trial's rows (one per method) as plain Python values, so nothing
+but the installed package is needed on the worker and the result travels back through Dask.
+
+* analytic: :func:`rig.simulate.simulate_trial` with ``trial_rng(cell seed, trial)`` (the draws of
+  :func:`rig.simulate.run_cell`), then each estimator on the projected tips.
+* rendered: the trial's truth (:func:`rig.dataset.draw_trial`), its views rendered by
+  :func:`rig.dataset.render_view` with one renderer per worker process and scene, then
+  :func:`rig.estimate.estimate_trial` per pose method and
+  :func:`rig.estimate_envelope.envelope_trial` (exact polygons, the joint fit's angles) for the envelope.
+  The images are written by the worker when the payload names a folder.
+
+An exception inside a trial is caught and returned as failed rows carrying the message; a method
+that fails alone fails its row only.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import threading
+import time
+from dataclasses import asdict
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from rig.core import ComponentSpec, RigSpec, write_bytes_atomic
+from rig.data import png_bytes
+from rig.evaluate import (
+    envelope_trial,
+    estimate_trial,
+    layout_of,
+    manifest_calibration,
+    part_model,
+    pitch_errors,
+    row_pitch_mm,
+    run_estimator,
+)
+from rig.render import MitsubaRenderer, RenderSettings, render_view
+from rig.sim import (
+    Camera,
+    Scenario,
+    background_dn,
+    crop_window,
+    describe_scene,
+    draw_trial,
+    rig_calibration,
+    simulate_trial,
+    trial_rng,
+)
+
+from ._spec import ENVELOPE_SETTINGS
+
+_RENDER_LOCK = threading.Lock()  # one Mitsuba render at a time in a process (a worker may run threads)
+
+
+_RENDERERS: dict = {}  # scene and settings -> renderer, the most recent few per worker process
+
+
+_MAX_RENDERERS = 2
+
+
+def worker_name() -> str:
+    """The Dask worker's address, or host:pid outside a worker."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()}:{os.getpid()}"
+
+
+@lru_cache(maxsize=8)
+def _specs(component_json: str, rig_json: str):
+    return ComponentSpec.model_validate_json(component_json), RigSpec.model_validate_json(rig_json)
+
+
+def _finite_or_none(a: np.ndarray) -> list:
+    return [[None if not np.isfinite(x) else float(x) for x in row] for row in np.asarray(a, float)]
+
+
+def _row(method: str, errors_mm: np.ndarray | None = None, error: str = "", reason: str = "", **times) -> dict:
+    """One method's row: per-pin errors (N, 3) in frame R, mm (NaN where not estimated), or an error
+    (with the estimator's failure code as ``reason`` where it gives one, :mod:`rig.failures`)."""
+    row = {
+        "method": method,
+        "status": "failed" if errors_mm is None else "ok",
+        "error": error,
+        "reason": reason,
+        "max_abs_error_xz_mm": float("nan"),
+        "max_abs_error_y_mm": float("nan"),
+        "errors_mm": None,
+        "pitch_errors_mm": None,
+        "features_ms": float("nan"),
+        "fit_ms": float("nan"),
+        "envelope_ms": float("nan"),
+    }
+    row.update(times)
+    if errors_mm is not None:
+        e = np.asarray(errors_mm, float)
+        xz, y = np.abs(e[:, [0, 2]]), np.abs(e[:, 1])
+        row["max_abs_error_xz_mm"] = float(np.nanmax(xz)) if np.isfinite(xz).any() else float("nan")
+        row["max_abs_error_y_mm"] = float(np.nanmax(y)) if np.isfinite(y).any() else float("nan")
+        row["errors_mm"] = _finite_or_none(e)
+    return row
+
+
+def error_message(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def run_trial(payload: dict, trial: int) -> dict:
+    """Run trial ``trial`` of the cell described by ``payload`` (built by :func:`rig.sweep.cell_payload`).
+
+    Returns
+    -------
+    dict with ``cell``, ``trial``, ``rows`` (one per method: ``method``, ``status`` "ok"/"failed",
+    ``error``, ``max_abs_error_xz_mm``, ``max_abs_error_y_mm``, ``errors_mm`` (N, 3) or None,
+    ``pitch_errors_mm`` (envelope) or None, ``render_s`` and the stage times in ms), ``task_s`` (the
+    whole task, s) and ``worker``.
+    """
+    start = time.perf_counter()
+    try:
+        run = _rendered_rows if payload["mode"] == "rendered" else _analytic_rows
+        rows = run(payload, trial)
+    except Exception as exc:  # noqa: BLE001 - a failed trial is recorded and the sweep goes on
+        rows = [_row(m, error=error_message(exc)) for m in payload["methods"]]
+    for row in rows:
+        row.setdefault("render_s", 0.0)
+    return {
+        "cell": payload["cell"],
+        "trial": trial,
+        "rows": rows,
+        "task_s": time.perf_counter() - start,
+        "worker": worker_name(),
+    }
+
+
+def _analytic_rows(payload: dict, trial: int) -> list[dict]:
+    component, rig = _specs(payload["component_json"], payload["rig_json"])
+    scenario = Scenario.from_specs(component, rig)
+    calibration = rig_calibration(rig)
+    sim = simulate_trial(scenario, trial_rng(payload["seed"], trial))
+    rows = []
+    for method in payload["methods"]:
+        t0 = time.perf_counter()
+        try:
+            fit = run_estimator(method, scenario, sim.observations_uv, sim.commanded_rad, calibration)
+        except Exception as exc:  # noqa: BLE001 - this method fails on this trial, the others go on
+            rows.append(_row(method, error=error_message(exc), fit_ms=(time.perf_counter() - t0) * 1e3))
+            continue
+        fit_ms = (time.perf_counter() - t0) * 1e3
+        if not np.all(np.isfinite(fit.tips_mm)):
+            rows.append(_row(method, error="non-finite estimate", fit_ms=fit_ms))
+        else:
+            rows.append(_row(method, fit.tips_mm - sim.tips_mm, fit_ms=fit_ms))
+    return rows
+
+
+def _renderer(component, rig, settings):
+    """This process's renderer of the part's scene with these settings (a scene loads once per worker)."""
+
+    # the scene depends on the part, the camera, the axis and the tips' height only
+    key = (
+        component.model_dump_json(),
+        rig.camera.model_dump_json(),
+        rig.axis.model_dump_json(),
+        rig.grip.tip_y_mm,
+        settings,
+    )
+    if key not in _RENDERERS:
+        while len(_RENDERERS) >= _MAX_RENDERERS:
+            _RENDERERS.pop(next(iter(_RENDERERS)))
+        _RENDERERS[key] = MitsubaRenderer(describe_scene(component, rig), settings, None, verbose=False)
+    return _RENDERERS[key]
+
+
+def in_memory_manifest(component, rig, commanded_deg, window) -> dict:
+    """The parts of a dataset manifest the estimators read, for a trial rendered in memory
+    (the same entries :func:`rig.dataset.render_dataset` writes)."""
+
+    camera = Camera.from_spec(rig)
+    include = rig.sensor.calibration_includes_distortion
+    return {
+        "commanded_deg": list(commanded_deg),
+        "calibration": {
+            **asdict(rig_calibration(rig)),
+            "distortion": list(rig.sensor.distortion) if include else [0.0] * 5,
+        },
+        "image": {
+            "window_px": list(window),
+            "resolution_px": list(camera.resolution_px),
+            "bit_depth": rig.sensor.bit_depth,
+            "black_level_dn": rig.sensor.black_level_dn,
+            "background_dn": background_dn(rig.sensor),
+        },
+        "pins": [p.name for p in component.pins],
+    }
+
+
+def image_path(images_dir: str, cell: int, trial: int, view: int) -> Path:
+    """Where a rendered sweep writes a view: IMAGES/cell_CCCC/trial_TTTT/view_KK.png."""
+    return Path(images_dir) / f"cell_{cell:04d}" / f"trial_{trial:04d}" / f"view_{view:02d}.png"
+
+
+def _store_png(path: Path, dn: np.ndarray) -> None:
+    """Write a view's PNG; one already there (from an interrupted run) must be identical."""
+
+    data = png_bytes(dn)
+    if path.exists():
+        if path.read_bytes() != data:
+            raise RuntimeError(f"{path} exists and differs from this render; refusing to overwrite it")
+        return
+    write_bytes_atomic(path, data)
+
+
+def _rendered_rows(payload: dict, trial: int) -> list[dict]:
+    component, rig = _specs(payload["component_json"], payload["rig_json"])
+    seed, cell = payload["seed"], payload["cell"]
+    commanded_deg = [float(a) for a in rig.shooting.angles_deg]
+    width, height = rig.camera.resolution_px
+    window = crop_window(component, rig) if payload["crop"] else (0, 0, width, height)
+    d = draw_trial(component, rig, np.deg2rad(commanded_deg), trial_rng(seed, trial))
+    truth = {"grip": asdict(d.grip), "shaft_angles_rad": d.shaft_angles_rad, "runout_mm": d.runout_mm}
+    settings = RenderSettings(spp=rig.render.spp, sampler=rig.render.sampler)
+    camera = Camera.from_spec(rig)
+    t0 = time.perf_counter()
+    images = []
+    with _RENDER_LOCK:
+        renderer = _renderer(component, rig, settings)
+        for k in range(len(commanded_deg)):
+            dn, _ = render_view(renderer, rig, camera, truth, window, seed, trial, k)
+            images.append(dn)
+    render_s = time.perf_counter() - t0
+    if payload.get("images_dir"):
+        for k, dn in enumerate(images):
+            _store_png(image_path(payload["images_dir"], cell, trial, k), dn)
+
+    manifest = in_memory_manifest(component, rig, commanded_deg, window)
+    calibration = manifest_calibration(manifest)
+    model = part_model(component, rig)
+    scenario = Scenario.from_specs(component, rig)
+    tips = d.tips_mm
+    rows = []
+    for method in payload["methods"]:
+        try:
+            if method == "envelope":
+                rows.append(_envelope_row(images, manifest, calibration, model, scenario, tips, layout_of(component)))
+                continue
+            rec = estimate_trial(images, method, manifest, calibration, model, scenario)
+        except Exception as exc:  # noqa: BLE001 - this method fails on this trial, the others go on
+            rows.append(_row(method, error=error_message(exc)))
+            continue
+        times = {"features_ms": rec["features_ms"], "fit_ms": rec["fit_ms"]}
+        if rec["tips_mm"] is None:
+            rows.append(_row(method, error=rec["error"] or "no estimate", reason=rec.get("reason") or "", **times))
+        else:
+            rows.append(_row(method, np.asarray(rec["tips_mm"], float) - tips, **times))
+    for row in rows:
+        row["render_s"] = render_s
+    return rows
+
+
+def _envelope_row(images, manifest, calibration, model, scenario, tips, layout) -> dict:
+    """The envelope's row: centre errors in x and z (y NaN) and the pitch errors e = k - pitch, mm."""
+
+    rec = envelope_trial(images, manifest, calibration, model, scenario, layout, **ENVELOPE_SETTINGS)
+    times = {
+        "features_ms": rec["edges_ms_per_image"] * len(images),
+        "fit_ms": rec["fit_ms"] or float("nan"),
+        "envelope_ms": rec["envelope_ms"],
+    }
+    if rec["centres_xz_mm"] is None:
+        return _row("envelope", error=rec["error"] or "no estimate", reason=rec.get("reason") or "", **times)
+    centres = np.asarray(rec["centres_xz_mm"], float)
+    errors = np.full(tips.shape, np.nan)  # the envelope has no tip height
+    errors[:, [0, 2]] = centres - tips[:, [0, 2]]
+    row = _row("envelope", errors, **times)
+    pitch = row_pitch_mm(layout.centres_xz)
+    if pitch is not None:
+        row["pitch_errors_mm"] = [
+            None if not np.isfinite(e) else float(e) for e in pitch_errors(layout, centres, pitch)
+        ]
+    return row
+
+
+def rows_json(result: dict) -> str:
+    """A task's result as the text of its results file."""
+    return json.dumps(result, indent=1, allow_nan=True) + "\n"
