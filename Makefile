@@ -1,15 +1,21 @@
-# Fresh machine: `make demo` or `make test` installs everything (libllvm19 if needed, .venv) first.
+# Fresh machine: `make demo` or `make test` installs what it needs (libLLVM if needed, .venv) first.
+# `make demo` needs only libLLVM and the package; `make test` adds Chromium and the test and lint tools.
 VENV ?= .venv
 PY := $(VENV)/bin/python
-STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test bench clean
+.PHONY: setup setup-test demo test lint docs bench clean
 
-setup: $(STAMP)
+setup: $(VENV)/.installed-demo
 
-$(STAMP): pyproject.toml scripts/setup.sh
-	bash scripts/setup.sh
+setup-test: $(VENV)/.installed-test
+
+$(VENV)/.installed-demo: pyproject.toml scripts/setup.sh
+	bash scripts/setup.sh demo
 	touch $@
+
+$(VENV)/.installed-test: pyproject.toml scripts/setup.sh
+	bash scripts/setup.sh test
+	touch $@ $(VENV)/.installed-demo
 
 demo: setup
 	$(VENV)/bin/rig validate --component table1-4pin --rig default --trials 30 --out outputs/demo-4pin \
@@ -17,11 +23,20 @@ demo: setup
 	$(VENV)/bin/rig validate --component dp15 --rig default --trials 30 --angles auto --out outputs/demo-dp15 \
 		--json outputs/demo-dp15.json
 
-test: setup
+# the architecture (import contracts), style, the manual, then the tests
+lint: setup-test
+	$(VENV)/bin/ruff check rig pipeline tests benchmarks
+	$(VENV)/bin/ruff format --check rig pipeline tests benchmarks
+	$(VENV)/bin/lint-imports
+
+docs: setup-test
+	$(VENV)/bin/mkdocs build --strict --quiet --site-dir $$(mktemp -d)
+
+test: lint docs
 	HOME=$$(mktemp -d) $(PY) -m pytest -q
 
 bench: setup
 	$(PY) benchmarks/foundation.py --json outputs/bench-foundation.json
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info site

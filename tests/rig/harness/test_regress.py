@@ -12,7 +12,7 @@ import pytest
 from rig.cli import main
 from rig.harness import METHODS, make_baseline, metrics
 
-DATA = Path(__file__).parent / "data" / "regress-4pin"
+DATA = Path(__file__).parents[3] / "tests" / "data" / "regress-4pin"
 BASELINE = DATA / "baseline.json"
 
 
@@ -161,6 +161,7 @@ def test_a_baseline_with_worse_figures_reports_better(tmp_path, capsys):
     assert "4 better" in printed and "no regression" in printed
 
 
+@pytest.mark.render
 def test_render_writes_a_baseline_and_one_of_another_set_is_refused(tmp_path, capsys):
     other, other_baseline = tmp_path / "other", tmp_path / "other.json"
     assert (

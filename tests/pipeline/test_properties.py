@@ -145,7 +145,7 @@ def _rig_document() -> dict:
     import tomllib
     from pathlib import Path
 
-    return tomllib.loads((Path(__file__).parents[1] / "scenes/rigs/default.toml").read_text())
+    return tomllib.loads((Path(__file__).parents[2] / "scenes/rigs/default.toml").read_text())
 
 
 def _load_or_spec_error(tmp_path, content, loader):

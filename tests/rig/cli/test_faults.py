@@ -26,7 +26,7 @@ from rig.cli import main
 from rig.data import read_png, verify_dataset
 from rig.evaluate import TIMING_FIELDS, without_timings
 
-pytest.importorskip("mitsuba")
+pytestmark = pytest.mark.render
 
 RIG = [str(Path(sys.executable).parent / "rig")]
 TRIALS = 6

@@ -177,6 +177,7 @@ def dataset(tmp_path_factory):
     return out
 
 
+@pytest.mark.render
 def test_report_of_a_dataset_prints_the_path_and_a_summary(dataset, capsys):
     capsys.readouterr()
     assert main(["report", str(dataset)]) == 0
@@ -188,6 +189,7 @@ def test_report_of_a_dataset_prints_the_path_and_a_summary(dataset, capsys):
     assert "<link" not in text and "http://" not in text and "https://" not in text  # opens from disk alone
 
 
+@pytest.mark.render
 @needs_chromium
 def test_dataset_page_in_chromium_images_load_and_numbers_match(dataset, tmp_path):
     assert main(["report", str(dataset)]) == 0
@@ -230,6 +232,7 @@ def test_dataset_page_in_chromium_images_load_and_numbers_match(dataset, tmp_pat
     screenshot(page_path, tmp_path)
 
 
+@pytest.mark.render
 def test_dataset_page_without_occlusion_says_how_to_make_it(dataset, tmp_path):
     bare = tmp_path / "bare"
     shutil.copytree(dataset, bare, ignore=shutil.ignore_patterns("occlusion", "report.html"))
@@ -239,6 +242,7 @@ def test_dataset_page_without_occlusion_says_how_to_make_it(dataset, tmp_path):
     assert text.count("<img") == 3  # the polar plot is drawn from the dataset's specs all the same
 
 
+@pytest.mark.render
 def test_report_refuses_what_it_cannot_use_in_one_line(dataset, tmp_path, capsys):
     unscored = tmp_path / "unscored"
     shutil.copytree(dataset, unscored, ignore=shutil.ignore_patterns("score.json", "report.html"))
@@ -265,7 +269,10 @@ def test_report_refuses_what_it_cannot_use_in_one_line(dataset, tmp_path, capsys
 # --------------------------------------------------------------------------- a sweep
 
 
-@pytest.fixture(scope="module", params=list(SWEEPS))
+@pytest.fixture(
+    scope="module",
+    params=[pytest.param(name, marks=[pytest.mark.render] if name == "rendered" else []) for name in SWEEPS],
+)
 def sweep(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp(f"report-{request.param}")
     (folder / "sweep.toml").write_text(SWEEPS[request.param])

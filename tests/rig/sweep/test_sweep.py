@@ -19,7 +19,7 @@ from rig.harness import run_cell
 from rig.sim import Scenario
 from rig.sweep import TIMING_COLUMNS, load_sweep
 
-SWEEPS = Path(__file__).resolve().parent.parent / "scenes" / "sweeps"
+SWEEPS = Path(__file__).resolve().parents[3] / "scenes" / "sweeps"
 TINY = SWEEPS / "tiny.toml"
 TINY_RENDERED = SWEEPS / "tiny-rendered.toml"
 BIN = Path(sys.executable).parent
@@ -334,6 +334,7 @@ def test_failed_trial_is_recorded_and_the_sweep_goes_on(reference, tmp_path, mon
     assert entry["max_error_mm"] == max_error_statistic(errors)["max_error_mm"]
 
 
+@pytest.mark.render
 def test_rendered_sweep_matches_rig_render_and_resumes(tmp_path):
     from distributed import Client
 

@@ -32,6 +32,7 @@ def dataset(tmp_path_factory):
     return out
 
 
+@pytest.mark.render
 def test_estimate_reads_no_truth_and_recovers_the_pins(dataset, tmp_path):
     blind = tmp_path / "blind"
     shutil.copytree(dataset, blind)
@@ -49,6 +50,7 @@ def test_estimate_reads_no_truth_and_recovers_the_pins(dataset, tmp_path):
         assert np.abs(err).max() < 0.010
 
 
+@pytest.mark.render
 def test_cli_estimate_and_score_write_beside_the_dataset(dataset, capsys):
     images = sorted(p.name for p in (dataset / "images").rglob("*.png"))
     truth = (dataset / "truth.json").read_bytes()
@@ -72,6 +74,7 @@ def test_score_without_truth_or_estimates_is_a_one_line_error(tmp_path, capsys):
         score_dataset(tmp_path)
 
 
+@pytest.mark.render
 def test_features_from_the_rows_of_interest_equal_the_whole_frames(dataset):
     # rig.estimate normalises only the rows pipeline.features reads; nothing outside them matters
     from pipeline.edges import normalise

@@ -101,7 +101,7 @@ def test_bad_component_gives_one_line_and_exit_2(tmp_path, capsys, case):
 
 
 def test_bad_rig_names_file_and_field(tmp_path, capsys):
-    text = (Path(__file__).parents[1] / "scenes/rigs/default.toml").read_text()
+    text = (Path(__file__).parents[3] / "scenes/rigs/default.toml").read_text()
     path = _bad(tmp_path, text.replace("distance_to_axis_mm = 121.0", "distance_to_axis_mm = -121.0"))
     assert main(["simulate", "--rig", str(path), "--trials", "5"]) == 2
     err = capsys.readouterr().err

@@ -33,6 +33,7 @@ def validated(tmp_path_factory):
     return folder
 
 
+@pytest.mark.render
 def test_validate_json_has_the_envelope_and_pose_keys(validated):
     payload = json.loads((validated / "v.json").read_text())
     component, rig = load_component("dp15"), load_rig("default")
@@ -63,6 +64,7 @@ def test_validate_json_has_the_envelope_and_pose_keys(validated):
     assert (validated / "set" / "estimates-envelope.json").is_file()
 
 
+@pytest.mark.render
 def test_validate_prints_tables_2_and_3(validated):
     payload = json.loads((validated / "v.json").read_text())
     text = format_tables(payload["methods"])

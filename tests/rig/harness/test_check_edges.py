@@ -1,8 +1,11 @@
 """rig check-edges on a tiny render: operators against the analytic tangent projection."""
 
+import pytest
+
 from rig.harness import check_edges
 
 
+@pytest.mark.render
 def test_area_operator_is_unbiased_on_renders_and_is_picked(default_rig):
     out = check_edges(default_rig, spps=(16,), bit_depths=(12,), rows=6)
     assert set(out["operators"]) == {"moment", "area", "crossing"}

@@ -22,7 +22,7 @@ from rig.data import image_path, sha256_file
 from rig.evaluate import estimate_dataset, score_estimates
 from rig.render import render_dataset
 
-pytest.importorskip("mitsuba")
+pytestmark = pytest.mark.render
 
 ANGLES = [0.0, 45.0, 135.0, 225.0, 315.0]
 METHODS = ("noniterative", "iterative", "joint", "map")

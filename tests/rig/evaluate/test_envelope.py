@@ -38,6 +38,7 @@ def test_row_pitch_of_dp15_is_its_pitch():
     assert row_pitch_mm(np.array([[0.0, 0.0], [1.0, 2.0]])) is None
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("angles", ["commanded", "fitted"])
 def test_cli_envelope_estimate_and_score(dp15, angles, capsys):
     manifest = json.loads((dp15 / "manifest.json").read_text())
@@ -65,6 +66,7 @@ def test_cli_envelope_estimate_and_score(dp15, angles, capsys):
     assert len(s["per_pin"]) == 15 and s["max_error_mm"] == pytest.approx(max(max(p["bound_mm"]) for p in s["per_pin"]))
 
 
+@pytest.mark.render
 def test_a_failed_joint_fit_is_a_recorded_failure(dp15, monkeypatch):
     import rig.evaluate._envelope as module
 

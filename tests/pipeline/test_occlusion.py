@@ -239,8 +239,8 @@ def test_cli_occlusion_json_and_plot(tmp_path, capsys):
     )
 
 
+@pytest.mark.render
 def test_renders_agree_with_the_prediction(tmp_path):
-    pytest.importorskip("mitsuba")
     from rig.render import render_silhouettes
 
     part, rig = load_component("table1-3pin"), load_rig("default")

@@ -10,7 +10,7 @@ from rig.core import DatasetError, load_component
 from rig.data import image_path, read_exr, read_png, sha256_file, verify_dataset
 from rig.render._dataset import _view_rngs, render_dataset
 
-pytest.importorskip("mitsuba")
+pytestmark = pytest.mark.render
 
 ANGLES = [0.0, 90.0, 200.0]
 

@@ -17,7 +17,7 @@ from rig.cli import main
 from rig.data import image_path, sha256_file
 
 RIG = str(Path(sys.executable).with_name("rig"))
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[3]
 ANGLES = "0,90,200"
 SEED = 21
 
@@ -542,6 +542,7 @@ DATASET_CASES = {
 }
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("case", DATASET_CASES)
 def test_bad_dataset_is_refused_and_left_as_it_was(tmp_path, capsys, copy, case):
     breaker, argv, needle = DATASET_CASES[case]
@@ -551,6 +552,7 @@ def test_bad_dataset_is_refused_and_left_as_it_was(tmp_path, capsys, copy, case)
     assert not (tmp_path / "est.json").exists()
 
 
+@pytest.mark.render
 def test_estimate_never_reads_truth(tmp_path, capsys, copy):
     # the pipeline's results do not change when truth.json is garbage: it is never opened
     from rig.evaluate import estimate_dataset
@@ -674,6 +676,7 @@ FLAG_CASES = {
 }
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("case", FLAG_CASES)
 def test_contradictory_or_unsafe_flags_are_refused(tmp_path, capsys, copy, case):
     argv, needle = FLAG_CASES[case]
@@ -684,6 +687,7 @@ def test_contradictory_or_unsafe_flags_are_refused(tmp_path, capsys, copy, case)
     assert not (tmp_path / "new").exists() and not (tmp_path / "sim.json").exists()
 
 
+@pytest.mark.render
 def test_force_replaces_only_what_the_rig_wrote(tmp_path, capsys, copy):
     notes = copy / "notes.txt"
     notes.write_text("lab notes: keep")
@@ -718,6 +722,7 @@ def test_force_replaces_only_what_the_rig_wrote(tmp_path, capsys, copy):
     assert verify_dataset(copy) == []
 
 
+@pytest.mark.render
 def test_force_into_a_folder_without_a_manifest_keeps_what_is_there(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
@@ -730,6 +735,7 @@ def test_force_into_a_folder_without_a_manifest_keeps_what_is_there(tmp_path, ca
     assert "kept 1 that the rig did not write: readme.md" in capsys.readouterr().err
 
 
+@pytest.mark.render
 def test_resume_of_the_same_dataset_needs_no_force(tmp_path, capsys, copy):
     before = snapshot(copy)
     assert main(_render(copy)) == 0
@@ -739,6 +745,7 @@ def test_resume_of_the_same_dataset_needs_no_force(tmp_path, capsys, copy):
 # --------------------------------------------------------------------------- end to end
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("kind", ["spec", "image", "flags"])
 def test_the_installed_command_prints_one_line_and_no_traceback(tmp_path, copy, kind):
     if kind == "spec":

@@ -27,7 +27,7 @@ from rig.sim import (
     view_truth,
 )
 
-pytest.importorskip("mitsuba")
+pytestmark = pytest.mark.render
 
 
 @pytest.fixture(scope="module")
