@@ -7,6 +7,7 @@ It runs without a renderer: it imports :mod:`rig.data`, :mod:`rig.sim`, :mod:`ri
 from ._envelope import (
     ANGLE_SOURCES,
     ENVELOPES,
+    HEADLINE_ENVELOPE,
     correction_at_shaft_zero,
     envelope_trial,
     estimate_envelope_dataset,
@@ -52,6 +53,7 @@ from ._score_dataset import score_dataset
 __all__ = [
     "ENVELOPES",
     "ANGLE_SOURCES",
+    "HEADLINE_ENVELOPE",
     "correction_at_shaft_zero",
     "estimate_envelope_dataset",
     "envelope_trial",

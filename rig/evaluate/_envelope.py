@@ -36,6 +36,9 @@ ENVELOPES = ("exact", "raster")
 
 
 ANGLE_SOURCES = ("commanded", "fitted")
+# the envelope whose figures the rig reports first (validate, sweeps, regress): exact polygons
+# with the joint fit's view angles
+HEADLINE_ENVELOPE = {"envelope": "exact", "angles": "fitted"}
 
 
 # per-trial fields that envelope_trial returns as arrays (restored as arrays when read back)

@@ -19,7 +19,6 @@ from ._check_render import (
 from ._envelope_study import line_edges_from_truth, run_study
 from ._occlusion import FAR_DEG, SHEET_TILES, contact_sheet_png, occlusion_payload, polar_plot_png, render_check
 from ._regress import (
-    ENVELOPE_SETTINGS,
     KIND,
     METHODS,
     POSE_METHODS,
@@ -78,7 +77,6 @@ __all__ = [
     "KIND",
     "POSE_METHODS",
     "METHODS",
-    "ENVELOPE_SETTINGS",
     "SAME_MM",
     "Tolerance",
     "dataset_identity",

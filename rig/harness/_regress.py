@@ -31,6 +31,7 @@ from pipeline.features import FeatureOptions
 from rig.core import BaselineError, EstimateError
 from rig.data import verify_dataset
 from rig.evaluate import (
+    HEADLINE_ENVELOPE,
     estimate_dataset,
     estimate_envelope_dataset,
     layout_of,
@@ -50,9 +51,6 @@ POSE_METHODS = ("noniterative", "iterative", "joint", "map")
 
 
 METHODS = (*POSE_METHODS, "envelope")
-
-
-ENVELOPE_SETTINGS = {"envelope": "exact", "angles": "fitted"}
 
 
 # two figures closer than this are the same: far below anything physical, above the last-digit
@@ -164,7 +162,7 @@ def _finite_or_none(value):
     return value if math.isfinite(value) else None
 
 
-def method_statistics(folder: str | Path, method: str, truth: dict, envelope: dict = ENVELOPE_SETTINGS) -> dict:
+def method_statistics(folder: str | Path, method: str, truth: dict, envelope: dict = HEADLINE_ENVELOPE) -> dict:
     """The pipeline's statistics of one method on a dataset.
 
     Parameters
@@ -213,7 +211,7 @@ def method_statistics(folder: str | Path, method: str, truth: dict, envelope: di
     }
 
 
-def pipeline_settings(envelope: dict = ENVELOPE_SETTINGS) -> dict:
+def pipeline_settings(envelope: dict = HEADLINE_ENVELOPE) -> dict:
     """The settings the pipeline ran with: feature options, iterations, the envelope run."""
 
     iterations = inspect.signature(estimate_dataset).parameters["outer_iterations"].default
@@ -240,7 +238,7 @@ def read_only_view(folder: str | Path):
         yield Path(scratch)
 
 
-def run_pipeline(folder: str | Path, methods=METHODS, envelope: dict = ENVELOPE_SETTINGS) -> dict:
+def run_pipeline(folder: str | Path, methods=METHODS, envelope: dict = HEADLINE_ENVELOPE) -> dict:
     """Statistics of every method on a dataset: method -> :func:`method_statistics` (the dataset is
     only read, through :func:`read_only_view`)."""
     truth = json.loads((Path(folder) / "truth.json").read_text())
@@ -301,9 +299,9 @@ def load_baseline(path: str | Path) -> dict:
             metrics(stats)
         except (KeyError, TypeError, AttributeError):
             raise BaselineError(f"{path}: methods.{method}: not the statistics rig regress writes") from None
-    envelope = baseline.get("pipeline", {}).get("envelope", ENVELOPE_SETTINGS)
-    if envelope != ENVELOPE_SETTINGS:
-        raise BaselineError(f"{path}: envelope settings {envelope}, rig regress runs {ENVELOPE_SETTINGS}")
+    envelope = baseline.get("pipeline", {}).get("envelope", HEADLINE_ENVELOPE)
+    if envelope != HEADLINE_ENVELOPE:
+        raise BaselineError(f"{path}: envelope settings {envelope}, rig regress runs {HEADLINE_ENVELOPE}")
     return baseline
 
 

@@ -28,6 +28,7 @@ from rig.core import (
 )
 from rig.evaluate import (
     ESTIMATORS,
+    HEADLINE_ENVELOPE,
     abs_stats,
     estimate_dataset,
     estimate_envelope_dataset,
@@ -43,7 +44,10 @@ from rig.sim import Scenario, commanded_angles
 from ._analytic import run_cell
 
 # (key in methods, envelope, angle source); the first is the headline
-ENVELOPE_RUNS = (("envelope", "exact", "fitted"), ("envelope_commanded", "exact", "commanded"))
+ENVELOPE_RUNS = (
+    ("envelope", HEADLINE_ENVELOPE["envelope"], HEADLINE_ENVELOPE["angles"]),
+    ("envelope_commanded", HEADLINE_ENVELOPE["envelope"], "commanded"),
+)
 
 
 def feature_noise_px(folder: Path, estimates: dict) -> np.ndarray:

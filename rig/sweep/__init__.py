@@ -3,7 +3,6 @@
 from ._run import WORKER_WAIT_S, Progress, cell_payload, load_results, open_client, prepare_out, results_path, run_sweep
 from ._spec import (
     ANALYTIC_ONLY,
-    ENVELOPE_SETTINGS,
     RENDERED_METHODS,
     RENDERED_ONLY,
     Cell,
@@ -31,7 +30,6 @@ __all__ = [
     "open_client",
     "run_sweep",
     "RENDERED_METHODS",
-    "ENVELOPE_SETTINGS",
     "RENDERED_ONLY",
     "ANALYTIC_ONLY",
     "Method",

@@ -47,7 +47,7 @@ from rig.core import (
     load_rig,
     validation_reason,
 )
-from rig.evaluate import ESTIMATORS
+from rig.evaluate import ESTIMATORS, HEADLINE_ENVELOPE
 from rig.render import RenderSettings
 from rig.sim import plan_angles
 
@@ -55,7 +55,6 @@ RENDERED_METHODS = (*ESTIMATORS, "envelope")
 
 
 # the envelope's settings in a sweep: exact polygons with the joint fit's view angles (rig validate's headline)
-ENVELOPE_SETTINGS = {"envelope": "exact", "angles": "fitted"}
 
 
 # axes that mean something in one mode only
@@ -373,7 +372,7 @@ def definition(sweep: Sweep) -> dict:
         "images": spec.images,
         "crop": spec.crop,
         "angles": spec.angles,
-        "envelope": ENVELOPE_SETTINGS if spec.mode == "rendered" else None,
+        "envelope": HEADLINE_ENVELOPE if spec.mode == "rendered" else None,
         "grid": spec.grid.model_dump(exclude_none=True) if spec.grid is not None else None,
         "cell_list": [c.model_dump(exclude_none=True) for c in spec.cells] if spec.cells is not None else None,
         "cells": [

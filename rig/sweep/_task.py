@@ -32,6 +32,7 @@ import numpy as np
 from rig.core import ComponentSpec, RigSpec, write_bytes_atomic
 from rig.data import png_bytes
 from rig.evaluate import (
+    HEADLINE_ENVELOPE,
     envelope_trial,
     estimate_trial,
     layout_of,
@@ -53,8 +54,6 @@ from rig.sim import (
     simulate_trial,
     trial_rng,
 )
-
-from ._spec import ENVELOPE_SETTINGS
 
 _RENDER_LOCK = threading.Lock()  # one Mitsuba render at a time in a process (a worker may run threads)
 
@@ -270,7 +269,7 @@ def _rendered_rows(payload: dict, trial: int) -> list[dict]:
 def _envelope_row(images, manifest, calibration, model, scenario, tips, layout) -> dict:
     """The envelope's row: centre errors in x and z (y NaN) and the pitch errors e = k - pitch, mm."""
 
-    rec = envelope_trial(images, manifest, calibration, model, scenario, layout, **ENVELOPE_SETTINGS)
+    rec = envelope_trial(images, manifest, calibration, model, scenario, layout, **HEADLINE_ENVELOPE)
     times = {
         "features_ms": rec["edges_ms_per_image"] * len(images),
         "fit_ms": rec["fit_ms"] or float("nan"),
