@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import platform
 import sys
 from pathlib import Path
@@ -12,9 +13,7 @@ import numpy as np
 from rig import __version__
 from rig.core import (
     SCENES_DIR,
-    DiskFullError,
-    FolderBusyError,
-    SpecError,
+    RigError,
     UsageError,
     software_versions,
     write_json_atomic,
@@ -167,18 +166,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _StderrOfTheMoment(logging.StreamHandler):
+    """A handler that writes to ``sys.stderr`` as it is when a record is emitted (not at set-up)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value):
+        pass
+
+
+def _log_to_stderr() -> None:
+    """The library's diagnostics (logger ``rig``) as ``rig: MESSAGE`` lines on stderr."""
+    logger = logging.getLogger("rig")
+    if not any(isinstance(h, _StderrOfTheMoment) for h in logger.handlers):
+        handler = _StderrOfTheMoment()
+        handler.setFormatter(logging.Formatter("rig: %(message)s"))
+        logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The ``rig`` command: run one subcommand; a :class:`rig.core.RigError` is one line, exit 2."""
+    _log_to_stderr()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (SpecError, UsageError, DiskFullError, FolderBusyError) as exc:  # a full disk: a rerun resumes
+    except RigError as exc:
         print(f"rig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
