@@ -31,9 +31,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from rig.core import write_json_atomic
+from rig.sweep import TIMING_COLUMNS
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
-TIMING = ("render_s", "features_ms", "fit_ms", "envelope_ms", "task_s", "worker")
 
 
 def _rig_sweep(sweep: Path, out: Path, *extra: str) -> dict:
@@ -50,7 +52,7 @@ def _rig_sweep(sweep: Path, out: Path, *extra: str) -> dict:
 
 def _same_numbers(a: Path, b: Path) -> bool:
     ta, tb = pd.read_parquet(a / "trials.parquet"), pd.read_parquet(b / "trials.parquet")
-    cols = [c for c in ta.columns if c not in TIMING]
+    cols = [c for c in ta.columns if c not in TIMING_COLUMNS]
     return ta[cols].equals(tb[cols])
 
 
@@ -125,7 +127,7 @@ class Scheduler:
                     stderr=subprocess.DEVNULL,
                 )
             )
-        from distributed import Client
+        from distributed import Client  # deferred: only the scheduler run needs it, after its processes start
 
         with Client(self.address, timeout="60s") as client:
             client.wait_for_workers(2, timeout=120)
@@ -194,8 +196,7 @@ def main() -> None:
         sched.close()
         shutil.rmtree(tmp, ignore_errors=True)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        write_json_atomic(args.json, report)
         print(f"wrote {args.json}")
 
 

@@ -28,7 +28,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .camera import Calibration, rotate_about_axis
+from .camera import Calibration, rotate_about_axis, shaft_rotation_matrix
+
+__all__ = [
+    "measurement_jacobian",
+    "tip_crb",
+]
 
 
 def measurement_jacobian(
@@ -69,9 +74,7 @@ def measurement_jacobian(
     d_proj[..., 1, 1] = -fx * inv_z
     d_proj[..., 1, 2] = fx * p_c[..., 1] * inv_z**2
     d_q = d_proj @ rot  # d(u, v) / dq, q in frame R
-    c, s = np.cos(angles), np.sin(angles)
-    shaft = np.zeros((n_views, 3, 3))  # Ry(theta_k) as a matrix on column vectors (eq. 2)
-    shaft[:, 0, 0], shaft[:, 0, 2], shaft[:, 1, 1], shaft[:, 2, 0], shaft[:, 2, 2] = c, s, 1.0, -s, c
+    shaft = shaft_rotation_matrix(angles)  # (K, 3, 3) Ry(theta_k) on column vectors (eq. 2)
     d_tip = d_q @ shaft[:, None, :, :]  # (K, N, 2, 3)
     dq_dtheta = np.stack((q[..., 2], np.zeros_like(inv_z), -q[..., 0]), axis=-1)
     d_angle = np.einsum("kiam,kim->kia", d_q, dq_dtheta)  # (K, N, 2)

@@ -8,7 +8,10 @@ Conventions (fixed here, once, and pinned by tests):
 * A shaft rotation by theta about +Y maps (x, z) -> (x cos t + z sin t, -x sin t + z cos t)
   (paper 000, eq. 2), so a pin at radius r and start angle theta0 (from +Z toward +X) is at
   (r sin theta0, r cos theta0) and its image x-coordinate is f r sin(theta0 + theta) /
-  (r cos(theta0 + theta) + Lz) (eq. 6-7).
+  (r cos(theta0 + theta) + Lz) (eq. 6-7).  The map is defined here only, and every stage turns
+  points with these: :func:`rotate_xz_components` (the arithmetic), :func:`rotate_xz` and
+  :func:`rotate_about_axis` on it, and the matrix forms :func:`shaft_rotation_matrix` and
+  :func:`shaft_rotation_matrix_xz`.
 * The camera frame C is R shifted to the optical centre and turned by the calibrated axis tilt:
   p_C = T (p_R + (0, 0, Lz)) with T = Rx(alpha) Rz(beta), so the axis direction seen from the
   camera is T (0, 1, 0).  alpha tips the axis toward the camera, beta leans it in the image.
@@ -23,6 +26,20 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+
+__all__ = [
+    "Calibration",
+    "tilt_rotation",
+    "rotate_xz_components",
+    "rotate_xz",
+    "rotate_about_axis",
+    "shaft_rotation_matrix",
+    "shaft_rotation_matrix_xz",
+    "to_camera",
+    "project",
+    "normalized_coordinates",
+    "ray_directions",
+]
 
 
 @dataclass(frozen=True)
@@ -74,22 +91,168 @@ def tilt_rotation(alpha_rad: float, beta_rad: float) -> np.ndarray:
     return rx @ rz
 
 
-def rotate_about_axis(points_mm: np.ndarray, angle_rad: np.ndarray | float) -> np.ndarray:
-    """Turn points about +Y by angle (paper 000, eq. 2).
+def rotate_xz_components(
+    x_mm: np.ndarray | float, z_mm: np.ndarray | float, angle_rad: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The shaft rotation about +Y (paper 000, eq. 2) on separate x and z arrays.
+
+    (x, z) -> (x cos t + z sin t, -x sin t + z cos t): the one place the map is computed;
+    :func:`rotate_xz` and :func:`rotate_about_axis` stack its result.  For callers that hold x
+    and z apart (or that broadcast them against many angles) it saves the stacking.
 
     Parameters
     ----------
-    points_mm : array (..., 3)
-    angle_rad : array broadcastable to points_mm.shape[:-1]
+    x_mm, z_mm : array_like or float
+        x and z of the points, mm; broadcastable against each other.
+    angle_rad : array_like or float
+        Shaft angle t, rad; broadcastable against ``x_mm`` and ``z_mm``.
 
     Returns
     -------
-    array (..., 3)
+    x, z : ndarray
+        The turned coordinates, mm, both of the broadcast shape of the three inputs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import rotate_xz_components
+    >>> x, z = rotate_xz_components(0.0, np.array([1.0, 2.0]), np.pi / 2)
+    >>> np.round(x, 12) + 0.0, np.round(z, 12) + 0.0
+    (array([1., 2.]), array([0., 0.]))
+    """
+    x, z = np.asarray(x_mm, dtype=float), np.asarray(z_mm, dtype=float)
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return x * c + z * s, -x * s + z * c
+
+
+def rotate_xz(xz_mm: np.ndarray, angle_rad: np.ndarray | float) -> np.ndarray:
+    """Turn (x, z) pairs by the shaft rotation about +Y (paper 000, eq. 2).
+
+    The map is (x, z) -> (x cos t + z sin t, -x sin t + z cos t): a positive angle turns +Z
+    toward +X.  The y coordinate, along the axis, is unchanged by the turn and is not part of
+    the input; :func:`rotate_about_axis` is the same map on 3-D points.
+
+    Parameters
+    ----------
+    xz_mm : array_like (..., 2)
+        Points (x, z) in the axis frame R (or any frame whose second axis is Z), mm.
+    angle_rad : array_like or float
+        Shaft angle t, rad; broadcastable to ``xz_mm.shape[:-1]``.
+
+    Returns
+    -------
+    ndarray (..., 2)
+        The turned points (x', z'), mm; the leading shape is that of ``xz_mm.shape[:-1]``
+        broadcast with ``angle_rad``.
+
+    Examples
+    --------
+    A quarter turn takes +Z to +X and +X to -Z:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import rotate_xz
+    >>> np.round(rotate_xz([[0.0, 1.0], [1.0, 0.0]], np.pi / 2), 12) + 0.0
+    array([[ 1.,  0.],
+           [ 0., -1.]])
+    """
+    xz_mm = np.asarray(xz_mm, dtype=float)
+    return np.stack(rotate_xz_components(xz_mm[..., 0], xz_mm[..., 1], angle_rad), axis=-1)
+
+
+def rotate_about_axis(points_mm: np.ndarray, angle_rad: np.ndarray | float) -> np.ndarray:
+    """Turn 3-D points about +Y by the shaft rotation (paper 000, eq. 2).
+
+    (x, y, z) -> (x cos t + z sin t, y, -x sin t + z cos t): :func:`rotate_xz` on (x, z), with y
+    (along the axis) unchanged.
+
+    Parameters
+    ----------
+    points_mm : array_like (..., 3)
+        Points (x, y, z) in the axis frame R, mm.
+    angle_rad : array_like or float
+        Shaft angle t, rad; broadcastable to ``points_mm.shape[:-1]``.
+
+    Returns
+    -------
+    ndarray (..., 3)
+        The turned points, mm; the leading shape is ``points_mm.shape[:-1]`` broadcast with
+        ``angle_rad``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import rotate_about_axis
+    >>> np.round(rotate_about_axis([0.0, 2.0, 1.0], np.pi / 2), 12) + 0.0
+    array([1., 2., 0.])
     """
     points_mm = np.asarray(points_mm, dtype=float)
+    x, z = rotate_xz_components(points_mm[..., 0], points_mm[..., 2], angle_rad)
+    return np.stack(np.broadcast_arrays(x, points_mm[..., 1], z), axis=-1)
+
+
+def shaft_rotation_matrix(angle_rad: np.ndarray | float) -> np.ndarray:
+    """The shaft rotation about +Y (paper 000, eq. 2) as 3x3 matrices on column vectors.
+
+    R = [[cos t, 0, sin t], [0, 1, 0], [-sin t, 0, cos t]], so that ``R @ p`` is
+    :func:`rotate_about_axis` of p: the same cosines and sines (bitwise), the products summed
+    as the matrix product sums them (equal to rounding, not necessarily to the last bit).
+
+    Parameters
+    ----------
+    angle_rad : array_like or float
+        Shaft angle t, rad, of any shape (...).
+
+    Returns
+    -------
+    ndarray (..., 3, 3)
+        One matrix per angle (dimensionless); a scalar angle gives one (3, 3) matrix.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import shaft_rotation_matrix
+    >>> r = shaft_rotation_matrix(np.pi / 2)
+    >>> np.round(r @ [0.0, 0.0, 1.0], 12) + 0.0
+    array([1., 0., 0.])
+    >>> shaft_rotation_matrix(np.zeros(4)).shape
+    (4, 3, 3)
+    """
+    angle_rad = np.asarray(angle_rad, dtype=float)
     c, s = np.cos(angle_rad), np.sin(angle_rad)
-    x, y, z = points_mm[..., 0], points_mm[..., 1], points_mm[..., 2]
-    return np.stack(np.broadcast_arrays(x * c + z * s, y, -x * s + z * c), axis=-1)
+    mats = np.zeros(angle_rad.shape + (3, 3))
+    mats[..., 0, 0] = c
+    mats[..., 0, 2] = s
+    mats[..., 1, 1] = 1.0
+    mats[..., 2, 0] = -s
+    mats[..., 2, 2] = c
+    return mats
+
+
+def shaft_rotation_matrix_xz(angle_rad: np.ndarray | float) -> np.ndarray:
+    """The shaft rotation (paper 000, eq. 2) as 2x2 matrices on (x, z) column vectors.
+
+    M = [[cos t, sin t], [-sin t, cos t]], the (x, z) block of :func:`shaft_rotation_matrix`,
+    so that ``M @ q`` is :func:`rotate_xz` of q (equal to rounding, as for the 3x3 form).
+
+    Parameters
+    ----------
+    angle_rad : array_like or float
+        Shaft angle t, rad, of any shape (...).
+
+    Returns
+    -------
+    ndarray (..., 2, 2)
+        One matrix per angle (dimensionless).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import shaft_rotation_matrix_xz
+    >>> np.round(shaft_rotation_matrix_xz(np.pi / 2), 12) + 0.0
+    array([[ 0.,  1.],
+           [-1.,  0.]])
+    """
+    return np.ascontiguousarray(shaft_rotation_matrix(angle_rad)[..., ::2, ::2])
 
 
 def to_camera(calibration: Calibration, points_mm: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ edge detectors: :func:`identify` finds each crossing of the half level to the pi
     Tabatabai & Mitchell's moment-preserving edge (IEEE PAMI 6(2), 1984): the first three sample
     moments of the window are matched by an ideal step with levels h1 < h2 and a fraction p1 of
     the window at h1; the edge is at the start of the window plus n p1 (dark first) or n (1 - p1)
-    (bright first).  This is the spatial-moment family of the envelope paper's refs. 2 and 10.
+    (bright first).  This is the spatial-moment family of paper 001's refs. 2 and 10.
 ``area``
     The zeroth moment of the normalised profile: with the two levels taken from the ends of the
     window, the edge lies where the bright part's area ends.  Exact for an ideal step imaged by
@@ -29,6 +29,18 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+__all__ = [
+    "OPERATORS",
+    "EdgeOptions",
+    "ProfileEdges",
+    "estimate_background",
+    "normalise",
+    "identify",
+    "refine",
+    "profile_edges",
+    "sample_line",
+]
 
 OPERATORS = ("moment", "area", "crossing")
 
@@ -214,25 +226,6 @@ def refine(profiles: np.ndarray, identified, options: EdgeOptions = EdgeOptions(
 def profile_edges(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()) -> ProfileEdges:
     """:func:`identify` then :func:`refine`."""
     return refine(profiles, identify(profiles, options), options)
-
-
-def row_edges(normalised: np.ndarray, rows: np.ndarray, options: EdgeOptions = EdgeOptions()):
-    """Edges crossing the given image rows.
-
-    Parameters
-    ----------
-    normalised : (H, W) normalised image
-    rows : (R,) row indices
-
-    Returns
-    -------
-    points : (2, n) x (u) then y (v) in continuous pixel coordinates (y is the row centre)
-    polarity : (n,) -1 bright to dark going right, +1 dark to bright
-    """
-    rows = np.asarray(rows, dtype=np.int64)
-    found = profile_edges(normalised[rows], options)
-    points = np.vstack((found.position_px, rows[found.profile] + 0.5))
-    return points, found.polarity
 
 
 def sample_line(normalised: np.ndarray, start_uv, end_uv, step_px: float = 1.0):

@@ -37,10 +37,10 @@ layout.  Both are reported as a :class:`Correction` in the grip's convention:
 (x, z) -> (x cos t + z sin t, -x sin t + z cos t).
 
 Input conventions: edge points are (2, n) arrays, u then v, in continuous pixel coordinates
-(pixel i covers [i, i + 1)); polarity as :func:`pipeline.edges.row_edges` gives it: -1 where the
-image goes from bright to dark with increasing u (entering a pin), +1 dark to bright (leaving).
-View angles are the shaft angles of each view from the first view, radians; turning the part by
-theta is equivalent to turning the camera by -theta.  Lengths are mm.
+(pixel i covers [i, i + 1)); polarity as :func:`pipeline.features.edges_on_line_L` gives it: -1
+where the image goes from bright to dark with increasing u (entering a pin), +1 dark to bright
+(leaving).  View angles are the shaft angles of each view from the first view, radians; turning
+the part by theta is equivalent to turning the camera by -theta.  Lengths are mm.
 """
 
 from __future__ import annotations
@@ -52,7 +52,34 @@ from itertools import combinations
 import cv2
 import numpy as np
 
-from .camera import Calibration, ray_directions
+from .camera import Calibration, ray_directions, rotate_xz
+
+__all__ = [
+    "PIN_OK",
+    "PIN_MERGED",
+    "PIN_SPLIT",
+    "PIN_MISSING",
+    "LineEdges",
+    "ViewWedges",
+    "Layout",
+    "Correction",
+    "Region",
+    "EnvelopeResult",
+    "back_projection_rays",
+    "view_wedges",
+    "exact_regions",
+    "chebyshev_centres",
+    "raster_mask",
+    "raster_regions",
+    "refine_raster",
+    "circle_fit_to_rays",
+    "rigid_fit",
+    "correction_eq18",
+    "coarse_pose",
+    "assign_regions",
+    "search_box",
+    "estimate_envelope",
+]
 
 PIN_OK, PIN_MERGED, PIN_SPLIT, PIN_MISSING = "ok", "merged", "split", "missing"
 
@@ -104,7 +131,7 @@ class ViewWedges:
 
     def slopes(self, points_xz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Image slope x/z of points (..., 2) seen from this view, and whether they are in front."""
-        q = _turn(points_xz, self.angle_rad)  # the part as the fixed camera sees it
+        q = rotate_xz(points_xz, self.angle_rad)  # the part as the fixed camera sees it
         depth = q[..., 1] + self.axis_distance_mm
         return q[..., 0] / np.where(depth > 0, depth, np.nan), depth > 0
 
@@ -145,7 +172,7 @@ class Correction:
     pins: tuple[int, ...] = ()
 
     def apply(self, nominal_xz: np.ndarray) -> np.ndarray:
-        return _turn(nominal_xz, self.rotation_rad) + np.array([self.offset_x_mm, self.offset_z_mm])
+        return rotate_xz(nominal_xz, self.rotation_rad) + np.array([self.offset_x_mm, self.offset_z_mm])
 
 
 @dataclass(frozen=True)
@@ -202,13 +229,6 @@ class EnvelopeResult:
 # --------------------------------------------------------------------------- rays and wedges
 
 
-def _turn(points_xz: np.ndarray, angle_rad) -> np.ndarray:
-    """Paper 000 eq. 2 on (..., 2) points (x, z)."""
-    p = np.asarray(points_xz, float)
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    return np.stack((p[..., 0] * c + p[..., 1] * s, -p[..., 0] * s + p[..., 1] * c), axis=-1)
-
-
 def back_projection_rays(calibration: Calibration, points_uv: np.ndarray, view_angle_rad: float):
     """Back-projection rays of edge points on line L in plane A, frame R (eq. 12-17).
 
@@ -227,8 +247,8 @@ def back_projection_rays(calibration: Calibration, points_uv: np.ndarray, view_a
     uv = np.asarray(points_uv, float).T
     d = ray_directions(calibration, uv)[:, [0, 2]]
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    origin = _turn(np.array([0.0, -calibration.axis_distance_mm]), -view_angle_rad)
-    return origin, _turn(d, -view_angle_rad), d[:, 0] / d[:, 1]
+    origin = rotate_xz(np.array([0.0, -calibration.axis_distance_mm]), -view_angle_rad)
+    return origin, rotate_xz(d, -view_angle_rad), d[:, 0] / d[:, 1]
 
 
 def view_wedges(calibration: Calibration, edges: LineEdges, view_angle_rad: float) -> ViewWedges:
@@ -438,22 +458,6 @@ def chebyshev_centres(
     return centres, radii
 
 
-def inscribed_circle_polygon(polygon_xz: np.ndarray) -> tuple[np.ndarray, float]:
-    """Chebyshev centre and radius (mm) of a convex polygon given by its vertices (counter-clockwise
-    or clockwise), exact (:func:`_chebyshev` on its edges' half-planes)."""
-    p = np.asarray(polygon_xz, float)
-    edge = np.roll(p, -1, axis=0) - p
-    inward = np.stack((-edge[:, 1], edge[:, 0]), axis=1)
-    signed = 0.5 * float(p[:, 0] @ np.roll(p[:, 1], -1) - p[:, 1] @ np.roll(p[:, 0], -1))
-    if signed < 0:
-        inward = -inward
-    inward /= np.linalg.norm(inward, axis=1, keepdims=True)
-    a = -inward  # a . x <= a . p_i on the inside
-    b = np.einsum("ij,ij->i", a, p)
-    centres, radii = _chebyshev(a[None], b[None])
-    return centres[0], float(radii[0])
-
-
 # --------------------------------------------------------------------------- raster envelope
 
 
@@ -588,7 +592,7 @@ def rigid_fit(nominal_xz: np.ndarray, measured_xz: np.ndarray) -> Correction:
     cos_term = float(np.sum(pc * qc))
     sin_term = float(np.sum(pc[:, 1] * qc[:, 0] - pc[:, 0] * qc[:, 1]))
     rho = float(np.arctan2(sin_term, cos_term))
-    t = q.mean(axis=0) - _turn(p.mean(axis=0), rho)
+    t = q.mean(axis=0) - rotate_xz(p.mean(axis=0), rho)
     return Correction(float(t[0]), float(t[1]), rho)
 
 
@@ -609,7 +613,7 @@ def correction_eq18(nominal_xz: np.ndarray, measured_xz: np.ndarray, usable: np.
     theta_nominal = np.arctan2(n1[1] - n2[1], n1[0] - n2[0])
     # Rot(rho) turns directions by -rho from +x toward +z
     rho = float(-((theta - theta_nominal + np.pi) % (2 * np.pi) - np.pi))
-    t = (c1 + c2) / 2 - _turn((n1 + n2) / 2, rho)
+    t = (c1 + c2) / 2 - rotate_xz((n1 + n2) / 2, rho)
     return Correction(float(t[0]), float(t[1]), rho, (int(a), int(b)))
 
 
@@ -635,7 +639,7 @@ def coarse_pose(
     nominal = layout.centres_xz
     if len(region_centres) == 0:
         return prior
-    turned = _turn(nominal, prior.rotation_rad)
+    turned = rotate_xz(nominal, prior.rotation_rad)
     predicted = turned + [prior.offset_x_mm, prior.offset_z_mm]
     d = np.linalg.norm(region_centres[:, None] - predicted[None], axis=-1)  # (R, N)
     r_idx, n_idx = np.nonzero(d <= search_radius_mm)

@@ -19,10 +19,12 @@ Per view (a normalised image, background about 1, pin about 0, see :func:`pipeli
    above the tip (each row's left and right sub-pixel edges; the direction to the pin centre
    bisects the two tangent directions, so u_c = cx + f tan((atan a_L + atan a_R) / 2)), v from the
    bottom edge measured on the columns at the mid-line, corrected for the pin radius: the lowest
-   silhouette point is the near rim of the end face, at depth z - rho instead of z, so the centre
-   images f |y| rho / (z (z - rho)) px higher (about fx |y_tip| rho / z^2; DESIGN.md).
+   silhouette point is the near rim of the end face, at depth z - rho instead of z, so it images
+   at f |y| / (z - rho) from the principal row and the centre, at f |y| / z, is
+   f |y| rho / (z (z - rho)) px higher (about f |y| rho / z^2 for rho << z; f in px, |y| the
+   tip's distance from plane A).
 4. *Edges on line L* (the image of plane A, the plane through the optical centre perpendicular to
-   the calibrated axis; envelope paper eq. 9-11): every silhouette edge crossing it, each the
+   the calibrated axis; paper 001, eq. 9-11): every silhouette edge crossing it, each the
    mean of its crossings of the image rows a few rows either side of L, carried to L along the
    image direction of the axis (a pin's side is a straight line there).
 
@@ -41,6 +43,17 @@ from scipy.optimize import linear_sum_assignment
 
 from .camera import Calibration, project, rotate_about_axis, to_camera
 from .edges import EdgeOptions, profile_edges, sample_line
+
+__all__ = [
+    "PartModel",
+    "FeatureOptions",
+    "ViewFeatures",
+    "line_L",
+    "axis_lean",
+    "edges_on_line_L",
+    "rows_of_interest",
+    "extract_view",
+]
 
 
 @dataclass(frozen=True)
@@ -114,11 +127,6 @@ class ViewFeatures:
     edges_L_uv: np.ndarray
     edges_L_polarity: np.ndarray
     shift_px: np.ndarray
-
-
-def predicted_tips_uv(calibration: Calibration, model: PartModel, commanded_rad: float) -> np.ndarray:
-    """(N, 2) images of the nominal tips with the shaft at the commanded angle, px."""
-    return project(calibration, rotate_about_axis(model.nominal_tips_mm(), commanded_rad))
 
 
 def line_L(calibration: Calibration) -> tuple[float, float]:

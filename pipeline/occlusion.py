@@ -38,6 +38,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .camera import rotate_xz_components, shaft_rotation_matrix_xz
+
+__all__ = [
+    "TWO_PI",
+    "GripBounds",
+    "grip_poses",
+    "tangent_occluded_arcs",
+    "free_complement",
+    "silhouette_gap_px",
+    "exact_free_intervals",
+    "shrink_intervals",
+    "in_intervals",
+    "distance_to_boundary",
+    "max_count",
+    "choose_angles",
+    "refine_angles",
+]
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -67,12 +85,6 @@ def grip_poses(bounds: GripBounds, scheme: str = "box") -> np.ndarray:
         sx, sz, sr = np.meshgrid([1.0, -1.0], [1.0, -1.0], [1.0, -1.0], indexing="ij")
         return np.stack((sx.ravel() * e, sz.ravel() * e, sr.ravel() * r), axis=1)
     raise ValueError(f"unknown grip scheme '{scheme}' (choose paper, box or nominal)")
-
-
-def _shaft_rotation(angle_rad) -> np.ndarray:
-    """(..., 2, 2) matrices of (x, z) -> (x cos + z sin, -x sin + z cos)."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    return np.stack((np.stack((c, s), -1), np.stack((-s, c), -1)), -2)
 
 
 # --------------------------------------------------------------------------- paper's construction
@@ -133,14 +145,14 @@ def tangent_occluded_arcs(
         rho = np.array([bounds.rotation_rad, -bounds.rotation_rad])  # (G,)
         n = np.stack((np.cos(normal), np.sin(normal)), -1)  # (Q, 2, 2, 2)
         # support of R(-rho) [-e, e]^2 along n is e (|(R(rho) n)_x| + |(R(rho) n)_z|)
-        rn = np.einsum("gab,qcsb->gqcsa", _shaft_rotation(rho), n)
+        rn = np.einsum("gab,qcsb->gqcsa", shaft_rotation_matrix_xz(rho), n)
         support = bounds.offset_mm * np.abs(rn).sum(-1)  # (G, Q, 2, 2)
         origin = h[None, :, None, None, :] + support[..., None] * n[None]
     else:
         poses = grip_poses(bounds, grip)
         rho = poses[:, 2]
         # the part shifted by t: the wedge moves by R(-rho) t in the nominal frame
-        shift = np.einsum("gab,gb->ga", _shaft_rotation(-rho), poses[:, :2])
+        shift = np.einsum("gab,gb->ga", shaft_rotation_matrix_xz(-rho), poses[:, :2])
         origin = np.broadcast_to(
             h[None, :, None, None, :] + shift[:, None, None, None, :], (len(poses),) + ray.shape + (2,)
         )
@@ -224,10 +236,9 @@ def silhouette_gap_px(
     radius = np.asarray(diameters_mm, float) / 2
     angles = np.asarray(angles_rad, float)
     poses = np.asarray(poses, float)
-    gripped = np.einsum("pab,nb->pna", _shaft_rotation(poses[:, 2]), p) + poses[:, None, :2]  # (P, N, 2)
-    c, s = np.cos(angles)[:, None, None], np.sin(angles)[:, None, None]
-    gx, gz = gripped[..., 0], gripped[..., 1]
-    x, z = c * gx + s * gz, -s * gx + c * gz + camera_radius_mm  # (M, P, N) in the camera's frame
+    gripped = np.einsum("pab,nb->pna", shaft_rotation_matrix_xz(poses[:, 2]), p) + poses[:, None, :2]  # (P, N, 2)
+    x, z = rotate_xz_components(gripped[..., 0], gripped[..., 1], angles[:, None, None])  # (M, P, N)
+    z = z + camera_radius_mm  # in the camera's frame
     if np.any(z <= radius):  # the perspective below needs every pin in front of the optical centre
         raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
     # tan(phi -+ alpha) with tan phi = x / z and tan alpha = r / sqrt(x^2 + z^2 - r^2), without trig

@@ -22,7 +22,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Calibration, normalized_coordinates, project, ray_directions, rotate_about_axis
+from .camera import (
+    Calibration,
+    normalized_coordinates,
+    project,
+    ray_directions,
+    rotate_about_axis,
+    shaft_rotation_matrix,
+)
+
+__all__ = [
+    "PoseFit",
+    "IterativeOptions",
+    "JointOptions",
+    "AnglePrior",
+    "triangulate",
+    "fit_noniterative",
+    "fit_shared_centre_circles",
+    "fit_iterative",
+    "fit_joint",
+    "fit_map",
+]
 
 
 @dataclass(frozen=True)
@@ -152,18 +172,6 @@ def _checked(fit: PoseFit) -> PoseFit:
     return fit
 
 
-def _shaft_matrices(angles_rad: np.ndarray) -> np.ndarray:
-    """(K, 3, 3) rotations about +Y (paper 000, eq. 2) acting on column vectors."""
-    c, s = np.cos(angles_rad), np.sin(angles_rad)
-    mats = np.zeros(angles_rad.shape + (3, 3))
-    mats[..., 0, 0] = c
-    mats[..., 0, 2] = s
-    mats[..., 1, 1] = 1.0
-    mats[..., 2, 0] = -s
-    mats[..., 2, 2] = c
-    return mats
-
-
 def _residuals(calibration, obs, tips, angles, mask):
     predicted = project(calibration, rotate_about_axis(tips[None, :, :], angles[:, None]))
     res = obs - predicted
@@ -189,7 +197,7 @@ class _Triangulator:
         self.rhs = -calibration.axis_distance_mm * self.rows[..., 2]  # (K, N, 2)
 
     def __call__(self, view_angles_rad: np.ndarray) -> np.ndarray:
-        turned = self.rows @ _shaft_matrices(view_angles_rad)[:, None, :, :]
+        turned = self.rows @ shaft_rotation_matrix(view_angles_rad)[:, None, :, :]
         normal = np.einsum("kijm,kijn->imn", turned, turned)
         rhs = np.einsum("kijm,kij->im", turned, self.rhs)
         try:
@@ -379,7 +387,7 @@ def _bundle_adjust(
     run_idx = n_geo + 2 * np.arange(n_views)[:, None] + np.arange(2)  # (K, 2)
 
     def evaluate(tips, angles, runout):
-        mats = _shaft_matrices(angles)
+        mats = shaft_rotation_matrix(angles)
         q = np.einsum("kmn,in->kim", mats, tips)  # (K, N, 3) turned tips, runout excluded
         shift = np.stack((runout[:, 0], np.zeros(n_views), runout[:, 1]), axis=1)[:, None, :]
         p_c = (q + shift + np.array([0.0, 0.0, lz])) @ rot.T

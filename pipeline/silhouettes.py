@@ -13,6 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "dark_cores_per_row",
+    "silhouettes_touch",
+]
+
 
 def dark_cores_per_row(image: np.ndarray, dark_level: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Number of dark cores and of dark pixels in each row.

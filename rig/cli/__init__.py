@@ -4,6 +4,6 @@ Each subcommand is a thin layer over the library; :func:`main` catches :class:`r
 once and prints it as one line, exit 2.
 """
 
-from ._main import build_parser, main
+from ._main import main
 
-__all__ = ["build_parser", "main"]
+__all__ = ["main"]

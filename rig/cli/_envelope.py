@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rig.core import load_component, load_rig, write_json_atomic
+from rig.core import PAPER_TABLE2_MM, load_component, load_rig, write_json_atomic
 from rig.harness import run_study
 
 from ._common import add_spec_arguments
 
-PAPER_TABLE2_MM = {"mean": 0.0091, "std": 0.0053, "max": 0.0152, "min": 0.0015}
+__all__ = ["cmd_envelope_study", "add_commands"]
 
 
 def cmd_envelope_study(args) -> int:

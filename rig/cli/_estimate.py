@@ -1,4 +1,6 @@
-"""``rig estimate``, ``rig score`` and ``rig validate``: thin layers over rig.estimate and rig.validate."""
+"""``rig estimate``, ``rig score``, ``rig validate`` and ``rig check-edges``: thin layers over
+:mod:`rig.evaluate` (estimate_dataset, estimate_envelope_dataset, score_dataset) and :mod:`rig.harness`
+(validate_payload, check_edges)."""
 
 from __future__ import annotations
 
@@ -6,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.core import DatasetError, EstimateError, UsageError, load_rig, write_json_atomic
+from rig.core import UsageError, load_rig, write_json_atomic
 from rig.data import refuse_dataset_file
 from rig.evaluate import (
     ANGLE_SOURCES,
@@ -19,11 +21,18 @@ from rig.evaluate import (
 )
 from rig.harness import check_edges, format_tables, validate_payload
 
-from ._common import add_spec_arguments
+from ._common import add_spec_arguments, require_at_least
 
-
-def _usage(exc: Exception):
-    return UsageError(str(exc))
+__all__ = [
+    "cmd_estimate",
+    "format_failures",
+    "format_scores",
+    "cmd_score",
+    "cmd_validate",
+    "add_commands",
+    "cmd_check_edges",
+    "add_check_edges",
+]
 
 
 def _envelope_flags(args) -> None:
@@ -42,16 +51,13 @@ def _envelope_flags(args) -> None:
 
 def cmd_estimate(args) -> int:
     _envelope_flags(args)
-    try:
-        refuse_dataset_file(args.json, args.dir)
-        # written before the checkpoint goes: a kill at any point loses no finished trial
-        path = estimates_path(args.dir, args.method)
-        if args.method == "envelope":
-            payload = estimate_envelope_dataset(args.dir, args.envelope, args.angles, out=path)
-        else:
-            payload = estimate_dataset(args.dir, args.method, out=path)
-    except (DatasetError, EstimateError, ValueError) as exc:
-        raise _usage(exc) from None
+    refuse_dataset_file(args.json, args.dir)
+    # written before the checkpoint goes: a kill at any point loses no finished trial
+    path = estimates_path(args.dir, args.method)
+    if args.method == "envelope":
+        payload = estimate_envelope_dataset(args.dir, args.envelope, args.angles, out=path)
+    else:
+        payload = estimate_dataset(args.dir, args.method, out=path)
     if args.method == "envelope":
         not_ok = sum(int(np.sum(np.asarray(t["status"]) != "ok")) for t in payload["trials"] if "status" in t)
         envelope_ms = payload["median_envelope_ms"]
@@ -126,11 +132,8 @@ def format_scores(methods: dict, analytic: dict | None = None) -> str:
 
 
 def cmd_score(args) -> int:
-    try:
-        refuse_dataset_file(args.json, args.dir)
-        payload = score_dataset(args.dir)
-    except (DatasetError, EstimateError, ValueError) as exc:
-        raise _usage(exc) from None
+    refuse_dataset_file(args.json, args.dir)
+    payload = score_dataset(args.dir)
     print(f"{args.dir}: max over pins of |mean| + 3 std of the tip error over trials (x, z; and y)")
     print(format_scores(payload["methods"]))
     envelope = payload["methods"].get("envelope")
@@ -161,10 +164,8 @@ def cmd_score(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    try:
-        refuse_dataset_file(args.json, args.out)
-    except DatasetError as exc:
-        raise _usage(exc) from None
+    require_at_least("--trials", args.trials, 2)
+    refuse_dataset_file(args.json, args.out)
     payload = validate_payload(args.component, args.rig, args.trials, args.out, args.seed, args.spp, args.angles)
     print(
         f"{payload['component']} on {payload['rig']}: {payload['trials']} rendered trials, seed {payload['seed']}, "
@@ -272,6 +273,7 @@ def cmd_check_edges(args) -> int:
 
 
 def add_check_edges(sub) -> None:
+    """Register ``check-edges`` on the ``rig`` parser's subparsers."""
     p = sub.add_parser("check-edges", help="edge operators' bias and spread on renders at known geometry")
     add_spec_arguments(p, rig_only=True)
     p.add_argument("--rows", type=int, default=24, help="rows around line L per view (default 24)")

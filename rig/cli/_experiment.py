@@ -9,6 +9,8 @@ from pathlib import Path
 from rig.core import UsageError, software_versions, write_json_atomic
 from rig.experiments import Plan, reduced_plan, run_bench, run_paper000
 
+__all__ = ["EXPERIMENTS", "cmd_experiment", "cmd_bench", "add_commands"]
+
 EXPERIMENTS = ("paper-000",)
 
 
@@ -52,7 +54,7 @@ def cmd_bench(args) -> int:
         args.trials,
         args.cell_trials,
         args.seed,
-        progress=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
+        progress=True,
     )
     payload["software"] = software_versions()
     print(f"median ms per solve ({args.trials} solves per cell; paper 000's iterative fit in MATLAB beside it)")

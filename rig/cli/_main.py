@@ -30,10 +30,13 @@ from . import _regress as cli_regress
 from . import _render as cli_render
 from . import _report as cli_report
 from . import _sweep as cli_sweep
-from ._common import EXIT_USAGE, add_spec_arguments
+from ._common import EXIT_USAGE, add_spec_arguments, require_at_least
+
+__all__ = ["format_simulation", "cmd_simulate", "cmd_demo", "cmd_info", "build_parser", "main"]
 
 
 def format_simulation(payload: dict) -> str:
+    """The payload of ``rig simulate`` as it prints it: the cell, per pin the error figures, the statistic."""
     est = payload["estimator"] + (f" (M={payload['outer_iterations']})" if payload["outer_iterations"] else "")
     lines = [
         f"{payload['component']} on {payload['rig']}: {est}, {payload['trials']} trials, "
@@ -54,6 +57,11 @@ def format_simulation(payload: dict) -> str:
 def cmd_simulate(args) -> int:
     if args.outer_iterations is not None and args.estimator != "iterative":
         raise UsageError(f"--outer-iterations applies only to --estimator iterative, not {args.estimator}")
+    require_at_least("--trials", args.trials, 2)
+    if args.outer_iterations is not None:
+        require_at_least("--outer-iterations", args.outer_iterations, 1)
+    if args.views is not None:
+        require_at_least("--views", args.views, 2)
     payload = simulate_payload(
         args.component,
         args.rig,
@@ -73,6 +81,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    require_at_least("--trials", args.trials, 2)
     rows = []
     print(
         f"analytic mode, rig {args.rig}, angle error {args.angle_error_deg:g} deg, {args.trials} trials per cell, "

@@ -9,10 +9,13 @@ from rig.harness import occlusion_payload, polar_plot_png, render_check
 from rig.render import RenderSettings
 from rig.sim import DEFAULT_MARGIN_PX, DEFAULT_MIN_SEPARATION_DEG, GRIP_SCHEMES, METHODS, SELECTIONS
 
-from ._common import add_spec_arguments
+from ._common import add_spec_arguments, require_at_least
+
+__all__ = ["format_occlusion", "cmd_occlusion", "add_commands"]
 
 
 def format_occlusion(payload: dict) -> str:
+    """The plan (and the check, when there is one) as ``rig occlusion`` prints it."""
     fmt = lambda ivs: ", ".join(f"{a:.2f}-{b:.2f}" for a, b in ivs) or "none"  # noqa: E731
     lines = [
         f"{payload['component']} on {payload['rig']}: {payload['method']} test, grip {payload['grip']} "
@@ -63,10 +66,13 @@ def format_occlusion(payload: dict) -> str:
 
 def cmd_occlusion(args) -> int:
     component, rig = load_component(args.component), load_rig(args.rig)
+    require_at_least("--k", args.k, 1)
+    if not args.min_separation_deg > 0:
+        raise UsageError(f"--min-separation-deg must be positive, got {args.min_separation_deg:g}")
     if args.check is not None:  # refuse bad render settings before the intervals are computed
         try:
             RenderSettings(spp=args.spp, sampler=rig.render.sampler).check()
-        except ValueError as exc:
+        except (ValueError, UsageError) as exc:  # the render settings' own check, named by its flag here
             raise UsageError(f"--spp: {exc}") from None
         if not args.step_deg > 0:
             raise UsageError(f"--step-deg must be positive, got {args.step_deg:g}")

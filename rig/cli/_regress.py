@@ -1,13 +1,23 @@
-"""``rig regress``: a thin layer over rig.regress."""
+"""``rig regress``: a thin layer over :func:`rig.harness.regress` and :func:`rig.harness.make_baseline`."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
-from rig.core import BaselineError, DatasetError, EstimateError, UsageError, software_versions, write_json_atomic
-from rig.data import refuse_dataset_file as refuse
-from rig.harness import Tolerance, baseline_payload, format_rows, load_baseline, make_baseline, regress
+from rig.core import UsageError, software_versions, write_json_atomic
+from rig.data import refuse_dataset_file
+from rig.harness import Tolerance, baseline_payload, load_baseline, make_baseline, regress
+
+__all__ = [
+    "EXIT_REGRESSION",
+    "parse_tolerance",
+    "write_baseline",
+    "cmd_regress",
+    "format_rows",
+    "print_report",
+    "add_commands",
+]
 
 EXIT_REGRESSION = 1
 
@@ -28,24 +38,11 @@ def parse_tolerance(text: str, flag: str, percent: bool = False) -> float:
     return number
 
 
-def refuse_dataset_file(path: Path | None, folder: Path, flag: str) -> None:
-    """Never write over a dataset's own files: its manifest, its truth or anything under images/."""
-
-    try:
-        refuse(path, folder, flag)
-    except DatasetError as exc:
-        raise UsageError(str(exc)) from None
-
-
 def write_baseline(folder: Path, path: Path) -> Path:
     """Run the pipeline on a dataset and write its baseline to ``path`` (for ``rig render --baseline``)."""
 
-    refuse_dataset_file(path, folder, "--baseline")
-    try:
-        baseline = make_baseline(folder, software=software_versions())
-    except (BaselineError, EstimateError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
-    return write_json_atomic(path, baseline)
+    refuse_dataset_file(path, folder)
+    return write_json_atomic(path, make_baseline(folder, software=software_versions()))
 
 
 def cmd_regress(args) -> int:
@@ -55,32 +52,57 @@ def cmd_regress(args) -> int:
         parse_tolerance(args.tolerance, "--tolerance", percent=True),
         parse_tolerance(args.tolerance_mm, "--tolerance-mm"),
     )
-    for path, flag in ((args.json, "--json"), (args.write_baseline, "--write-baseline")):
-        refuse_dataset_file(path, args.dir, flag)
+    for path in (args.json, args.write_baseline):
+        refuse_dataset_file(path, args.dir)
     software = software_versions()
     code = 0
-    try:
-        if args.baseline is not None:
-            baseline = load_baseline(args.baseline)
-            payload = regress(args.dir, baseline, tolerance, baseline_name=str(args.baseline), software=software)
-            code = EXIT_REGRESSION if payload["regressions"] else 0
-            print_report(args, payload)
-            if args.json:
-                print(f"wrote {write_json_atomic(args.json, payload)}")
-        if args.write_baseline is not None:
-            # after a comparison, its statistics: the pipeline does not run twice
-            new = (
-                baseline_payload(payload["identity"], payload["methods"], software)
-                if args.baseline is not None
-                else make_baseline(args.dir, software=software)
-            )
-            print(f"wrote {write_json_atomic(args.write_baseline, new)} (baseline of {args.dir})")
-    except (BaselineError, EstimateError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+    if args.baseline is not None:
+        baseline = load_baseline(args.baseline)
+        payload = regress(args.dir, baseline, tolerance, baseline_name=str(args.baseline), software=software)
+        code = EXIT_REGRESSION if payload["regressions"] else 0
+        print_report(args, payload)
+        if args.json:
+            print(f"wrote {write_json_atomic(args.json, payload)}")
+    if args.write_baseline is not None:
+        # after a comparison, its statistics: the pipeline does not run twice
+        new = (
+            baseline_payload(payload["identity"], payload["methods"], software)
+            if args.baseline is not None
+            else make_baseline(args.dir, software=software)
+        )
+        print(f"wrote {write_json_atomic(args.write_baseline, new)} (baseline of {args.dir})")
     return code
 
 
+def _figure(value, unit: str, signed: bool = False) -> str:
+    if value is None:
+        return "-"
+    if unit == "count":
+        return f"{value:+d}" if signed else f"{value:d}"
+    return f"{value:+.6f}" if signed else f"{value:.6f}"
+
+
+def format_rows(rows: list[dict], show_all: bool = False) -> str:
+    """The comparison table: headline figures always, a pin's bound only when not ``same`` (or all)."""
+    shown = [r for r in rows if show_all or not r["per_pin"] or r["verdict"] != "same"]
+    w = max([14] + [len(r["method"]) + 2 for r in shown])
+    m = max([16] + [len(r["metric"]) + 2 for r in shown])
+    lines = [f"  {'method':<{w}}{'metric':<{m}}{'baseline':>11}{'now':>11}{'change':>11}{'':>9}  verdict"]
+    for r in shown:
+        relative = f"{r['change'] / r['baseline']:+.1%}" if r["unit"] == "mm" and r["change"] and r["baseline"] else ""
+        lines.append(
+            f"  {r['method']:<{w}}{r['metric']:<{m}}{_figure(r['baseline'], r['unit']):>11}"
+            f"{_figure(r['now'], r['unit']):>11}{_figure(r['change'], r['unit'], True):>11}{relative:>9}"
+            f"  {r['verdict']}"
+        )
+    hidden = [r for r in rows if r not in shown]
+    if hidden:
+        lines.append(f"  (and {len(hidden)} per-pin bounds, all same; --all prints them)")
+    return "\n".join(lines)
+
+
 def print_report(args, payload: dict) -> None:
+    """The comparison as ``rig regress`` prints it: the table, the times, what changed, the summary."""
     t = payload["tolerance"]
     print(
         f"{args.dir} against {args.baseline}: {payload['identity']['trials']} trials x "

@@ -1,26 +1,21 @@
-"""``rig render`` and ``rig check-render``: thin layers over rig.dataset and rig.check_render."""
+"""``rig render``, ``rig check-render`` and ``rig mesh``: thin layers over :func:`rig.render.render_dataset`,
+:func:`rig.harness.check_render` and :func:`rig.sim.component_meshes`."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from rig.core import (
-    DatasetError,
-    UsageError,
-    check_fits,
-    load_component,
-    load_rig,
-    software_versions,
-    write_json_atomic,
-)
-from rig.data import completed_views
+from rig.core import check_fits, load_component, load_rig, software_versions, write_json_atomic
+from rig.data import completed_views, refuse_dataset_file
 from rig.harness import check_render
 from rig.render import render_dataset
 from rig.sim import commanded_angles, component_meshes, export_ply
 
-from ._common import add_spec_arguments
-from ._regress import refuse_dataset_file, write_baseline
+from ._common import add_spec_arguments, require_at_least
+from ._regress import write_baseline
+
+__all__ = ["cmd_render", "cmd_check_render", "cmd_mesh", "add_commands"]
 
 
 def cmd_render(args) -> int:
@@ -28,27 +23,25 @@ def cmd_render(args) -> int:
     rig = load_rig(args.rig)
     check_fits(component, rig)
     angles = commanded_angles(args.angles, component, rig)
-    if args.spp is not None and args.spp < 1:
-        raise UsageError(f"--spp must be at least 1, got {args.spp}")
-    refuse_dataset_file(args.baseline, args.out, "--baseline")
+    require_at_least("--trials", args.trials, 1)
+    if args.spp is not None:
+        require_at_least("--spp", args.spp, 1)
+    refuse_dataset_file(args.baseline, args.out)
     done_before = completed_views(args.out)  # views a killed run finished: verified, not rendered again
-    try:
-        manifest = render_dataset(
-            component,
-            rig,
-            args.out,
-            trials=args.trials,
-            commanded_deg=angles,
-            seed=args.seed,
-            spp=args.spp,
-            crop=args.crop,
-            exr=args.exr,
-            variant=args.variant,
-            software=software_versions(),
-            force=args.force,
-        )
-    except (DatasetError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+    manifest = render_dataset(
+        component,
+        rig,
+        args.out,
+        trials=args.trials,
+        commanded_deg=angles,
+        seed=args.seed,
+        spp=args.spp,
+        crop=args.crop,
+        exr=args.exr,
+        variant=args.variant,
+        software=software_versions(),
+        force=args.force,
+    )
     rendered = completed_views(args.out) - done_before
     print(
         f"wrote {manifest.parent} ({args.trials} trials x {len(angles)} views; rendered {rendered}, "
@@ -61,8 +54,7 @@ def cmd_render(args) -> int:
 
 def cmd_check_render(args) -> int:
     rig = load_rig(args.rig)
-    if args.rows < 4:
-        raise UsageError(f"--rows must be at least 4, got {args.rows}")
+    require_at_least("--rows", args.rows, 4)
 
     def report(r):
         s = r["setting"]
@@ -73,10 +65,7 @@ def cmd_check_render(args) -> int:
             flush=True,
         )
 
-    try:
-        payload = check_render(rig, rows=args.rows, variant=args.variant, progress=report)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    payload = check_render(rig, rows=args.rows, variant=args.variant, progress=report)
     print(
         f"default {payload['default']}: max_abs_bias_px {payload['max_abs_bias_px']:.5f}, "
         f"std_px {payload['std_px']:.5f}; recommended {payload['recommended']}"

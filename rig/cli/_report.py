@@ -1,18 +1,16 @@
-"""``rig report``: a thin layer over rig.report."""
+"""``rig report``: a thin layer over :func:`rig.report.write_report`."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from rig.core import ReportError, UsageError
 from rig.report import write_report
+
+__all__ = ["cmd_report", "add_commands"]
 
 
 def cmd_report(args) -> int:
-    try:
-        path, report = write_report(args.dir, args.occlusion, args.out)
-    except ReportError as exc:
-        raise UsageError(str(exc)) from None
+    path, report = write_report(args.dir, args.occlusion, args.out)
     print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): {report.summary}")
     return 0
 

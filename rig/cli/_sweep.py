@@ -1,11 +1,14 @@
-"""``rig sweep``: a thin layer over rig.sweep_spec (the file) and rig.sweep (the run on Dask)."""
+"""``rig sweep``: a thin layer over :func:`rig.sweep.load_sweep` (the file) and :func:`rig.sweep.run_sweep`
+(the run on Dask)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from rig.core import SweepError, UsageError, software_versions
+from rig.core import software_versions
 from rig.sweep import load_sweep, run_sweep
+
+__all__ = ["format_summary", "cmd_sweep", "add_commands"]
 
 
 def format_summary(sweep, run: dict, out: Path) -> str:
@@ -48,17 +51,14 @@ def format_summary(sweep, run: dict, out: Path) -> str:
 
 def cmd_sweep(args) -> int:
     sweep = load_sweep(args.sweep)
-    try:
-        run = run_sweep(
-            sweep,
-            args.out,
-            scheduler=args.scheduler,
-            workers=args.workers,
-            progress=not args.quiet,
-            software=software_versions(),
-        )
-    except SweepError as exc:
-        raise UsageError(str(exc)) from None
+    run = run_sweep(
+        sweep,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        progress=not args.quiet,
+        software=software_versions(),
+    )
     print(format_summary(sweep, run, Path(args.out)))
     return 1 if run["tasks_lost"] else 0
 

@@ -20,6 +20,15 @@ from pathlib import Path
 from ._errors import DiskFullError, FolderBusyError
 from ._json import json_text
 
+__all__ = [
+    "is_temporary",
+    "atomic_path",
+    "write_bytes_atomic",
+    "write_json_atomic",
+    "remove_temporaries",
+    "folder_lock",
+]
+
 # errors that mean "the disk (or the user's quota) is full"
 _FULL = (errno.ENOSPC, errno.EDQUOT)
 
@@ -27,10 +36,19 @@ _FULL = (errno.ENOSPC, errno.EDQUOT)
 _TEMPORARY = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp(\.[A-Za-z0-9]+)?$")
 
 
-_UMASK = os.umask(0o022)
-
-
-os.umask(_UMASK)
+def _umask() -> int:
+    """The process's umask now: read from /proc on Linux, without changing it; elsewhere by setting
+    it and setting it straight back."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def is_temporary(name: str) -> bool:
@@ -51,7 +69,7 @@ def atomic_path(path: str | os.PathLike):
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp" + path.suffix)
-        os.fchmod(fd, 0o666 & ~_UMASK)  # as open() would make it (mkstemp's are private to the user)
+        os.fchmod(fd, 0o666 & ~_umask())  # as open() would make it (mkstemp's are private to the user)
         os.close(fd)
     except OSError as exc:
         if exc.errno in _FULL:
@@ -90,6 +108,7 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
 
 
 def write_json_atomic(path: str | os.PathLike, payload) -> Path:
+    """Write ``payload`` as the rig's JSON text (:func:`rig.core.json_text`), atomically."""
     return write_bytes_atomic(path, json_text(payload).encode())
 
 

@@ -8,6 +8,8 @@ import platform
 
 from rig import __version__
 
+__all__ = ["machine_info", "software_versions"]
+
 
 def machine_info() -> dict:
     """Where a timing was taken: CPU, core count, OS and the load when asked."""

@@ -5,7 +5,9 @@ Paper 000 is the iterative pose fit, paper 001 the occlusion intervals and the e
 
 from __future__ import annotations
 
-# paper 001 (../shared/seeds/001_414fc353a2bd02db.txt), DP15 on its hardware, 30 repeated grips
+__all__ = ["PAPER_TABLE2_MM", "PAPER_TABLE3_MS", "TABLE2_PINS", "TABLE2_VIEWS", "PAPER_TABLE2_MS", "PAPER_MAX_ERROR_MM"]
+
+# paper 001, Table 2: DP15 on its hardware, 30 repeated grips (docs/reproduce.md, "Paper 001")
 PAPER_TABLE2_MM = {"mean": 0.0091, "std": 0.0053, "max": 0.0152, "min": 0.0015}
 
 

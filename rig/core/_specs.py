@@ -20,6 +20,37 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ._errors import SpecError
 
+__all__ = [
+    "SCENES_DIR",
+    "PositiveFloat",
+    "NonNegFloat",
+    "FiniteFloat",
+    "PositiveInt",
+    "TiltDeg",
+    "AngleDeg",
+    "MAX_SPEC_BYTES",
+    "PinSpec",
+    "BodySpec",
+    "ComponentSpec",
+    "CameraSpec",
+    "AxisSpec",
+    "ShootingSpec",
+    "BeltSpec",
+    "ShaftSpec",
+    "RunoutSpec",
+    "GripSpec",
+    "ImageSpec",
+    "SensorSpec",
+    "RenderSpec",
+    "RigSpec",
+    "resolve",
+    "validation_reason",
+    "load_component",
+    "load_rig",
+    "spec_path",
+    "check_fits",
+]
+
 SCENES_DIR = Path(os.environ.get("RIG_SCENES", Path(__file__).resolve().parents[2] / "scenes"))
 
 
@@ -224,7 +255,7 @@ class SensorSpec(_Model):
 
 
 class RenderSpec(_Model):
-    """How the rig's renders integrate a pixel (rig.render_mitsuba.RenderSettings)."""
+    """How the rig's renders integrate a pixel (:class:`rig.render.RenderSettings`)."""
 
     spp: PositiveInt = 64
     sampler: Literal["multijitter", "stratified", "independent"] = "multijitter"

@@ -1,16 +1,12 @@
 """Data layer: the dataset format on disk, its checks, truth.json and the estimate checkpoints.
 
-It imports :mod:`rig.sim` and :mod:`rig.core`.
+The format is docs/dataset-format.md.  It imports :mod:`rig.sim` and :mod:`rig.core`.
 """
 
 from ._check import (
-    MAX_JSON_BYTES,
-    OWN_FILES,
-    OWN_PATTERNS,
     TRUTH_KEYS,
     check_dataset,
     check_estimates,
-    check_image,
     check_manifest,
     check_schema,
     check_truth,
@@ -18,7 +14,7 @@ from ._check import (
     read_json,
     refuse_dataset_file,
 )
-from ._checkpoint import Checkpoint, code_digest, remove_checkpoints
+from ._checkpoint import Checkpoint, code_digest
 from ._format import (
     SCHEMA_VERSION,
     completed_views,
@@ -33,21 +29,16 @@ from ._format import (
 from ._truth import truth_payload
 
 __all__ = [
-    "MAX_JSON_BYTES",
     "TRUTH_KEYS",
-    "OWN_FILES",
-    "OWN_PATTERNS",
     "read_json",
     "check_schema",
     "check_manifest",
-    "check_image",
     "check_dataset",
     "check_truth",
     "check_estimates",
     "refuse_dataset_file",
     "clear_dataset",
     "code_digest",
-    "remove_checkpoints",
     "Checkpoint",
     "SCHEMA_VERSION",
     "sha256_file",

@@ -1,11 +1,12 @@
 """Checks of a dataset folder before anything is estimated or scored from it, in one place.
 
-Every problem is raised as :class:`rig.dataset.DatasetError` with a one-line message that names the
+Every problem is raised as :class:`rig.core.DatasetError` with a one-line message that names the
 file and what is wrong with it.  :func:`check_dataset` verifies what a pipeline run reads (the
 manifest, and every image against it: listed, present, SHA-256, shape = the manifest's window,
 16-bit greyscale, values within the camera's bit depth), before a single trial is estimated;
-:func:`check_truth` what scoring reads.  :func:`clear_dataset` is ``rig render --force``'s clean-up:
-it removes only what the rig wrote.
+:func:`check_truth` what scoring reads.  :func:`clear_dataset` is the clean-up before a dataset is
+replaced (``rig render --force``): it removes only what the rig wrote.  The format is
+docs/dataset-format.md.
 """
 
 from __future__ import annotations
@@ -23,10 +24,26 @@ from rig.core import ComponentSpec, DatasetError, RigSpec, SpecError, printable,
 from ._checkpoint import remove_checkpoints
 from ._format import SCHEMA_VERSION, sha256_file
 
+__all__ = [
+    "MAX_JSON_BYTES",
+    "TRUTH_KEYS",
+    "OWN_FILES",
+    "OWN_PATTERNS",
+    "read_json",
+    "check_schema",
+    "check_manifest",
+    "check_image",
+    "check_dataset",
+    "check_truth",
+    "check_estimates",
+    "refuse_dataset_file",
+    "clear_dataset",
+]
+
 MAX_JSON_BYTES = 256 << 20  # a manifest of 10^5 views is ~20 MB; beyond this it is not ours
 
 
-# keys of truth.json (rig.dataset.truth_payload): none may appear in what the pipeline reads
+# keys of truth.json (rig.data.truth_payload): none may appear in what the pipeline reads
 TRUTH_KEYS = frozenset(
     {
         "offset_x_mm",
@@ -323,15 +340,20 @@ def check_estimates(path: str | os.PathLike, truth: dict) -> dict:
     return est
 
 
-def refuse_dataset_file(target: str | os.PathLike | None, folder: str | os.PathLike, flag: str = "--json") -> None:
-    """Refuse an output path that is one of a dataset's own files (its manifest, truth or an image)."""
+def refuse_dataset_file(target: str | os.PathLike | None, folder: str | os.PathLike) -> None:
+    """Refuse an output path that is one of a dataset's own files (its manifest, truth or an image).
+
+    Raises
+    ------
+    DatasetError : ``target`` is the dataset's manifest.json or truth.json, or inside its images.
+    """
     if target is None:
         return
     folder, target = Path(folder).resolve(), Path(target).resolve()
     if target.parent == folder and target.name in ("manifest.json", "truth.json"):
-        raise DatasetError(f"{flag} {target} would overwrite the dataset's {target.name}; choose another path")
+        raise DatasetError(f"{target} would overwrite the dataset's {target.name}; choose another output path")
     if (folder / "images") in target.parents:
-        raise DatasetError(f"{flag} {target} is inside the dataset's images; choose another path")
+        raise DatasetError(f"{target} is inside the dataset's images; choose another output path")
 
 
 def _own_names(folder: Path, manifest: dict) -> set[str]:
@@ -345,7 +367,7 @@ def _own_names(folder: Path, manifest: dict) -> set[str]:
 
 
 def clear_dataset(folder: str | os.PathLike) -> tuple[list[str], list[str]]:
-    """Remove the dataset in ``folder`` for ``rig render --force``: only what the rig wrote.
+    """Remove the dataset in ``folder`` before it is replaced (``rig render --force``): only what the rig wrote.
 
     Removed: manifest.json, truth.json, score.json, estimates-*.json, the images the old
     manifest lists (then the image folders left empty), the estimate runs' checkpoints
@@ -368,8 +390,8 @@ def clear_dataset(folder: str | os.PathLike) -> tuple[list[str], list[str]]:
             check_schema(path, manifest)
         except DatasetError as exc:
             raise DatasetError(
-                f"{exc}; --force replaces only a dataset it can read (it must know which "
-                f"files are its own): move the folder away by hand"
+                f"{exc}; only a dataset whose manifest can be read is replaced (the rig must know "
+                f"which files are its own): move the folder away by hand"
             ) from None
 
     removed = [str(p.relative_to(folder)) for p in remove_checkpoints(folder) + remove_temporaries(folder, True)]

@@ -24,6 +24,8 @@ from rig.core import folder_lock, is_temporary, json_text, remove_temporaries, w
 
 from ._format import read_png, sha256_file
 
+__all__ = ["code_digest", "remove_checkpoints", "Checkpoint"]
+
 _TRIAL = re.compile(r"^trial_(\d{4,})\.json$")
 
 
@@ -54,7 +56,7 @@ def _remove_own_files(path: Path) -> list[Path]:
 
 
 def remove_checkpoints(folder: str | Path) -> list[Path]:
-    """Every run's checkpoint in a dataset folder (for ``rig render --force``); returns the files removed."""
+    """Every run's checkpoint in a dataset folder (when the dataset is replaced); returns the files removed."""
     return [p for d in sorted(Path(folder).glob(".*.partial")) if d.is_dir() for p in _remove_own_files(d)]
 
 
@@ -132,7 +134,7 @@ class Checkpoint:
 
     def lock(self):
         """Exclusive lock on the checkpoint folder for the run (a second run of the same key is
-        refused with :class:`rig.io.FolderBusyError`)."""
+        refused with :class:`rig.core.FolderBusyError`)."""
         if not self.enabled:
             return nullcontext()
         self.path.mkdir(parents=True, exist_ok=True)

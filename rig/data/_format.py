@@ -1,4 +1,4 @@
-"""The dataset format on disk: schema version, image paths, image encoding and checksums."""
+"""The dataset format on disk: schema version, image paths, image encoding and checksums (docs/dataset-format.md)."""
 
 from __future__ import annotations
 
@@ -13,10 +13,23 @@ import OpenEXR
 
 from rig.core import DatasetError, atomic_path
 
+__all__ = [
+    "SCHEMA_VERSION",
+    "sha256_file",
+    "image_path",
+    "png_bytes",
+    "read_png",
+    "write_exr",
+    "read_exr",
+    "completed_views",
+    "verify_dataset",
+]
+
 SCHEMA_VERSION = 1
 
 
 def sha256_file(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes, hex."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -30,6 +43,7 @@ def image_path(trial: int, view: int, suffix: str = ".png") -> str:
 
 
 def png_bytes(dn: np.ndarray) -> bytes:
+    """A dataset image (uint16 digital numbers) encoded as PNG."""
     ok, buf = cv2.imencode(".png", dn)
     if not ok:
         raise RuntimeError("PNG encoding failed")
@@ -46,12 +60,14 @@ def read_png(path: str | os.PathLike) -> np.ndarray:
 
 
 def write_exr(path: Path, linear: np.ndarray) -> None:
+    """A linear render as a float32 single-channel EXR, written atomically."""
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with atomic_path(path) as tmp, OpenEXR.File(header, {"Y": np.ascontiguousarray(linear, np.float32)}) as exr:
         exr.write(str(tmp))
 
 
 def read_exr(path: str | os.PathLike) -> np.ndarray:
+    """The linear render stored by :func:`write_exr`."""
     with OpenEXR.File(str(path)) as exr:
         return np.array(exr.channels()["Y"].pixels)
 

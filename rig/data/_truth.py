@@ -1,4 +1,4 @@
-"""truth.json of a dataset: everything the pipeline must not see, for every trial and view."""
+"""truth.json of a dataset: everything the pipeline must not see, for every trial and view (docs/dataset-format.md)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from rig.core import ComponentSpec, RigSpec
 from rig.sim import Camera, distort_points, draw_trial, has_distortion, trial_rng, view_truth
 
 from ._format import SCHEMA_VERSION
+
+__all__ = ["truth_payload"]
 
 
 def truth_payload(component: ComponentSpec, rig: RigSpec, commanded_rad: np.ndarray, seed: int, trials: int) -> dict:

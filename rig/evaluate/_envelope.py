@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.camera import rotate_xz
 from pipeline.edges import normalise
 from pipeline.envelope import Correction, Layout, LineEdges, estimate_envelope
 from pipeline.features import FeatureOptions, edges_on_line_L
@@ -31,6 +32,17 @@ from ._estimate import assess_fit, failure_records, fit_trial, open_dataset, rec
 from ._failures import count_reasons
 from ._model import layout_of
 from ._score import abs_stats, nan_bounds, pitch_errors
+
+__all__ = [
+    "ENVELOPES",
+    "ANGLE_SOURCES",
+    "HEADLINE_ENVELOPE",
+    "correction_at_shaft_zero",
+    "estimate_envelope_dataset",
+    "envelope_trial",
+    "row_pitch_mm",
+    "score_envelope",
+]
 
 ENVELOPES = ("exact", "raster")
 
@@ -45,13 +57,6 @@ HEADLINE_ENVELOPE = {"envelope": "exact", "angles": "fitted"}
 _ARRAY_FIELDS = ("centres_xz_mm", "radii_mm", "fit_centres_xz_mm", "views_used", "view_angles_deg")
 
 
-def _turn_xz(xz: np.ndarray, angle_rad: float) -> np.ndarray:
-    """(x, z) turned by the shaft rotation of paper 000 eq. 2."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    x, z = xz
-    return np.array([x * c + z * s, -x * s + z * c])
-
-
 def correction_at_shaft_zero(corr: Correction | None, first_commanded_rad: float) -> dict | None:
     """A correction found in the first view's frame as the grip at shaft angle 0: x_mm, z_mm, theta_deg.
 
@@ -60,7 +65,7 @@ def correction_at_shaft_zero(corr: Correction | None, first_commanded_rad: float
     """
     if corr is None:
         return None
-    x, z = _turn_xz(np.array([corr.offset_x_mm, corr.offset_z_mm]), -first_commanded_rad)
+    x, z = rotate_xz(np.array([corr.offset_x_mm, corr.offset_z_mm]), -first_commanded_rad)
     theta = np.rad2deg(corr.rotation_rad - first_commanded_rad)
     return {
         "x_mm": float(x),
@@ -79,7 +84,7 @@ def estimate_envelope_dataset(
     options: FeatureOptions = FeatureOptions(),
     out: str | Path | None = None,
 ) -> dict:
-    """The envelope on every trial of a dataset; resumable as :func:`rig.estimate.estimate_dataset`
+    """The envelope on every trial of a dataset; resumable as :func:`rig.evaluate.estimate_dataset`
     (checkpoint ``DIR/.estimates-envelope-KEY.partial/``, removed once the payload is written to
     ``out`` or returned).
 
@@ -100,7 +105,7 @@ def estimate_envelope_dataset(
     angle 0, or null), and times in ms excluding image reading: ``edges_ms_per_image`` (normalising
     and line-L edges; with fitted angles the whole feature extraction, tips included),
     ``fit_ms`` (the joint fit, fitted angles only), ``envelope_ms`` and ``total_ms``; a trial without
-    centres has ``reason`` (:data:`rig.failures.REASONS`), and with fitted angles ``notes`` (what the
+    centres has ``reason`` (:data:`rig.evaluate.REASONS`), and with fitted angles ``notes`` (what the
     joint fit left out).
     """
     if envelope not in ENVELOPES:
@@ -171,8 +176,8 @@ def envelope_trial(
     images : the trial's K images as stored (digital numbers), in view order
     manifest : the dataset's manifest (or one built in memory with the same ``image`` and
         ``commanded_deg`` entries)
-    scenario : :meth:`rig.simulate.Scenario.from_specs` of the manifest's specs
-    layout : :func:`rig.envelope_study.layout_of` of the manifest's component
+    scenario : :meth:`rig.sim.Scenario.from_specs` of the manifest's specs
+    layout : :func:`rig.evaluate.layout_of` of the manifest's component
     """
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
     commanded = np.deg2rad(commanded_deg)
@@ -269,7 +274,7 @@ def score_envelope(estimates: dict, truth: dict, layout: Layout) -> dict:
 
     Parameters
     ----------
-    layout : the nominal layout (:func:`rig.envelope_study.layout_of` of the manifest's component)
+    layout : the nominal layout (:func:`rig.evaluate.layout_of` of the manifest's component)
 
     Returns
     -------

@@ -4,9 +4,10 @@
 builds the calibration and the nominal part model from the manifest, normalises each image by the
 manifest's black and background levels, extracts the tip features of every view
 (:func:`pipeline.features.extract_view`) and runs one pose estimator per trial.  Observations of
-hidden or merged pins are withheld through the fit's ``valid`` mask.  :func:`score_dataset` compares
-the estimates with ``truth.json``.  Results are written beside the dataset
-(``estimates-METHOD.json``, ``score.json``), atomically, never over its images or truth.
+hidden or merged pins are withheld through the fit's ``valid`` mask.  :func:`score_estimates` compares
+the estimates with ``truth.json`` (every method of a dataset: :func:`rig.evaluate.score_dataset`).
+Results are written beside the dataset (``estimates-METHOD.json``, ``score.json``, docs/dataset-format.md),
+atomically, never over its images or truth.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 from pipeline.camera import Calibration
 from pipeline.edges import normalise
 from pipeline.features import FeatureOptions, PartModel, extract_view, rows_of_interest
-from rig.core import ComponentSpec, DatasetError, EstimateError, RigSpec, write_json_atomic
+from rig.core import ComponentSpec, EstimateError, RigSpec, write_json_atomic
 from rig.data import Checkpoint, check_dataset, check_manifest
 from rig.sim import Scenario
 
@@ -29,16 +30,31 @@ from ._estimators import ESTIMATORS, run_estimator
 from ._model import part_model
 from ._score import max_error_statistic
 
+__all__ = [
+    "TIMING_FIELDS",
+    "load_manifest",
+    "manifest_calibration",
+    "manifest_specs",
+    "open_dataset",
+    "view_features",
+    "without_timings",
+    "record_arrays",
+    "estimate_dataset",
+    "estimate_trial",
+    "assess_fit",
+    "fit_trial",
+    "score_estimates",
+    "failure_records",
+    "estimates_path",
+]
+
 
 def load_manifest(folder: str | Path, verify_images: bool = True) -> dict:
-    """The manifest, checked by :mod:`rig.dataset_check` (with every image verified against it
-    unless ``verify_images`` is false); EstimateError with the checker's one-line message."""
+    """The manifest, checked by :func:`rig.data.check_dataset` (every image verified against it) or,
+    with ``verify_images`` false, :func:`rig.data.check_manifest`; a :class:`rig.core.DatasetError`
+    (one line: the file and the problem) when it cannot be used."""
 
-    try:
-        manifest = check_dataset(folder) if verify_images else check_manifest(folder)
-    except DatasetError as exc:
-        raise EstimateError(str(exc)) from None
-    return manifest
+    return check_dataset(folder) if verify_images else check_manifest(folder)
 
 
 def manifest_calibration(manifest: dict) -> Calibration:
@@ -57,6 +73,7 @@ def manifest_calibration(manifest: dict) -> Calibration:
 
 
 def manifest_specs(manifest: dict) -> tuple[ComponentSpec, RigSpec]:
+    """The component and rig a dataset was rendered with (its manifest's ``settings``)."""
     settings = manifest.get("settings", {})
     if "component" not in settings or "rig" not in settings:
         raise EstimateError("manifest.json has no settings.component / settings.rig (the part model)")
@@ -141,7 +158,7 @@ def estimate_dataset(
 ) -> dict:
     """Estimate every trial of a dataset with one estimator; resumable.
 
-    Each finished trial is checkpointed (:class:`rig.checkpoint.Checkpoint`, under
+    Each finished trial is checkpointed (:class:`rig.data.Checkpoint`, under
     ``DIR/.estimates-METHOD-KEY.partial/``), so a run killed part-way and started again computes only
     the trials it had not finished, and ends with the same payload as an uninterrupted run except
     the :data:`TIMING_FIELDS`.  The checkpoint is removed once the payload is written to ``out``
@@ -150,14 +167,14 @@ def estimate_dataset(
     Parameters
     ----------
     folder : dataset folder (manifest.json and images; truth.json is not read)
-    method : one of :data:`rig.simulate.ESTIMATORS`
+    method : one of :data:`rig.evaluate.ESTIMATORS`
     out : write the payload here (atomically) before removing the checkpoint
 
     Returns
     -------
     dict (the JSON of ``rig estimate``): per trial ``tips_mm`` (N, 3) or null with ``error`` and
-    ``reason`` (a code of :data:`rig.failures.REASONS`) when there is no estimate,
-    ``valid``/``hidden``/``merged`` (K, N), ``notes`` (what was left out, :func:`rig.failures.notes`),
+    ``reason`` (a code of :data:`rig.evaluate.REASONS`) when there is no estimate,
+    ``valid``/``hidden``/``merged`` (K, N), ``notes`` (what was left out: per view or pin, its reason and message),
     ``converged``, ``rms_px``, ``features_ms`` and ``fit_ms`` (excluding image reading); the
     observations ``tips_uv`` (K, N, 2) and line-L edges.
     """
@@ -220,7 +237,7 @@ def estimate_trial(
     images : the trial's K images as stored (digital numbers), in view order
     manifest : the dataset's manifest (or one built in memory with the same ``image`` and
         ``commanded_deg`` entries)
-    scenario : :meth:`rig.simulate.Scenario.from_specs` of the manifest's specs (the MAP prior)
+    scenario : :meth:`rig.sim.Scenario.from_specs` of the manifest's specs (the MAP prior)
     """
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
     start = time.perf_counter()
@@ -250,7 +267,8 @@ def assess_fit(
     calibration: Calibration,
     model: PartModel,
 ) -> dict:
-    """What a trial's features and fit say about its own trustworthiness (:mod:`rig.failures`).
+    """What a trial's features and fit say about its own trustworthiness (the failure reasons,
+    :data:`rig.evaluate.REASONS`).
 
     A trial without an estimate gets the ``reason`` of its failure; one with an estimate is
     rejected (``tips_mm`` None, the fit's tips kept as ``rejected_tips_mm``) when a fitted view angle
@@ -403,4 +421,5 @@ def failure_records(estimates: dict, has_estimate: str = "tips_mm") -> tuple[lis
 
 
 def estimates_path(folder: str | Path, method: str) -> Path:
+    """Where a method's estimates sit beside a dataset: ``DIR/estimates-METHOD.json``."""
     return Path(folder) / f"estimates-{method}.json"

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 from pipeline.pose import IterativeOptions, JointOptions, PoseFit, fit_iterative, fit_joint, fit_map, fit_noniterative
+from rig.core import UsageError
 from rig.sim import Scenario
+
+__all__ = ["ESTIMATORS", "run_estimator"]
 
 ESTIMATORS = ("noniterative", "iterative", "joint", "map")
 
@@ -40,4 +43,4 @@ def run_estimator(
             return fit_joint(calibration, observations_uv, commanded_rad, valid, options)
         prior = scenario.angle_prior(scenario.image_sigma_px() if model_runout else None)
         return fit_map(calibration, observations_uv, commanded_rad, prior, valid, options)
-    raise ValueError(f"unknown estimator '{name}' (choose from {', '.join(ESTIMATORS)})")
+    raise UsageError(f"unknown estimator '{name}' (choose from {', '.join(ESTIMATORS)})")

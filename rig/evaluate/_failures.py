@@ -4,7 +4,7 @@ Every check reads only what a pipeline run may know -- the features of the image
 found, hidden or merged in each view), the fit (its view angles and tips) and the manifest (the
 commanded angles, the rig's stated shaft angle-error model and grip bound) -- never truth.json.
 
-A trial's record (:func:`rig.estimate.estimate_trial`) carries ``reason`` (None, or a code of
+A trial's record (:func:`rig.evaluate.estimate_trial`) carries ``reason`` (None, or a code of
 :data:`REASONS` when it has no estimate) and ``notes``: per view or per pin, what was left out of a
 trial that still has its estimate.  ``rig score`` lists both (``failed`` and ``degraded``) and
 counts them by reason (``failure_reasons``, ``degraded_reasons``).
@@ -18,6 +18,21 @@ from pipeline.camera import rotate_about_axis
 from pipeline.features import PartModel
 from rig.core import RigSpec
 from rig.sim import angle_error_prior
+
+__all__ = [
+    "REASONS",
+    "ANGLE_LIMIT_SIGMAS",
+    "ANGLE_MARGIN_DEG",
+    "VOLUME_FACTOR",
+    "VOLUME_MARGIN_MM",
+    "DEPTH_LIMIT_MM",
+    "unfittable",
+    "notes",
+    "angle_check",
+    "volume_limits_mm",
+    "volume_check",
+    "count_reasons",
+]
 
 REASONS = {
     "pin_not_seen": "a pin shows no silhouette (hidden, or missing from the part) in all but at most one view: "

@@ -8,6 +8,8 @@ from pipeline.envelope import Layout
 from pipeline.features import PartModel
 from rig.core import ComponentSpec, RigSpec
 
+__all__ = ["part_model", "layout_of"]
+
 
 def part_model(component: ComponentSpec, rig: RigSpec) -> PartModel:
     """The nominal part the pipeline knows: layout, diameters and the grip's tip height."""

@@ -6,6 +6,8 @@ import numpy as np
 
 from pipeline.envelope import Layout
 
+__all__ = ["max_error_statistic", "nan_bounds", "pitch_errors", "abs_stats"]
+
 
 def max_error_statistic(errors_mm: np.ndarray, pin_names: list[str] | None = None) -> dict:
     """The papers' statistic over repeated trials.
@@ -70,6 +72,7 @@ def pitch_errors(layout: Layout, centres_xz: np.ndarray, pitch_mm: float, rtol: 
 
 
 def abs_stats(values: np.ndarray) -> dict:
+    """mean, std (ddof 0), max, min and n of the finite values; ``{"n": 0}`` when there are none."""
     v = np.asarray(values, float)
     v = v[np.isfinite(v)]
     if len(v) == 0:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rig.core import DatasetError, EstimateError
+from rig.core import EstimateError
 from rig.data import check_estimates, check_truth
 
 from ._envelope import score_envelope
@@ -12,17 +12,24 @@ from ._estimate import estimates_path, load_manifest, manifest_specs, score_esti
 from ._estimators import ESTIMATORS
 from ._model import layout_of
 
+__all__ = ["score_dataset"]
+
 
 def score_dataset(folder: str | Path, methods=None) -> dict:
     """Score every ``estimates-METHOD.json`` beside a dataset (or the given methods) against its truth;
-    the envelope's by :func:`rig.estimate_envelope.score_envelope`."""
+    the pose methods' by :func:`rig.evaluate.score_estimates`, the envelope's by
+    :func:`rig.evaluate.score_envelope`.
+
+    Raises
+    ------
+    DatasetError : the manifest, truth.json or an estimates file cannot be used (one line: the file
+        and the problem).
+    EstimateError : no estimates to score.
+    """
 
     folder = Path(folder)
     manifest = load_manifest(folder, verify_images=False) if (folder / "manifest.json").exists() else None
-    try:
-        truth = check_truth(folder, manifest)
-    except DatasetError as exc:
-        raise EstimateError(str(exc)) from None
+    truth = check_truth(folder, manifest)
     known = (*ESTIMATORS, "envelope")
     methods = list(methods) if methods else [m for m in known if estimates_path(folder, m).is_file()]
     if not methods:
@@ -31,11 +38,8 @@ def score_dataset(folder: str | Path, methods=None) -> dict:
     for m in methods:
         path = estimates_path(folder, m)
         if not path.is_file():
-            raise EstimateError(f"{path} not found; run rig estimate {folder} --method {m}")
-        try:
-            estimates = check_estimates(path, truth)
-        except DatasetError as exc:
-            raise EstimateError(str(exc)) from None
+            raise EstimateError(f"{path}: not found: the dataset has no {m} estimates to score")
+        estimates = check_estimates(path, truth)
         if m == "envelope":
             component, _ = manifest_specs(manifest or load_manifest(folder, verify_images=False))
             scores[m] = score_envelope(estimates, truth, layout_of(component))

@@ -2,7 +2,8 @@
 
 Times are wall-clock per solve of one part (all pins, all views), measured in this process with
 ``time.perf_counter`` on simulated trials of the default rig; the simulation itself is not timed.
-The estimators are those of :mod:`rig.experiments.estimators` (joint and MAP with the runout modelled).
+The estimators run as in the experiments: :func:`rig.evaluate.run_estimator` with ``model_runout=True``
+(joint and MAP with the rig's runout modelled as a per-view nuisance).
 """
 
 from __future__ import annotations
@@ -11,11 +12,11 @@ import time
 
 import numpy as np
 
-from rig.core import PAPER_TABLE2_MS, TABLE2_PINS, TABLE2_VIEWS, load_component, load_rig, machine_info
-from rig.evaluate import ESTIMATORS
+from rig.core import PAPER_TABLE2_MS, TABLE2_PINS, TABLE2_VIEWS, load_component, load_rig, machine_info, progress_bar
+from rig.evaluate import ESTIMATORS, run_estimator
 from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
-from ._solver import Solver
+__all__ = ["spread", "time_solves", "monte_carlo_cell", "run_bench"]
 
 
 def spread(samples_ms: np.ndarray) -> dict:
@@ -51,15 +52,16 @@ def time_solves(
     scenario = Scenario.from_specs(
         load_component(f"table1-{n_pins}pin"), rig, views=n_views, angle_error_deg=angle_error_deg
     )
-    solve = Solver(scenario, rig_calibration(rig))
+    calibration = rig_calibration(rig)
     parts = [simulate_trial(scenario, trial_rng(seed, t)) for t in range(trials)]
     out = {}
     for name in estimators:
-        solve(name, parts[0].observations_uv, parts[0].commanded_rad)  # warm-up
+        first = parts[0]  # warm-up
+        run_estimator(name, scenario, first.observations_uv, first.commanded_rad, calibration, model_runout=True)
         times = np.empty(trials)
         for t, part in enumerate(parts):
             start = time.perf_counter()
-            solve(name, part.observations_uv, part.commanded_rad)
+            run_estimator(name, scenario, part.observations_uv, part.commanded_rad, calibration, model_runout=True)
             times[t] = (time.perf_counter() - start) * 1e3
         out[name] = spread(times)
     return out
@@ -67,39 +69,41 @@ def time_solves(
 
 def monte_carlo_cell(scenario: Scenario, name: str, trials: int, seed: int) -> dict:
     """Wall time of one Monte-Carlo cell (simulation and solves) and the spread of its solve times."""
-    solve = Solver(scenario, rig_calibration(scenario.rig))
+    calibration = rig_calibration(scenario.rig)
     times = np.empty(trials)
     start = time.perf_counter()
     for t in range(trials):
         part = simulate_trial(scenario, trial_rng(seed, t))
         tic = time.perf_counter()
-        solve(name, part.observations_uv, part.commanded_rad)
+        run_estimator(name, scenario, part.observations_uv, part.commanded_rad, calibration, model_runout=True)
         times[t] = (time.perf_counter() - tic) * 1e3
     return {"cell_s": time.perf_counter() - start, "solve_ms": spread(times)}
 
 
 def run_bench(
-    trials: int = 200, cell_trials: int = 2000, seed: int = 0, rig_name: str = "default", progress=None
+    trials: int = 200, cell_trials: int = 2000, seed: int = 0, rig_name: str = "default", progress: bool = False
 ) -> dict:
     """The Table-2 grid for every estimator, then one Monte-Carlo cell (8 pins, 8 views) per estimator.
 
-    ``progress`` is called with a one-line message before each measurement.
+    ``progress``: a bar on stderr over the measurements, naming the one under way.
     """
     machine_before = machine_info()
     solve_ms = {name: {} for name in ESTIMATORS}
-    for n_pins in TABLE2_PINS:
-        for n_views in TABLE2_VIEWS:
-            if progress:
-                progress(f"{n_pins} pins x {n_views} views")
-            for name, stats in time_solves(n_pins, n_views, trials, seed, rig_name).items():
-                solve_ms[name][f"{n_pins}x{n_views}"] = stats
-    rig = load_rig(rig_name)
-    scenario = Scenario.from_specs(load_component("table1-8pin"), rig)
-    cell = {}
-    for name in ESTIMATORS:
-        if progress:
-            progress(f"{cell_trials}-trial cell, {name}")
-        cell[name] = monte_carlo_cell(scenario, name, cell_trials, seed)
+    measurements = len(TABLE2_PINS) * len(TABLE2_VIEWS) + len(ESTIMATORS)
+    with progress_bar(measurements, "bench", unit="measurement", enabled=progress) as bar:
+        for n_pins in TABLE2_PINS:
+            for n_views in TABLE2_VIEWS:
+                bar.set_postfix_str(f"{n_pins} pins x {n_views} views")
+                for name, stats in time_solves(n_pins, n_views, trials, seed, rig_name).items():
+                    solve_ms[name][f"{n_pins}x{n_views}"] = stats
+                bar.update(1)
+        rig = load_rig(rig_name)
+        scenario = Scenario.from_specs(load_component("table1-8pin"), rig)
+        cell = {}
+        for name in ESTIMATORS:
+            bar.set_postfix_str(f"{cell_trials}-trial cell, {name}")
+            cell[name] = monte_carlo_cell(scenario, name, cell_trials, seed)
+            bar.update(1)
     return {
         "trials_per_grid_cell": trials,
         "seed": seed,

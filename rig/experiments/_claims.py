@@ -15,17 +15,36 @@ from pipeline.bounds import tip_crb
 from rig.core import PAPER_MAX_ERROR_MM, PAPER_TABLE2_MS, TABLE2_VIEWS, load_component, load_rig, write_bytes_atomic
 from rig.sim import rig_calibration
 
-from ._figures import TOLERANCE, FigureData, _um, bound_checks
+from ._figures import TOLERANCE, FigureData, bound_checks
 from ._paper000 import DEFAULT_CELL, ITERATIONS, scenario_of
+
+__all__ = [
+    "Claim",
+    "fig4_claims",
+    "fig5_claims",
+    "fig6_claims",
+    "fig7_claims",
+    "fig8_claims",
+    "table2_claims",
+    "pin_count_mechanism",
+    "write_summary",
+]
 
 
 @dataclass
 class Claim:
+    """One of the paper's claims: where, what it says, what we measured, the verdict and why we disagree."""
+
     figure: str
     paper: str
     measured: str
     verdict: str  # agrees | disagrees | n/a
     mechanism: str = ""
+
+
+def _um(value_mm: float) -> str:
+    """A length in mm as µm at two decimals (without the unit)."""
+    return f"{value_mm * 1e3:.2f}"
 
 
 def _na(figure, paper, why="the reduced run lacks the points this needs"):
@@ -542,7 +561,8 @@ def write_summary(path, figures: dict[str, FigureData], table2_rows: list[dict],
         "",
         "Estimators: the paper's non-iterative (M = 1) and iterative fits (M outer iterations, 10 unless "
         "stated), and ours, `joint` and `map`, run with the rig's runout modelled as a per-view nuisance "
-        "(`JointOptions(runout_sigma_mm, obs_sigma_px)`, `rig.experiments.estimators`): the unweighted fits "
+        "(`JointOptions(runout_sigma_mm, obs_sigma_px)`, `rig.evaluate.run_estimator(..., model_runout=True)`): "
+        "the unweighted fits "
         "treat the runout as independent noise and lose up to 8 % in std against the bound on the 5–7-pin "
         "parts (measured: 1.064, 1.059, 1.082 at 5, 6, 7 pins), the weighted ones do not.",
         "",

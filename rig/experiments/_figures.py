@@ -1,6 +1,6 @@
 """Outputs of the paper-000 experiment: figure PNG/CSV/JSON, Table 2, and the checked claims.
 
-Every file is written atomically (:mod:`rig.io`).  The figure files hold no timings, so a rerun
+Every file is written atomically (:func:`rig.core.write_bytes_atomic`).  The figure files hold no timings, so a rerun
 with the same seed writes them byte for byte identical whatever the number of workers.
 """
 
@@ -11,9 +11,20 @@ import io
 
 import numpy as np
 
-from rig.core import PAPER_TABLE2_MS, TABLE2_VIEWS, write_bytes_atomic, write_json_atomic
+from rig.core import PAPER_TABLE2_MS, TABLE2_VIEWS, figure_png, pyplot, write_bytes_atomic, write_json_atomic
 
 from ._paper000 import BOUNDS, FigureSpec, Plan
+
+__all__ = [
+    "SERIES_LABELS",
+    "PLOTTED_BOUNDS",
+    "TOLERANCE",
+    "FigureData",
+    "bound_checks",
+    "write_figure",
+    "table2_rows",
+    "write_table2",
+]
 
 SERIES_LABELS = {
     "noniterative": "non-iterative (M=1)",
@@ -33,10 +44,6 @@ PLOTTED_BOUNDS = ("crb-joint", "crb-map")
 
 
 TOLERANCE = 0.05  # the issue's 5 %
-
-
-def _um(value_mm: float) -> str:
-    return f"{value_mm * 1e3:.2f}"
 
 
 class FigureData:
@@ -124,11 +131,7 @@ def bound_checks(data: FigureData) -> list[dict]:
 
 
 def _plot(data: FigureData) -> bytes:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig = data.figure
     styles = {"crb-joint": dict(color="black", ls="--"), "crb-map": dict(color="grey", ls=":")}
     colours = dict(zip(fig.estimators, plt.cm.tab10.colors))
@@ -185,10 +188,7 @@ def _plot(data: FigureData) -> bytes:
         ax.set_ylim(bottom=0)
     figure.suptitle(f"Paper 000 {fig.title} (analytic mode, default rig)")
     figure.tight_layout()
-    buf = io.BytesIO()
-    figure.savefig(buf, format="png", dpi=110)
-    plt.close(figure)
-    return buf.getvalue()
+    return figure_png(figure, dpi=110, tight=False)
 
 
 def _csv(rows: list[dict]) -> bytes:
@@ -245,11 +245,7 @@ def table2_rows(table2: dict, plan: Plan) -> list[dict]:
 
 
 def _plot_table2(rows: list[dict], plan: Plan) -> bytes:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     figure, ax = plt.subplots(figsize=(7, 4.5))
     colours = plt.cm.viridis(np.linspace(0, 0.9, len(plan.table2_pins)))
     for pins, colour in zip(plan.table2_pins, colours):
@@ -270,10 +266,7 @@ def _plot_table2(rows: list[dict], plan: Plan) -> bytes:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=2)
     figure.tight_layout()
-    buf = io.BytesIO()
-    figure.savefig(buf, format="png", dpi=110)
-    plt.close(figure)
-    return buf.getvalue()
+    return figure_png(figure, dpi=110, tight=False)
 
 
 def write_table2(out_dir, table2: dict, plan: Plan, machine: dict) -> list:

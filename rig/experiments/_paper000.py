@@ -3,8 +3,15 @@
 The study is a set of Monte-Carlo cells.  A cell is one scenario (pins, views, image noise, edge
 quantisation, angle error); every estimator of the cell runs on the same simulated trials, so
 the curves of one figure differ by the estimators and not by sampling noise.  Every cell uses the
-run's seed for its per-trial generators (:func:`rig.simulate.trial_rng`): cells are independent of
+run's seed for its per-trial generators (:func:`rig.sim.trial_rng`): cells are independent of
 the order and the process they run in, and the default scenario is one cell shared by Figs. 4-8.
+
+The estimators are named by their series labels (:func:`run_series`): ``noniterative`` and
+``iterative-M<m>`` (``iterative`` is M = 10) are the paper's; ``joint`` and ``map`` are ours, run with
+the rig's runout modelled as a per-view nuisance (``model_runout=True`` of
+:func:`rig.evaluate.run_estimator`): runout moves every pin of a view together, so it is correlated
+noise, and weighting it properly is what lets the fits reach the Cramer-Rao bound; the machine knows
+its runout amplitude from calibration as it knows its drive's angle-error model (the MAP prior).
 
 Beside the estimators each cell carries three bounds on the tip covariance
 (:func:`pipeline.bounds.tip_crb`), averaged over the true geometries of its first trials:
@@ -23,12 +30,32 @@ from multiprocessing import get_context
 import numpy as np
 
 from pipeline.bounds import tip_crb
-from rig.core import TABLE2_PINS, TABLE2_VIEWS, load_component, load_rig
-from rig.evaluate import max_error_statistic
+from pipeline.pose import PoseFit
+from rig.core import TABLE2_PINS, TABLE2_VIEWS, load_component, load_rig, progress_bar
+from rig.evaluate import max_error_statistic, run_estimator
 from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
 from ._bench import time_solves
-from ._solver import Solver
+
+__all__ = [
+    "FIG4_ANGLE_ERRORS",
+    "ANGLE_ERRORS",
+    "ITERATIONS",
+    "BASE_ESTIMATORS",
+    "FIG4_ESTIMATORS",
+    "BOUNDS",
+    "BOUND_TRIALS",
+    "FigureSpec",
+    "FIGURES",
+    "CellSpec",
+    "DEFAULT_CELL",
+    "Plan",
+    "reduced_plan",
+    "scenario_of",
+    "run_series",
+    "run_study_cell",
+    "run_plan",
+]
 
 FIG4_ANGLE_ERRORS = tuple(round(0.05 * k, 2) for k in range(1, 11))
 
@@ -155,6 +182,15 @@ def scenario_of(cell: CellSpec, rig_name: str = "default") -> Scenario:
     )
 
 
+def run_series(label: str, scenario: Scenario, observations_uv, commanded_rad, calibration) -> PoseFit:
+    """The estimator of a series label on one trial: ``iterative-M<m>`` is the paper's loop with M = m,
+    any other label :func:`rig.evaluate.run_estimator`'s estimator of that name with the runout modelled."""
+    if label.startswith("iterative-M"):
+        m = int(label.removeprefix("iterative-M"))
+        return run_estimator("iterative", scenario, observations_uv, commanded_rad, calibration, outer_iterations=m)
+    return run_estimator(label, scenario, observations_uv, commanded_rad, calibration, model_runout=True)
+
+
 def _error_stats(errors: np.ndarray) -> dict:
     stats = max_error_statistic(errors)
     std = errors.std(axis=0, ddof=1)
@@ -182,7 +218,6 @@ def run_study_cell(
     """
     scenario = scenario_of(cell, rig_name)
     calibration = rig_calibration(scenario.rig)
-    solve = Solver(scenario, calibration)
     n_pins = len(scenario.component.pins)
     errors = {label: np.empty((trials, n_pins, 3)) for label in estimators}
     sigma_px, runout_mm = scenario.image_sigma_px(), scenario.runout_sigma_mm()
@@ -192,7 +227,8 @@ def run_study_cell(
     for t in range(trials):
         trial = simulate_trial(scenario, trial_rng(seed, t))
         for label in estimators:
-            errors[label][t] = solve(label, trial.observations_uv, trial.commanded_rad).tips_mm - trial.tips_mm
+            fit = run_series(label, scenario, trial.observations_uv, trial.commanded_rad, calibration)
+            errors[label][t] = fit.tips_mm - trial.tips_mm
         if t < n_bound:
             geometry = (calibration, trial.tips_mm, trial.true_view_angles_rad, sigma_px)
             covariances["crb-joint"] += tip_crb(*geometry, None, runout_mm)
@@ -234,13 +270,13 @@ def _cost(kind: str, args) -> float:
     return trials * 5.0 * (0.5 + pins * views / 64)
 
 
-def run_plan(plan: Plan, workers: int | None = None, progress=None) -> dict:
+def run_plan(plan: Plan, workers: int | None = None, progress: bool = False) -> dict:
     """Compute every cell and the Table-2 timings of a plan, in parallel processes.
 
     Parameters
     ----------
     workers : processes (default: every core); 1 runs in this process
-    progress : called with (trials done, trials in all) after each task
+    progress : show a progress bar of the trials on stderr (when it is a terminal)
 
     Returns
     -------
@@ -255,28 +291,25 @@ def run_plan(plan: Plan, workers: int | None = None, progress=None) -> dict:
     tasks += [
         ("timing", (p, v, plan.timing_trials, plan.seed, plan.rig)) for p in plan.table2_pins for v in plan.table2_views
     ]
-    total = sum(t[1][2] for t in tasks)
-    done = 0
     cells, table2 = {}, {}
     start = time.perf_counter()
+    bar = progress_bar(sum(t[1][2] for t in tasks), "paper-000", enabled=progress)
 
     def collect(task, result):
-        nonlocal done
         kind, args = task
         if kind == "cell":
             cells[args[0].key] = result
         else:
             table2[f"{args[0]}x{args[1]}"] = result
-        done += args[2]
-        if progress:
-            progress(done, total)
+        bar.update(args[2])
 
-    if workers == 1:
-        for task in tasks:
-            collect(task, _task(*task))
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(_task, *task): task for task in tasks}
-            for future in as_completed(futures):
-                collect(futures[future], future.result())
+    with bar:
+        if workers == 1:
+            for task in tasks:
+                collect(task, _task(*task))
+        else:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+                futures = {pool.submit(_task, *task): task for task in tasks}
+                for future in as_completed(futures):
+                    collect(futures[future], future.result())
     return {"cells": cells, "table2": table2, "wall_s": time.perf_counter() - start, "workers": workers}

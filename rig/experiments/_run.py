@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 from rig.core import machine_info, software_versions, write_json_atomic
@@ -12,32 +10,17 @@ from ._claims import write_summary
 from ._figures import FigureData, table2_rows, write_figure, write_table2
 from ._paper000 import FIGURES, run_plan
 
-
-class Progress:
-    """A line on stderr each 5 % of the trials (works without a terminal, unlike a bar)."""
-
-    def __init__(self, label: str):
-        self.label, self.start, self.last = label, time.perf_counter(), -1.0
-
-    def __call__(self, done: int, total: int) -> None:
-        fraction = done / total
-        if fraction - self.last >= 0.05 or done == total:
-            self.last = fraction
-            print(
-                f"{self.label}: {fraction:4.0%} of {total} trials, {time.perf_counter() - self.start:.0f} s",
-                file=sys.stderr,
-                flush=True,
-            )
+__all__ = ["run_paper000"]
 
 
 def run_paper000(out_dir: Path, plan, workers: int | None, command: str, progress=True) -> dict:
     """Compute the study of ``plan`` and write every output file into ``out_dir``.
 
-    Returns the payload of ``out_dir/experiment.json``.
+    Returns the payload of ``out_dir/experiment.json``.  ``progress``: a bar of the trials on stderr.
     """
 
     machine = machine_info()
-    run = run_plan(plan, workers, Progress("paper-000") if progress else None)
+    run = run_plan(plan, workers, progress)
     figures = {f.name: FigureData(plan, f, run["cells"]) for f in FIGURES}
     written = []
     for data in figures.values():

@@ -2,101 +2,41 @@
 edge checks, analytic cells, occlusion jobs and the envelope study.
 """
 
-from ._analytic import CellResult, run_cell, simulate_payload
-from ._check_edges import MATCH_PX, check_edges
-from ._check_render import (
-    CHECK_ANGLES_DEG,
-    CHECK_PINS,
-    CLEARANCE_PX,
-    DEFAULT_SETTINGS,
-    HALF_WINDOW_PX,
-    area_sum_edge,
-    check_component,
-    check_render,
-    check_rig,
-    measure,
-)
+from ._analytic import run_cell, simulate_payload
+from ._check_edges import check_edges
+from ._check_render import area_sum_edge, check_render, measure
 from ._envelope_study import line_edges_from_truth, run_study
-from ._occlusion import FAR_DEG, SHEET_TILES, contact_sheet_png, occlusion_payload, polar_plot_png, render_check
+from ._occlusion import occlusion_payload, polar_plot_png, render_check
 from ._regress import (
-    KIND,
     METHODS,
-    POSE_METHODS,
-    SAME_MM,
-    SCHEMA_VERSION,
     Tolerance,
     baseline_payload,
-    check_identity,
-    compare,
-    dataset_identity,
-    format_rows,
     load_baseline,
     make_baseline,
-    method_statistics,
     metrics,
-    pipeline_settings,
-    read_only_view,
     regress,
-    run_pipeline,
-    verdict,
 )
-from ._validate import (
-    ENVELOPE_RUNS,
-    abs_pitch_error_mm,
-    feature_noise_px,
-    format_tables,
-    stage_times_ms,
-    validate_payload,
-)
+from ._validate import format_tables, validate_payload
 
 __all__ = [
-    "CellResult",
     "run_cell",
     "simulate_payload",
-    "MATCH_PX",
     "check_edges",
-    "HALF_WINDOW_PX",
-    "CLEARANCE_PX",
-    "CHECK_PINS",
-    "CHECK_ANGLES_DEG",
-    "DEFAULT_SETTINGS",
-    "check_component",
-    "check_rig",
     "area_sum_edge",
     "measure",
     "check_render",
     "line_edges_from_truth",
     "run_study",
-    "FAR_DEG",
-    "SHEET_TILES",
     "occlusion_payload",
     "polar_plot_png",
-    "contact_sheet_png",
     "render_check",
-    "SCHEMA_VERSION",
-    "KIND",
-    "POSE_METHODS",
     "METHODS",
-    "SAME_MM",
     "Tolerance",
-    "dataset_identity",
-    "check_identity",
-    "method_statistics",
-    "pipeline_settings",
-    "read_only_view",
-    "run_pipeline",
     "make_baseline",
     "baseline_payload",
     "load_baseline",
     "metrics",
-    "verdict",
-    "compare",
     "regress",
-    "format_rows",
-    "ENVELOPE_RUNS",
-    "feature_noise_px",
-    "stage_times_ms",
-    "abs_pitch_error_mm",
     "validate_payload",
     "format_tables",
 ]

@@ -11,14 +11,20 @@ from rig.core import UsageError, load_component, load_rig, progress_bar, softwar
 from rig.evaluate import ESTIMATORS, max_error_statistic, run_estimator
 from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
+__all__ = ["CellResult", "run_cell", "simulate_payload"]
+
 
 @dataclass
 class CellResult:
+    """The trials of one cell: each trial's tip errors, solve time and convergence."""
+
     errors_mm: np.ndarray  # (T, N, 3)
     solve_ms: np.ndarray  # (T,)
     converged: np.ndarray  # (T,) bool
 
     def summary(self, pin_names) -> dict:
+        """The papers' statistic (:func:`rig.evaluate.max_error_statistic`), the median solve time
+        and the fraction of converged fits."""
         out = max_error_statistic(self.errors_mm, pin_names)
         out["ms_per_solve"] = float(np.median(self.solve_ms))
         out["converged_fraction"] = float(self.converged.mean())
@@ -31,9 +37,13 @@ def run_cell(
     """Monte-Carlo cell: ``trials`` independent trials, the estimator timed on each.
 
     ``progress`` is called with the number of trials completed since its last call.
+
+    Raises
+    ------
+    UsageError : fewer than 2 trials (the statistic needs a spread).
     """
     if trials < 2:
-        raise ValueError(f"--trials must be at least 2, got {trials}")
+        raise UsageError(f"trials must be at least 2, got {trials}")
     calibration = rig_calibration(scenario.rig)
     n_pins = len(scenario.component.pins)
     errors = np.empty((trials, n_pins, 3))
@@ -77,27 +87,31 @@ def simulate_payload(
     resolution_px=None,
     progress=True,
 ) -> dict:
-    """Run one analytic Monte-Carlo cell and return the JSON payload of ``rig simulate``."""
+    """Run one analytic Monte-Carlo cell and return the JSON payload of ``rig simulate``.
+
+    Raises
+    ------
+    SpecError : a spec that cannot be loaded.
+    UsageError : an unknown estimator, fewer than 1 outer iteration or 2 trials, or a scenario
+        override out of range (:meth:`rig.sim.Scenario.from_specs`).
+    """
 
     if estimator not in ESTIMATORS:
         raise UsageError(f"unknown estimator '{estimator}' (choose from {', '.join(ESTIMATORS)})")
     if outer_iterations < 1:
-        raise UsageError(f"--outer-iterations must be at least 1, got {outer_iterations}")
+        raise UsageError(f"outer iterations must be at least 1, got {outer_iterations}")
     component = load_component(component_name)
     rig = load_rig(rig_name)
-    try:
-        scenario = Scenario.from_specs(
-            component,
-            rig,
-            angle_error_deg=angle_error_deg,
-            views=views,
-            noise_um=noise_um,
-            quantisation_px=resolution_px,
-        )
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    if trials < 2:
-        raise UsageError(f"--trials must be at least 2, got {trials}")
+    scenario = Scenario.from_specs(
+        component,
+        rig,
+        angle_error_deg=angle_error_deg,
+        views=views,
+        noise_um=noise_um,
+        quantisation_px=resolution_px,
+    )
+    if trials < 2:  # before the progress bar starts
+        raise UsageError(f"trials must be at least 2, got {trials}")
     bar = progress_bar(trials, f"{component.name} {estimator}") if progress else None
     try:
         cell = run_cell(

@@ -1,12 +1,12 @@
 """Edge-accuracy study: the pipeline's sub-pixel edge operators on renders at known geometry.
 
-The part and views of :mod:`rig.check_render` (pins of several diameters at known positions, a
+The part and views of :func:`rig.harness.check_render` (pins of several diameters at known positions, a
 0.3/-0.2 deg axis tilt so edges are slanted and fall at every sub-pixel phase) are rendered once per
 samples-per-pixel setting; each render is then seen noise-free and through the sensor model
 (shot and read noise, quantisation) at several bit depths, normalised from the image alone
 (:func:`pipeline.edges.normalise`), and every free silhouette edge in the rows around line L is
 measured with each operator of :mod:`pipeline.edges` and compared with the analytic tangent
-projection (:func:`rig.truth.edge_u_at_row`).  The default operator is the one with the smallest
+projection (:func:`rig.sim.edge_u_at_row`).  The default operator is the one with the smallest
 bias on noise-free renders at the rig's spp, ties (within 0.002 px) broken by the spread at the
 rig's noise.
 """
@@ -24,6 +24,8 @@ from rig.render import MitsubaRenderer, RenderSettings
 from rig.sim import Camera, GripPose, describe_scene, edge_u_at_row, part_to_axis, to_digital, view_truth
 
 from ._check_render import CHECK_ANGLES_DEG, CLEARANCE_PX, check_component, check_rig
+
+__all__ = ["MATCH_PX", "check_edges"]
 
 MATCH_PX = 1.0  # a found edge within this of an analytic one is that edge
 

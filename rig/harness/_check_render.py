@@ -4,7 +4,7 @@ Pins at known positions are rendered at several shaft angles (with the rig's axi
 image rows near line L each silhouette edge is measured with the area-sum estimator (the sum of
 the normalised profile across the edge, exact for a box-filtered straight edge) and compared with
 where the pin's tangent generator from the optical centre crosses the row centre
-(:func:`rig.truth.edge_u_at_row`).  Bias and spread are reported per render setting.
+(:func:`rig.sim.edge_u_at_row`).  Bias and spread are reported per render setting.
 """
 
 from __future__ import annotations
@@ -18,6 +18,19 @@ import numpy as np
 from rig.core import AxisSpec, ComponentSpec, RigSpec, RunoutSpec
 from rig.render import MitsubaRenderer, RenderSettings
 from rig.sim import Camera, GripPose, describe_scene, edge_u_at_row, part_to_axis, view_truth
+
+__all__ = [
+    "HALF_WINDOW_PX",
+    "CLEARANCE_PX",
+    "CHECK_PINS",
+    "CHECK_ANGLES_DEG",
+    "DEFAULT_SETTINGS",
+    "check_component",
+    "check_rig",
+    "area_sum_edge",
+    "measure",
+    "check_render",
+]
 
 HALF_WINDOW_PX = 4  # estimator window: the edge's pixel +- this many
 

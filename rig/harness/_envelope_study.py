@@ -1,7 +1,7 @@
 """Analytic-mode study of the envelope method on DP15 (paper 001, Table 2).
 
 Exact edge points on line L are projected from the true geometry (the tangent points from each
-view's optical centre to every pin's circle in plane A, :func:`rig.truth.tangent_points`), the
+view's optical centre to every pin's circle in plane A, :func:`rig.sim.tangent_points`), the
 rig's edge noise is added along L, and :func:`pipeline.envelope.estimate_envelope` runs with the
 commanded or the true view angles.  Scored as the paper scores its hardware: pitch error
 e = k - 2.77 mm over adjacent pins of a row, and the correction parameters against the true grip.
@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from pipeline.envelope import LineEdges, estimate_envelope
-from rig.core import ComponentSpec, RigSpec
+from rig.core import ComponentSpec, RigSpec, UsageError
 from rig.evaluate import abs_stats, layout_of, pitch_errors
 from rig.sim import (
     Camera,
@@ -28,6 +28,8 @@ from rig.sim import (
     tangent_points,
     trial_rng,
 )
+
+__all__ = ["line_edges_from_truth", "run_study"]
 
 
 def line_edges_from_truth(camera: Camera, component: ComponentSpec, tips_at_views_mm: np.ndarray) -> list[LineEdges]:
@@ -80,8 +82,15 @@ def run_study(
     ``centre_error_mm`` (distance of every pin's centre from its true (x, z)), the same three
     for the robust known-radius circle fit under ``fit``, pins not ``ok``,
     and ``time_ms`` per part (the envelope call).
+
+    Raises
+    ------
+    UsageError : the part's occlusion leaves no ``k`` shooting angles (:func:`rig.sim.plan_angles`).
     """
-    commanded_deg = plan_angles(component, rig, k)
+    try:
+        commanded_deg = plan_angles(component, rig, k)
+    except ValueError as exc:  # the plan's geometry: no such angles for this part on this rig
+        raise UsageError(f"the envelope study's {k} shooting angles: {exc}") from None
     scenario = Scenario.from_specs(component, rig, angle_error_deg=angle_error_deg)
     scenario = Scenario(
         component, rig, tuple(commanded_deg), scenario.angle_error_deg, scenario.noise_um, scenario.quantisation_px

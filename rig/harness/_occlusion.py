@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import time
 from pathlib import Path
 
@@ -11,14 +10,27 @@ import numpy as np
 
 from pipeline import occlusion as occ
 from pipeline.silhouettes import silhouettes_touch
-from rig.core import ComponentSpec, RigSpec, UsageError, write_bytes_atomic
+from rig.core import ComponentSpec, RigSpec, UsageError, figure_png, pyplot, write_bytes_atomic
 from rig.render import render_silhouettes
 from rig.sim import OcclusionPlan, focal_length_px, free_intervals, predicted_error_mm, split_at_zero
+
+__all__ = [
+    "FAR_DEG",
+    "SHEET_TILES",
+    "FIGURE_DPI",
+    "occlusion_payload",
+    "polar_plot_png",
+    "contact_sheet_png",
+    "render_check",
+]
 
 FAR_DEG = 0.5  # a disagreement farther than this from a predicted boundary counts as a real one
 
 
 SHEET_TILES = 24  # renders on the contact sheet
+
+
+FIGURE_DPI = 110  # the polar plot and the contact sheet
 
 
 def occlusion_payload(
@@ -32,15 +44,18 @@ def occlusion_payload(
     min_separation_deg: float,
     selection: str = "even",
 ) -> tuple[dict, OcclusionPlan]:
-    """The JSON of ``rig occlusion`` without the check, and the plan it came from."""
+    """The JSON of ``rig occlusion`` without the check, and the plan it came from.
+
+    Raises
+    ------
+    UsageError : fewer than 1 angle, a separation that is not positive, or a method, grip scheme
+        or margin that :func:`rig.sim.free_intervals` refuses.
+    """
     if k < 1:
-        raise UsageError(f"--k must be at least 1, got {k}")
-    if min_separation_deg <= 0:
-        raise UsageError(f"--min-separation-deg must be positive, got {min_separation_deg:g}")
-    try:
-        plan = free_intervals(component, rig, method=method, grip=grip, margin_px=margin_px)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(f"the number of shooting angles must be at least 1, got {k}")
+    if not min_separation_deg > 0:
+        raise UsageError(f"the least separation of shooting angles must be positive, got {min_separation_deg:g} deg")
+    plan = free_intervals(component, rig, method=method, grip=grip, margin_px=margin_px)
     usable = np.deg2rad(plan.usable_deg)
     separation = np.deg2rad(min_separation_deg)
     predicted_um = {}
@@ -88,21 +103,10 @@ def occlusion_payload(
     return payload, plan
 
 
-def _figure_png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return buf.getvalue()
-
-
 def polar_plot_png(component: ComponentSpec, plan: OcclusionPlan, chosen_deg, title: str) -> bytes:
     """Polar plot: commanded angle around (drawn where the camera sits relative to the part),
     occluded / free / usable arcs on the camera circle, the layout inside, the chosen angles."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(6.4, 6.8))
+    fig = pyplot().figure(figsize=(6.4, 6.8))
     ax = fig.add_subplot(projection="polar")
     # commanded angle theta puts the camera at (Lz sin t, -Lz cos t) of the part: 0 at the bottom
     ax.set_theta_zero_location("S")
@@ -136,23 +140,16 @@ def polar_plot_png(component: ComponentSpec, plan: OcclusionPlan, chosen_deg, ti
     ax.set_rticks([])
     ax.set_title(title, fontsize=9)
     ax.legend(loc="lower left", bbox_to_anchor=(-0.12, -0.14), fontsize=7, ncol=3)
-    data = _figure_png(fig)
-    plt.close(fig)
-    return data
+    return figure_png(fig, FIGURE_DPI)
 
 
 def contact_sheet_png(images, angles_deg, predicted_free, observed_free, title: str) -> bytes:
     """Tiles of renders, each labelled with its angle and both verdicts (red when they differ)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     n = len(images)
     cols = 4
     rows = max(1, int(np.ceil(n / cols)))
     h, w = images[0].shape
-    fig, axes = plt.subplots(rows, cols, figsize=(cols * 3.2, rows * 3.2 * h / w + 0.8), squeeze=False)
+    fig, axes = pyplot().subplots(rows, cols, figsize=(cols * 3.2, rows * 3.2 * h / w + 0.8), squeeze=False)
     for ax in axes.ravel():
         ax.axis("off")
     for ax, img, a, p, o in zip(axes.ravel(), images, angles_deg, predicted_free, observed_free):
@@ -163,9 +160,7 @@ def contact_sheet_png(images, angles_deg, predicted_free, observed_free, title: 
         )
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    data = _figure_png(fig)
-    plt.close(fig)
-    return data
+    return figure_png(fig, FIGURE_DPI)
 
 
 def _sheet_subset(angles, predicted, observed, distance, count=SHEET_TILES) -> np.ndarray:
@@ -183,10 +178,15 @@ def render_check(
     component: ComponentSpec, rig: RigSpec, out_dir: Path, *, step_deg: float, spp: int, usable_deg: np.ndarray
 ) -> dict:
     """Render the part (nominal grip) every ``step_deg``, detect touching silhouettes in each image
-    alone, and compare with the exact prediction for that same pose (no grip error, margin 0)."""
+    alone, and compare with the exact prediction for that same pose (no grip error, margin 0).
+
+    Raises
+    ------
+    UsageError : a step outside (0, 90] deg.
+    """
 
     if not 0 < step_deg <= 90:
-        raise UsageError(f"--step-deg must be in (0, 90], got {step_deg:g}")
+        raise UsageError(f"the check's angle step must be in (0, 90] deg, got {step_deg:g}")
     angles = np.arange(0.0, 360.0 - 1e-9, step_deg)
     lz = rig.camera.distance_to_axis_mm
     nominal = occ.exact_free_intervals(

@@ -7,8 +7,9 @@ reruns the pipeline on the dataset (reading it only, as ``rig estimate`` and ``r
 without writing beside it), refuses a baseline made for another dataset, and compares every
 statistic with :func:`compare`: each is a "lower is better" magnitude (mm, or a failure count).
 
-Methods are the pose estimators of :data:`rig.simulate.ESTIMATORS` and ``envelope``, the envelope of
-paper 001 with exact polygons and the joint fit's view angles (``rig validate``'s headline).  Per
+Methods are the pose estimators of :data:`rig.evaluate.ESTIMATORS` and ``envelope``, the envelope of
+paper 001 with exact polygons and the joint fit's view angles (``rig validate``'s headline,
+:data:`rig.evaluate.HEADLINE_ENVELOPE`).  The baseline's format is docs/dataset-format.md.  Per
 method: ``failures``, ``max_error_mm`` (max over pins of |mean| + 3 std of the x and z errors over
 trials), ``max_error_y_mm`` (pose methods), every pin's |mean| + 3 std per coordinate, and for the
 envelope the pitch error e = k - pitch over pins adjacent in a row: |mean|, std and max |e|.  Times
@@ -28,9 +29,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from pipeline.features import FeatureOptions
-from rig.core import BaselineError, EstimateError
+from rig.core import BaselineError, DatasetError, UsageError
 from rig.data import verify_dataset
 from rig.evaluate import (
+    ESTIMATORS,
     HEADLINE_ENVELOPE,
     estimate_dataset,
     estimate_envelope_dataset,
@@ -41,16 +43,34 @@ from rig.evaluate import (
     score_estimates,
 )
 
+__all__ = [
+    "SCHEMA_VERSION",
+    "KIND",
+    "METHODS",
+    "SAME_MM",
+    "Tolerance",
+    "dataset_identity",
+    "check_identity",
+    "method_statistics",
+    "pipeline_settings",
+    "read_only_view",
+    "run_pipeline",
+    "make_baseline",
+    "baseline_payload",
+    "load_baseline",
+    "metrics",
+    "verdict",
+    "compare",
+    "regress",
+]
+
 SCHEMA_VERSION = 1
 
 
 KIND = "rig regress baseline"
 
 
-POSE_METHODS = ("noniterative", "iterative", "joint", "map")
-
-
-METHODS = (*POSE_METHODS, "envelope")
+METHODS = (*ESTIMATORS, "envelope")
 
 
 # two figures closer than this are the same: far below anything physical, above the last-digit
@@ -70,11 +90,13 @@ class Tolerance:
     absolute_mm: float = 0.0001
 
     def check(self) -> None:
+        """Refuse a tolerance that is negative or not finite (:class:`rig.core.UsageError`)."""
         for name, value in (("relative", self.relative), ("absolute_mm", self.absolute_mm)):
             if not math.isfinite(value) or value < 0:
-                raise ValueError(f"tolerance {name} must be a finite number >= 0, got {value}")
+                raise UsageError(f"tolerance {name} must be a finite number >= 0, got {value}")
 
     def allowed_mm(self, baseline_mm: float) -> float:
+        """How much a figure of ``baseline_mm`` may grow before it regresses, mm."""
         return max(self.relative * abs(baseline_mm), self.absolute_mm)
 
 
@@ -95,19 +117,19 @@ def dataset_identity(folder: str | Path) -> dict:
 
     Raises
     ------
-    rig.estimate.EstimateError : not a complete dataset, truth.json missing, or an image that is
-        missing or fails its checksum.
+    DatasetError : not a complete dataset, truth.json missing, or an image that is missing or fails
+        its checksum.
     """
 
     folder = Path(folder)
     manifest = load_manifest(folder)
     truth_path = folder / "truth.json"
     if not truth_path.is_file():
-        raise EstimateError(f"{truth_path} not found: nothing to score against")
+        raise DatasetError(f"{truth_path}: not found: nothing to score against")
     problems = verify_dataset(folder)
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise EstimateError(f"{folder}: {problems[0]}{more}")
+        raise DatasetError(f"{folder}: {problems[0]}{more}")
     settings = manifest.get("settings", {})
     return {
         "component": settings.get("component", {}).get("name"),
@@ -144,7 +166,7 @@ def check_identity(baseline: dict, identity: dict, baseline_name: str = "the bas
     if diffs:
         raise BaselineError(
             f"{baseline_name} was made for a different dataset: {', '.join(diffs)}; "
-            f"write one for this set with rig regress DIR --write-baseline PATH"
+            f"compare with a baseline made of this dataset"
         )
 
 
@@ -190,7 +212,7 @@ def method_statistics(folder: str | Path, method: str, truth: dict, envelope: di
             else {"abs_mean": None, "std": None, "max_abs": None, "n": 0}
         )
         extra = {"pitch_error_mm": pitch}
-    elif method in POSE_METHODS:
+    elif method in ESTIMATORS:
         est = estimate_dataset(folder, method)
         score = score_estimates(est, truth)
         extra = {}
@@ -275,16 +297,13 @@ def load_baseline(path: str | Path) -> dict:
     """Read a baseline, refusing anything else (:class:`BaselineError`)."""
     path = Path(path)
     if not path.is_file():
-        raise BaselineError(f"{path} not found")
+        raise BaselineError(f"{path}: not found")
     try:
         baseline = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise BaselineError(f"{path}: not JSON ({exc})") from None
     if not isinstance(baseline, dict) or baseline.get("kind") != KIND:
-        raise BaselineError(
-            f"{path}: not a rig regress baseline (no kind '{KIND}'); "
-            f"write one with rig regress DIR --write-baseline PATH"
-        )
+        raise BaselineError(f"{path}: not a rig regress baseline (no kind '{KIND}')")
     version = baseline.get("schema_version")
     if version != SCHEMA_VERSION:
         raise BaselineError(f"{path}: schema_version {version}, this rig reads {SCHEMA_VERSION}")
@@ -412,30 +431,3 @@ def regress(
         "software": {"baseline": baseline.get("software", {}), "now": software or {}},
         "pipeline": {"baseline": baseline.get("pipeline"), "now": pipeline_settings()},
     }
-
-
-def _figure(value, unit: str, signed: bool = False) -> str:
-    if value is None:
-        return "-"
-    if unit == "count":
-        return f"{value:+d}" if signed else f"{value:d}"
-    return f"{value:+.6f}" if signed else f"{value:.6f}"
-
-
-def format_rows(rows: list[dict], show_all: bool = False) -> str:
-    """The comparison table: headline figures always, a pin's bound only when not ``same`` (or all)."""
-    shown = [r for r in rows if show_all or not r["per_pin"] or r["verdict"] != "same"]
-    w = max([14] + [len(r["method"]) + 2 for r in shown])
-    m = max([16] + [len(r["metric"]) + 2 for r in shown])
-    lines = [f"  {'method':<{w}}{'metric':<{m}}{'baseline':>11}{'now':>11}{'change':>11}{'':>9}  verdict"]
-    for r in shown:
-        relative = f"{r['change'] / r['baseline']:+.1%}" if r["unit"] == "mm" and r["change"] and r["baseline"] else ""
-        lines.append(
-            f"  {r['method']:<{w}}{r['metric']:<{m}}{_figure(r['baseline'], r['unit']):>11}"
-            f"{_figure(r['now'], r['unit']):>11}{_figure(r['change'], r['unit'], True):>11}{relative:>9}"
-            f"  {r['verdict']}"
-        )
-    hidden = [r for r in rows if r not in shown]
-    if hidden:
-        lines.append(f"  (and {len(hidden)} per-pin bounds, all same; --all prints them)")
-    return "\n".join(lines)

@@ -18,8 +18,6 @@ import numpy as np
 from rig.core import (
     PAPER_TABLE2_MM,
     PAPER_TABLE3_MS,
-    DatasetError,
-    EstimateError,
     UsageError,
     check_fits,
     load_component,
@@ -42,6 +40,15 @@ from rig.render import render_dataset
 from rig.sim import Scenario, commanded_angles
 
 from ._analytic import run_cell
+
+__all__ = [
+    "ENVELOPE_RUNS",
+    "feature_noise_px",
+    "stage_times_ms",
+    "abs_pitch_error_mm",
+    "validate_payload",
+    "format_tables",
+]
 
 # (key in methods, envelope, angle source); the first is the headline
 ENVELOPE_RUNS = (
@@ -104,8 +111,8 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
 
     Parameters
     ----------
-    angles : ``--angles`` (paper, auto or a comma list, deg; :func:`rig.cli_render.commanded_angles`),
-        or None for the rig's ``[shooting] angles_deg``
+    angles : the commanded angles: ``paper``, ``auto``, ``auto-crb`` or a comma list, deg, or None
+        for the rig's ``[shooting] angles_deg`` (:func:`rig.sim.commanded_angles`)
 
     Returns
     -------
@@ -113,61 +120,63 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
     failures, failed, per_pin) and ``envelope`` / ``envelope_commanded`` (those, plus settings,
     pitch_mm, pitch_error_mm and abs_pitch_error_mm, correction_error and correction_error_rigid,
     stage_ms), ``analytic`` and ``analytic_rig_noise`` for the pose methods, ``ms_per_part`` (median).
+
+    Raises
+    ------
+    UsageError : fewer than 2 trials, or angles :func:`rig.sim.commanded_angles` refuses.
+    SpecError, DatasetError : a spec that cannot be used, or a folder that holds something else.
     """
 
     if trials < 2:
-        raise UsageError(f"--trials must be at least 2, got {trials}")
+        raise UsageError(f"trials must be at least 2, got {trials}")
     component, rig = load_component(component_name), load_rig(rig_name)
     check_fits(component, rig)
     out = Path(out)
-    commanded = list(rig.shooting.angles_deg) if angles is None else commanded_angles(angles, component, rig)
+    commanded = commanded_angles(angles, component, rig)
     layout = layout_of(component)
-    try:
-        render_dataset(
-            component,
-            rig,
-            out,
-            trials=trials,
-            commanded_deg=commanded,
-            seed=seed,
-            spp=spp,
-            progress=progress,
-            software=software_versions(),
+    render_dataset(
+        component,
+        rig,
+        out,
+        trials=trials,
+        commanded_deg=commanded,
+        seed=seed,
+        spp=spp,
+        progress=progress,
+        software=software_versions(),
+    )
+    truth = json.loads((out / "truth.json").read_text())
+    methods, timing = {}, {}
+    for m in ESTIMATORS:
+        est = estimate_dataset(out, m, out=estimates_path(out, m))  # a killed run resumes from its checkpoint
+        s = score_estimates(est, truth)
+        methods[m] = {k: s[k] for k in ("max_error_mm", "max_error_y_mm", "failures", "failed", "per_pin")}
+        timing[m] = est["median_ms_per_part"]
+    noise_source = est
+    for key, envelope, source in ENVELOPE_RUNS:
+        # the headline run is what `rig score` reads
+        est = estimate_envelope_dataset(
+            out, envelope, source, out=estimates_path(out, "envelope") if key == "envelope" else None
         )
-        truth = json.loads((out / "truth.json").read_text())
-        methods, timing = {}, {}
-        for m in ESTIMATORS:
-            est = estimate_dataset(out, m, out=estimates_path(out, m))  # a killed run resumes from its checkpoint
-            s = score_estimates(est, truth)
-            methods[m] = {k: s[k] for k in ("max_error_mm", "max_error_y_mm", "failures", "failed", "per_pin")}
-            timing[m] = est["median_ms_per_part"]
-        noise_source = est
-        for key, envelope, source in ENVELOPE_RUNS:
-            # the headline run is what `rig score` reads
-            est = estimate_envelope_dataset(
-                out, envelope, source, out=estimates_path(out, "envelope") if key == "envelope" else None
+        s = score_envelope(est, truth, layout)
+        methods[key] = {
+            k: s[k]
+            for k in (
+                "settings",
+                "max_error_mm",
+                "max_error_y_mm",
+                "failures",
+                "failed",
+                "per_pin",
+                "pitch_mm",
+                "pitch_error_mm",
+                "correction_error",
+                "correction_error_rigid",
             )
-            s = score_envelope(est, truth, layout)
-            methods[key] = {
-                k: s[k]
-                for k in (
-                    "settings",
-                    "max_error_mm",
-                    "max_error_y_mm",
-                    "failures",
-                    "failed",
-                    "per_pin",
-                    "pitch_mm",
-                    "pitch_error_mm",
-                    "correction_error",
-                    "correction_error_rigid",
-                )
-            }
-            methods[key]["abs_pitch_error_mm"] = abs_pitch_error_mm(est, layout, s["pitch_mm"])
-            methods[key]["stage_ms"] = stage_times_ms(est)
-            timing[key] = est["median_ms_per_part"]
-    except (DatasetError, EstimateError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+        }
+        methods[key]["abs_pitch_error_mm"] = abs_pitch_error_mm(est, layout, s["pitch_mm"])
+        methods[key]["stage_ms"] = stage_times_ms(est)
+        timing[key] = est["median_ms_per_part"]
     sigma = feature_noise_px(out, noise_source)
     pitch_um = rig.camera.pixel_pitch_um
     pin_names = [p.name for p in component.pins]

@@ -1,19 +1,20 @@
 """Regression image sets: render a part's trials into a dataset folder, resume, verify.
 
-A dataset (DESIGN.md, "Datasets") is a folder holding
+A dataset (docs/dataset-format.md) is a folder holding
 
 * ``manifest.json``: what the pipeline may know: the specs, the calibration (with the lens
   distortion when the rig's sensor says the calibration includes it), the commanded angles,
   the image window, the sensor's digital scale, the seeds and render settings, the software
   versions and the SHA-256 of every image;
 * ``truth.json``: what it must not: per trial the grip pose, true view angles, runout, the true
-  pin tips and axes in frame R, and per view the analytic image truth of :mod:`rig.truth`;
+  pin tips and axes in frame R, and per view the analytic image truth of :func:`rig.sim.view_truth`;
 * ``images/trial_TTTT/view_KK.png``: 16-bit PNG of the digital numbers (as the camera delivers
   them, not shifted: a 12-bit camera gives 0..4095); with ``exr`` also ``view_KK.exr``, the
   linear render (after distortion, before noise) as float32.
 
-Trial t draws its grip, angle errors and runout from ``trial_rng(seed, t)`` in the order of
-:func:`rig.simulate.simulate_trial`, so rendered trial t is the analytic trial t of the same seed.
+Trial t draws its grip, angle errors and runout from ``trial_rng(seed, t)`` through
+:func:`rig.sim.draw_trial`, as :func:`rig.sim.simulate_trial` does, so rendered trial t is the
+analytic trial t of the same seed.
 Sensor noise and the renderer's samples have their own streams (spawn keys (t, 1, k) and
 (t, 2, k)).  Nothing already in a dataset is rewritten: a rerun with the same settings verifies
 completed views by checksum and renders only the missing ones; different settings are refused.
@@ -21,15 +22,12 @@ completed views by checksum and renders only the missing ones; different setting
 
 from __future__ import annotations
 
-import contextlib
-import io
+import logging
 import os
-import sys
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from rig.core import (
     ComponentSpec,
@@ -37,6 +35,7 @@ from rig.core import (
     RigSpec,
     folder_lock,
     is_temporary,
+    progress_bar,
     remove_temporaries,
     round_trip,
     write_bytes_atomic,
@@ -66,7 +65,11 @@ from rig.sim import (
     to_digital,
 )
 
-from ._mitsuba import MitsubaRenderer, RenderSettings, choose_variant
+from ._mitsuba import MitsubaRenderer, RenderSettings, announce_variant, choose_variant
+
+__all__ = ["RENDER_RETRIES", "render_dataset", "render_view"]
+
+_log = logging.getLogger(__name__)
 
 RENDER_RETRIES = 1  # extra attempts for a view whose render raises
 
@@ -118,7 +121,7 @@ def render_dataset(
     commanded_deg : commanded shaft angles, deg
     seed : run seed
     spp : samples per pixel (default: the rig's ``[render]`` table)
-    crop : render and store only :func:`rig.scene.crop_window` (its origin is in the manifest)
+    crop : render and store only :func:`rig.sim.crop_window` (its origin is in the manifest)
     exr : also store the linear image as EXR
     variant : Mitsuba variant (default automatic)
     renderer_factory : callable(scene, settings, variant) -> renderer (tests inject failures)
@@ -135,7 +138,7 @@ def render_dataset(
 
     out = Path(out)
     if trials < 1:
-        raise DatasetError(f"--trials must be at least 1, got {trials}")
+        raise DatasetError(f"trials must be at least 1, got {trials}")
     commanded_deg = [float(a) for a in commanded_deg]
     commanded_rad = np.deg2rad(commanded_deg)
     settings = RenderSettings(spp=spp or rig.render.spp, sampler=rig.render.sampler)
@@ -145,14 +148,13 @@ def render_dataset(
         raise DatasetError(str(exc)) from None
     width, height = rig.camera.resolution_px
     window = crop_window(component, rig) if crop else (0, 0, width, height)
-    with contextlib.redirect_stderr(io.StringIO()) as note:  # the variant's note waits for the folder checks
-        variant = choose_variant(variant)
+    requested, variant = variant, choose_variant(variant, verbose=False)  # its note waits for the folder checks
     record = _settings_record(component, rig, commanded_deg, seed, trials, settings, window, exr, variant)
 
     manifest_path, truth_path = out / "manifest.json", out / "truth.json"
     truth = round_trip(truth_payload(component, rig, commanded_rad, seed, trials))
     manifest = _resume_or_replace(out, round_trip(record), truth, force)
-    sys.stderr.write(note.getvalue())
+    announce_variant(requested)
     if manifest is None:
         camera = Camera.from_spec(rig)
         cal = rig_calibration(rig)
@@ -216,29 +218,31 @@ def _render_missing(
     n_views = len(manifest["commanded_deg"])
     jobs = [(t, k) for t in range(len(truth["trials"])) for k in range(n_views)]
     order = [n for t, k in jobs for n in [image_path(t, k)] + ([image_path(t, k, ".exr")] if exr else [])]
-    bar = tqdm(jobs, desc=f"render {component.name}", unit="view", disable=None if progress else True)
-    for t, k in bar:
-        names = [image_path(t, k)] + ([image_path(t, k, ".exr")] if exr else [])
-        if all(n in checksums for n in names):
+    with progress_bar(len(jobs), f"render {component.name}", unit="view", enabled=progress) as bar:
+        for t, k in jobs:
+            names = [image_path(t, k)] + ([image_path(t, k, ".exr")] if exr else [])
+            if all(n in checksums for n in names):
+                for n in names:
+                    if not (out / n).is_file() or sha256_file(out / n) != checksums[n]:
+                        raise DatasetError(
+                            f"{out / n} is missing or does not match its checksum in the manifest "
+                            f"(modified?); refusing to overwrite it"
+                        )
+                bar.update()
+                continue
+            if renderer is None:
+                renderer = factory(describe_scene(component, rig), settings, variant)
+            dn, linear = render_view(renderer, rig, camera, truth["trials"][t], window, seed, t, k)
+            _store(out, names[0], png_bytes(dn))
+            if exr:
+                write_exr(out / names[1], linear)
             for n in names:
-                if not (out / n).is_file() or sha256_file(out / n) != checksums[n]:
-                    raise DatasetError(
-                        f"{out / n} is missing or does not match its checksum in the manifest "
-                        f"(modified?); refusing to overwrite it"
-                    )
-            continue
-        if renderer is None:
-            renderer = factory(describe_scene(component, rig), settings, variant)
-        dn, linear = render_view(renderer, rig, camera, truth["trials"][t], window, seed, t, k)
-        _store(out, names[0], png_bytes(dn))
-        if exr:
-            write_exr(out / names[1], linear)
-        for n in names:
-            checksums[n] = sha256_file(out / n)
-        # listed in view order whatever order the views were finished in: a resumed run's manifest
-        # is byte for byte an uninterrupted one's
-        manifest["checksums"] = checksums = {n: checksums[n] for n in order if n in checksums}
-        write_json_atomic(manifest_path, manifest)
+                checksums[n] = sha256_file(out / n)
+            # listed in view order whatever order the views were finished in: a resumed run's manifest
+            # is byte for byte an uninterrupted one's
+            manifest["checksums"] = checksums = {n: checksums[n] for n in order if n in checksums}
+            write_json_atomic(manifest_path, manifest)
+            bar.update()
     manifest["complete"] = True
     write_json_atomic(manifest_path, manifest)
 
@@ -247,10 +251,10 @@ def _resume_or_replace(out: Path, record: dict, truth: dict, force: bool) -> dic
     """The manifest of this same dataset already in ``out`` (to resume), or None to start afresh.
 
     A folder holding anything else is refused, unless ``force``: then only the rig's own files
-    are removed (:func:`rig.dataset_check.clear_dataset`) and what stays is reported on stderr."""
+    are removed (:func:`rig.data.clear_dataset`) and what was removed and what stays is logged."""
 
     if out.exists() and not out.is_dir():
-        raise DatasetError(f"{out}: is a file, not a folder; choose another --out")
+        raise DatasetError(f"{out}: is a file, not a folder")
     manifest_path, truth_path = out / "manifest.json", out / "truth.json"
     if manifest_path.exists():
         try:
@@ -283,15 +287,16 @@ def _resume_or_replace(out: Path, record: dict, truth: dict, force: bool) -> dic
         return None
     if not force:
         raise DatasetError(
-            f"{problem}; refusing to overwrite it: choose another --out, or --force to replace "
-            f"it (only the rig's own files are removed)"
+            f"{problem}; refusing to overwrite it: write to another folder, or force its replacement "
+            f"(only the rig's own files are removed)"
         )
     removed, kept = clear_dataset(out)
     shown = ", ".join(kept[:5]) + (f" and {len(kept) - 5} more" if len(kept) > 5 else "")
-    print(
-        f"rig: --force: removed {len(removed)} files of the old dataset in {out}"
-        + (f"; kept {len(kept)} that the rig did not write: {shown}" if kept else ""),
-        file=sys.stderr,
+    _log.info(
+        "replacing the dataset: removed %d files of the old one in %s%s",
+        len(removed),
+        out,
+        f"; kept {len(kept)} that the rig did not write: {shown}" if kept else "",
     )
     return None
 

@@ -7,9 +7,13 @@ Debian 12 ships LLVM 14 and 15, whose JIT crashes with drjit on this hardware; L
 from __future__ import annotations
 
 import glob
+import logging
 import os
 import re
-import sys
+
+__all__ = ["MIN_LLVM_MAJOR", "find_libllvm", "ensure_libllvm"]
+
+_log = logging.getLogger(__name__)
 
 MIN_LLVM_MAJOR = 16
 
@@ -41,21 +45,21 @@ def find_libllvm() -> str | None:
 
 
 def ensure_libllvm(verbose: bool = True) -> str | None:
-    """Set DRJIT_LIBLLVM_PATH when the user has not, and say which library was chosen."""
+    """Set DRJIT_LIBLLVM_PATH when the user has not, and (``verbose``) log which library was chosen."""
     chosen = os.environ.get("DRJIT_LIBLLVM_PATH")
     if chosen:
         if verbose:
-            print(f"rig: libLLVM from DRJIT_LIBLLVM_PATH: {chosen}", file=sys.stderr)
+            _log.info("libLLVM from DRJIT_LIBLLVM_PATH: %s", chosen)
         return chosen
     chosen = find_libllvm()
     if chosen:
         os.environ["DRJIT_LIBLLVM_PATH"] = chosen
         if verbose:
-            print(f"rig: libLLVM for drjit: {chosen} (set DRJIT_LIBLLVM_PATH to override)", file=sys.stderr)
+            _log.info("libLLVM for drjit: %s (set DRJIT_LIBLLVM_PATH to override)", chosen)
     elif verbose:
-        print(
-            "rig: no libLLVM >= 16 found; Mitsuba's LLVM variants are unavailable "
+        _log.warning(
+            "no libLLVM >= %d found; Mitsuba's LLVM variants are unavailable "
             "(install Debian's libllvm19 or run `make demo`)",
-            file=sys.stderr,
+            MIN_LLVM_MAJOR,
         )
     return chosen

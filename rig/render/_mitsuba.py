@@ -1,6 +1,6 @@
 """Rendering the backlit rig with Mitsuba 3.  The only module that imports mitsuba.
 
-The scene (:class:`rig.scene.SceneDescription`) is loaded once per part with ``optimize=False``
+The scene (:class:`rig.sim.SceneDescription`) is loaded once per part with ``optimize=False``
 (each pin keeps its own shape and name); between views only the meshes' vertex positions are
 replaced through ``mi.traverse`` (no reload, no recompilation).  Pins and body are black
 (reflectance 0) in front of a uniform emitting rectangle of radiance 1, so the linear image is
@@ -22,14 +22,14 @@ Two ways to integrate a pixel:
   statistically equal to the full frame.
 
 Variant: ``cuda_ad_mono`` where a GPU works, else ``llvm_ad_mono``, else ``scalar_rgb``
-(``scalar_mono`` is not in this Mitsuba build); the choice is printed on stderr.
+(``scalar_mono`` is not in this Mitsuba build); the choice is logged (under the logger ``rig``).
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import os
-import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +41,22 @@ from rig.core import ComponentSpec, RigSpec
 from rig.sim import GripPose, SceneDescription, crop_window, describe_scene, part_to_axis
 
 from ._llvm import ensure_libllvm
+
+__all__ = [
+    "VARIANTS",
+    "RAY_SAMPLERS",
+    "NATIVE_SAMPLERS",
+    "SAMPLES_PER_BAND",
+    "mitsuba_variants",
+    "choose_variant",
+    "announce_variant",
+    "RenderSettings",
+    "MitsubaRenderer",
+    "NOMINAL_GRIP",
+    "render_silhouettes",
+]
+
+_log = logging.getLogger(__name__)
 
 VARIANTS = ("cuda_ad_mono", "llvm_ad_mono", "scalar_rgb")
 
@@ -54,7 +70,10 @@ NATIVE_SAMPLERS = ("independent", "stratified", "multijitter", "ldsampler", "ort
 SAMPLES_PER_BAND = 1 << 22  # ray samples per kernel launch (bounds memory)
 
 
-_chosen: dict[str | None, str] = {}
+_chosen: dict[str | None, tuple[str, str]] = {}  # requested -> (variant, the note on the choice)
+
+
+_announced: set[str | None] = set()  # the requests whose note has been logged
 
 
 def _mitsuba():
@@ -72,12 +91,31 @@ def mitsuba_variants() -> list[str]:
 def choose_variant(requested: str | None = None, verbose: bool = True) -> str:
     """Set and return the Mitsuba variant: ``requested``, or the first of :data:`VARIANTS` that works.
 
+    The choice is made once per process and request; its note ("Mitsuba variant ...", with the
+    variants that did not start) is logged once, here when ``verbose``, else by a later
+    :func:`announce_variant`.
+
     Raises ValueError when a requested variant is not built or does not start.
     """
     mi = _mitsuba()
-    if requested in _chosen:
-        mi.set_variant(_chosen[requested])
-        return _chosen[requested]
+    if requested not in _chosen:
+        _chosen[requested] = _first_working(mi, requested)
+    variant = _chosen[requested][0]
+    mi.set_variant(variant)
+    if verbose:
+        announce_variant(requested)
+    return variant
+
+
+def announce_variant(requested: str | None = None) -> None:
+    """Log the note on the variant :func:`choose_variant` chose for ``requested``, unless it was logged."""
+    if requested in _chosen and requested not in _announced:
+        _announced.add(requested)
+        _log.info(_chosen[requested][1])
+
+
+def _first_working(mi, requested: str | None) -> tuple[str, str]:
+    """(the first candidate variant that starts, the note on the choice)."""
     candidates = [requested] if requested else list(VARIANTS)
     failures = []
     for variant in candidates:
@@ -86,19 +124,16 @@ def choose_variant(requested: str | None = None, verbose: bool = True) -> str:
             continue
         try:
             mi.set_variant(variant)
-            import drjit as dr
+            import drjit as dr  # deferred: with mitsuba, whose variant it serves
 
             probe = mi.Float(1.0) + 1.0  # starts the backend: fails here without a GPU/LLVM
             dr.eval(probe)
         except Exception as exc:  # noqa: BLE001 - any backend failure means "try the next one"
             failures.append(f"{variant}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
             continue
-        if verbose:
-            skipped = f"; not {'; '.join(failures)}" if failures else ""
-            llvm = f" with libLLVM {os.environ.get('DRJIT_LIBLLVM_PATH')}" if variant.startswith("llvm") else ""
-            print(f"rig: Mitsuba variant {variant}{llvm}{skipped}", file=sys.stderr)
-        _chosen[requested] = variant
-        return variant
+        skipped = f"; not {'; '.join(failures)}" if failures else ""
+        llvm = f" with libLLVM {os.environ.get('DRJIT_LIBLLVM_PATH')}" if variant.startswith("llvm") else ""
+        return variant, f"Mitsuba variant {variant}{llvm}{skipped}"
     raise ValueError(f"no usable Mitsuba variant: {'; '.join(failures)} (built: {', '.join(mi.variants())})")
 
 
@@ -251,7 +286,7 @@ class MitsubaRenderer:
 
     def _render_band(self, x0: int, y0: int, w: int, h: int, seed: int) -> np.ndarray:
         mi = self._mi
-        import drjit as dr
+        import drjit as dr  # deferred: with mitsuba, only a render needs it
 
         spp = self.settings.spp
         width, height = self.description.resolution_px
@@ -316,11 +351,11 @@ def render_silhouettes(
     ----------
     component, rig : specs
     view_angles_deg : sequence of float
-        Shaft angles, deg; the part is turned about +Y by each (DESIGN.md convention).
+        Shaft angles, deg; the part is turned about +Y by each (docs/conventions.md, "The shaft's rotation").
     spp : int
         Samples per pixel (square numbers: 4, 16, 64, ...).
     crop : bool
-        True: each image is the :func:`rig.scene.crop_window` of the part (pixel (i, j) of the crop
+        True: each image is the :func:`rig.sim.crop_window` of the part (pixel (i, j) of the crop
         is pixel (x0 + i, y0 + j) of the frame; call ``crop_window(component, rig)`` for x0, y0);
         False: the full frame.
     variant : str, optional

@@ -1,12 +1,12 @@
 """``rig report DIR``: one static, self-contained HTML page (DIR/report.html) of a run.
 
 DIR is either a sweep output folder (``rig sweep``: sweep.json, cells.json, trials.parquet; see
-:mod:`rig.report_sweep`) or a scored dataset folder (``rig estimate`` + ``rig score`` or
-``rig validate`` + ``rig score``: manifest.json, score.json; see :mod:`rig.report_dataset`).  Either page has a
-header saying what was run, a summary table, then error tables and plots per method, the envelope's
-pitch error, timings per stage, failures by reason, occlusion (:mod:`rig.report_occlusion`) and
+:mod:`rig.report._sweep`) or a scored dataset folder (``rig estimate`` + ``rig score`` or
+``rig validate`` + ``rig score``: manifest.json, score.json; see :mod:`rig.report._dataset`).  Either page
+has a header saying what was run, a summary table, then error tables and plots per method, the envelope's
+pitch error, timings per stage, failures by reason, occlusion (:mod:`rig.report._occlusion`) and
 provenance.  Images are inlined, the CSS is inline and the one script only checks the images
-(:mod:`rig.report_html`), so the file opens from disk anywhere.
+(:mod:`rig.report._html`), so the file opens from disk anywhere.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from ._common import Report
 from ._dataset import dataset_report
 from ._html import page
 from ._sweep import sweep_report
+
+__all__ = ["build_report", "write_report"]
 
 
 def build_report(folder: str | Path, occlusion: str | Path | None = None) -> Report:

@@ -11,6 +11,8 @@ from rig.evaluate import REASONS
 
 from ._html import definitions, esc, num, paragraph, table, text_cell
 
+__all__ = ["Report", "reason_of", "reason_table", "failure_section", "specs_details", "provenance_section"]
+
 
 @dataclass
 class Report:
@@ -31,7 +33,7 @@ def reason_table(records: dict[str, list[dict]], key: str = "failures") -> str:
 
     Parameters
     ----------
-    records : method -> records, each with ``reason`` (a code of :data:`rig.failures.REASONS`) or,
+    records : method -> records, each with ``reason`` (a code of :data:`rig.evaluate.REASONS`) or,
         from a scorer that gives none, ``error``; ``message`` or ``error`` the details; and where it
         happened (``cell``, ``trial``, ``view``, ``pin``, whichever it has)
     key : the keys' family: ``KEY.METHOD.REASON`` is the count

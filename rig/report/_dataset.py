@@ -23,6 +23,8 @@ from ._html import esc, fmt, image, num, paragraph, section, table, text_cell
 from ._occlusion import load_occlusion, occlusion_section
 from ._plots import pitch_histogram_png, tip_errors_png
 
+__all__ = ["POSE_STAGES", "ENVELOPE_STAGES", "OPEN_PINS", "stage_medians", "dataset_report"]
+
 POSE_STAGES = ("features_ms", "fit_ms")
 
 

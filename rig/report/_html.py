@@ -14,6 +14,21 @@ import base64
 import html
 import math
 
+__all__ = [
+    "CSS",
+    "IMAGE_CHECK",
+    "esc",
+    "fmt",
+    "num",
+    "text_cell",
+    "table",
+    "image",
+    "section",
+    "paragraph",
+    "definitions",
+    "page",
+]
+
 CSS = """
 body { font: 14px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; color: #1d2430;
        margin: 0; background: #f4f6f9; }

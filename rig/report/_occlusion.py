@@ -2,7 +2,7 @@
 commanded views predicted against what the features saw, and ``rig occlusion --check``'s renders.
 
 The polar plot is drawn at report time from the run's component and rig
-(:func:`rig.occlusion.free_intervals`, :func:`rig.cli_occlusion.polar_plot_png`), with the
+(:func:`rig.sim.free_intervals`, :func:`rig.harness.polar_plot_png`), with the
 settings of a ``rig occlusion --json`` output when there is one.  That output is found at
 ``--occlusion PATH`` (the JSON, or a folder holding it), else in ``DIR/occlusion/`` or
 ``DIR/occlusion.json``; its check's contact sheet is read from where the check wrote it.  Keys on
@@ -22,6 +22,8 @@ from rig.harness import polar_plot_png
 from rig.sim import DEFAULT_MARGIN_PX, free_intervals, split_at_zero
 
 from ._html import esc, fmt, image, num, paragraph, table, text_cell
+
+__all__ = ["PAYLOAD_KEYS", "CHECK_KEYS", "load_occlusion", "commanded_view_verdicts", "occlusion_section"]
 
 # what the page reads of a `rig occlusion --json` payload (and of its "check", when there is one)
 PAYLOAD_KEYS = {
@@ -71,12 +73,13 @@ def load_occlusion(folder: Path, explicit: Path | None = None) -> tuple[dict, Pa
     Parameters
     ----------
     folder : the report's DIR, searched in ``occlusion/`` (any *.json) and ``occlusion.json``
-    explicit : ``--occlusion PATH``, a JSON file or a folder holding one; an unusable one is an error
+    explicit : the occlusion output to use (``rig report --occlusion``), a JSON file or a folder
+        holding one; an unusable one is an error
     """
     if explicit is not None:
         candidates = sorted(explicit.rglob("*.json")) if explicit.is_dir() else [explicit]
         if not explicit.exists():
-            raise ReportError(f"--occlusion {explicit}: not found")
+            raise ReportError(f"{explicit}: no such occlusion output (file or folder)")
     else:
         candidates = [folder / "occlusion.json", *sorted((folder / "occlusion").glob("*.json"))]
     for path in candidates:
@@ -89,12 +92,12 @@ def load_occlusion(folder: Path, explicit: Path | None = None) -> tuple[dict, Pa
                 missing = _missing_keys(payload)
                 if missing:  # e.g. written by an older rig before the field existed
                     raise ReportError(
-                        f"{path}: not the rig occlusion --json output this report reads "
+                        f"{path}: not the occlusion output (rig occlusion's JSON) this report reads "
                         f"(no {', '.join(missing)}); rerun rig occlusion to refresh it"
                     )
                 return payload, path
     if explicit is not None:
-        raise ReportError(f"--occlusion {explicit}: no rig occlusion --json output there")
+        raise ReportError(f"{explicit}: holds no occlusion output (the JSON rig occlusion writes)")
     return None
 
 

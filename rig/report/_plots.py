@@ -7,6 +7,8 @@ import numpy as np
 
 from rig.core import COLOURS, figure_png, pyplot
 
+__all__ = ["tip_errors_png", "error_vs_axis_png", "pitch_histogram_png"]
+
 
 def _panels(n: int, width_in: float, height_in: float):
     """A figure of n panels, at most 3 a row: (figure, the n axes); spare cells are hidden."""

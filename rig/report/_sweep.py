@@ -18,13 +18,22 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.core import PAPER_TABLE2_MM, ComponentSpec, ReportError, RigSpec
+from rig.core import PAPER_TABLE2_MM, ComponentSpec, ReportError, RigSpec, json_line
 from rig.evaluate import row_pitch_mm
 
 from ._common import Report, failure_section, provenance_section, specs_details
 from ._html import fmt, image, num, paragraph, section, table, text_cell
 from ._occlusion import load_occlusion, occlusion_section
 from ._plots import error_vs_axis_png, pitch_histogram_png
+
+__all__ = [
+    "NUMERIC_AXES",
+    "TIMING_COLUMNS",
+    "OCCLUSION_COMPONENTS",
+    "load_sweep_outputs",
+    "varied_axes",
+    "sweep_report",
+]
 
 NUMERIC_AXES = ("angle_error_deg", "runout_um", "noise_um", "bit_depth", "spp", "pins", "views")
 
@@ -37,13 +46,13 @@ OCCLUSION_COMPONENTS = 4  # polar plots for at most this many distinct component
 
 def load_sweep_outputs(folder: Path) -> tuple[dict, list[dict], object, dict]:
     """(sweep.json, cells.json records, the trial table as a pandas DataFrame, run.json or {})."""
-    import pandas as pd
+    import pandas as pd  # deferred: 0.4 s to import, only a sweep's page needs it
 
     sweep = json.loads((folder / "sweep.json").read_text())
     if not (folder / "cells.json").is_file():
         raise ReportError(
-            f"{folder / 'cells.json'} not found: the sweep has not finished; rerun rig sweep "
-            f"with the same file and --out {folder} to complete it"
+            f"{folder / 'cells.json'} not found: the sweep has not finished; run the same sweep "
+            f"into {folder} again to complete it"
         )
     cells = json.loads((folder / "cells.json").read_text())
     cells = cells["cells"] if isinstance(cells, dict) else cells
@@ -299,7 +308,7 @@ def sweep_report(folder: Path, occlusion: Path | None = None) -> Report:
     sections.append(section("Occlusion", "\n".join(occ_parts), "occlusion"))
     sections.append(section("Run", _run_table(run), "run"))
     facts = [
-        (k, json.dumps(sweep[k]) if isinstance(sweep[k], (dict, list)) else str(sweep[k]))
+        (k, json_line(sweep[k]) if isinstance(sweep[k], (dict, list)) else str(sweep[k]))
         for k in (
             "name",
             "component",

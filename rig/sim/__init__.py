@@ -1,16 +1,15 @@
 """Simulation layer: the physics and geometry of the rig, without a renderer.
 
 The camera, the shaft's motion and error models, one trial's draws, the scene description and
-meshes, the analytic truth of a view, the sensor model, analytic observations and occlusion
-planning.  It imports :mod:`rig.core` and :mod:`pipeline`.
+meshes, the analytic truth of a view, the sensor model, analytic observations, occlusion
+planning and the commanded angles of a run.  It imports :mod:`rig.core` and :mod:`pipeline`.
 """
 
-from ._analytic import AnalyticTrial, Scenario, image_errors, simulate_trial
+from ._analytic import Scenario, image_errors, simulate_trial
 from ._angles import commanded_angles
 from ._camera import Camera, rig_calibration
-from ._mesh import PIN_SECTIONS, ROUNDED_STEPS, body_mesh, component_meshes, export_ply, pin_mesh, tip_profile
+from ._mesh import PIN_SECTIONS, component_meshes, export_ply, pin_mesh
 from ._motion import (
-    TWO_PI,
     GripPose,
     angle_error_prior,
     draw_grip,
@@ -28,40 +27,26 @@ from ._occlusion import (
     OcclusionPlan,
     focal_length_px,
     free_intervals,
-    grip_bounds,
     plan_angles,
     predicted_error_mm,
     split_at_zero,
 )
-from ._scene import (
-    BACKLIGHT_BEHIND_MM,
-    BACKLIGHT_RADIANCE,
-    SceneDescription,
-    crop_window,
-    describe_scene,
-    part_to_axis,
-    rotation_about_axis,
-)
+from ._scene import SceneDescription, crop_window, describe_scene, part_to_axis
 from ._sensor import background_dn, distort_image, distort_points, has_distortion, to_digital, undistort_points
 from ._trial import TrialDraw, draw_trial, trial_rng
 from ._truth import edge_u_at_row, tangent_points, view_truth
 
 __all__ = [
     "Scenario",
-    "AnalyticTrial",
     "image_errors",
     "simulate_trial",
     "commanded_angles",
     "Camera",
     "rig_calibration",
     "PIN_SECTIONS",
-    "ROUNDED_STEPS",
-    "tip_profile",
     "pin_mesh",
-    "body_mesh",
     "component_meshes",
     "export_ply",
-    "TWO_PI",
     "GripPose",
     "draw_grip",
     "draw_runout",
@@ -73,17 +58,13 @@ __all__ = [
     "DEFAULT_MIN_SEPARATION_DEG",
     "METHODS",
     "GRIP_SCHEMES",
+    "SELECTIONS",
     "OcclusionPlan",
     "focal_length_px",
-    "grip_bounds",
     "free_intervals",
-    "SELECTIONS",
     "predicted_error_mm",
     "plan_angles",
     "split_at_zero",
-    "BACKLIGHT_BEHIND_MM",
-    "BACKLIGHT_RADIANCE",
-    "rotation_about_axis",
     "part_to_axis",
     "SceneDescription",
     "describe_scene",

@@ -1,9 +1,9 @@
 """Analytic mode: the paper's Monte-Carlo study with closed-form projection (no rendering).
 
 A :class:`Scenario` is a component on a rig with the study's overrides; :func:`simulate_trial`
-draws one trial (grip pose, true view angles, runout) and projects the true tips with the rig's
-camera, adding the paper's image errors; :func:`run_cell` repeats that over many trials and runs
-an estimator on each.
+draws one trial (grip pose, true view angles, runout, :func:`rig.sim.draw_trial`) and projects the
+true tips with the rig's camera, adding the paper's image errors (:func:`image_errors`);
+:func:`rig.harness.run_cell` repeats that over many trials and runs an estimator on each.
 """
 
 from __future__ import annotations
@@ -13,11 +13,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.pose import AnglePrior
-from rig.core import ComponentSpec, RigSpec, check_fits
+from rig.core import ComponentSpec, RigSpec, UsageError, check_fits
 
 from ._camera import Camera
 from ._motion import GripPose, angle_error_prior, points_at_views
 from ._trial import draw_trial
+
+__all__ = ["Scenario", "AnalyticTrial", "image_errors", "simulate_trial"]
 
 
 @dataclass(frozen=True)
@@ -42,13 +44,19 @@ class Scenario:
         noise_um: float | None = None,
         quantisation_px: float | None = None,
     ) -> Scenario:
+        """The study's scenario: ``None`` keeps the rig's own value.
+
+        Raises
+        ------
+        UsageError : fewer than 2 views, or a negative angle error, noise or resolution.
+        """
         check_fits(component, rig)
         if views is not None and views < 2:
-            raise ValueError(f"--views must be at least 2, got {views}")
+            raise UsageError(f"views must be at least 2, got {views}")
         commanded = tuple(rig.shooting.angles_deg) if views is None else tuple(360.0 * k / views for k in range(views))
         for name, value in (("angle error", angle_error_deg), ("noise", noise_um), ("resolution", quantisation_px)):
             if value is not None and not value >= 0:
-                raise ValueError(f"{name} must be >= 0, got {value}")
+                raise UsageError(f"{name} must be >= 0, got {value}")
         return cls(
             component,
             rig,
@@ -76,7 +84,7 @@ class Scenario:
 
     def runout_sigma_mm(self) -> float:
         """Per-coordinate standard deviation of the runout: a shift U[0, A] in a uniform direction
-        has E[d^2] = A^2 / 3, split equally between x and z (:func:`rig.motion.draw_runout`)."""
+        has E[d^2] = A^2 / 3, split equally between x and z (:func:`rig.sim.draw_runout`)."""
         return self.rig.runout.amplitude_um * 1e-3 / np.sqrt(6)
 
     def observation_sigma_px(self) -> float:

@@ -14,6 +14,8 @@ import numpy as np
 from pipeline.camera import Calibration
 from rig.core import RigSpec
 
+__all__ = ["Camera", "rig_calibration"]
+
 
 def _axis_rotation(axis: int, angle_rad: float) -> np.ndarray:
     c, s = np.cos(angle_rad), np.sin(angle_rad)

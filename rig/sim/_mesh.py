@@ -3,7 +3,7 @@
 Meshes are in the component frame of the axis frame R's conventions (mm): +Y up along the pins,
 pin i's axis through (x_mm, z_mm), its tip (end-face centre) at ``y = tip_y_mm`` and its root at
 ``tip_y_mm + length_mm``; the body box sits on the roots.  The grip pose and the view's motion are
-applied later as one rigid transform (:func:`rig.scene.part_to_axis`).
+applied later as one rigid transform (:func:`rig.sim.part_to_axis`).
 
 Pins are watertight surfaces of revolution.  A polygon of ``n`` sections drawn through radius
 ``rho`` has a silhouette half-width between ``rho cos(pi/n)`` and ``rho`` depending on the view, so
@@ -11,7 +11,7 @@ the vertices are put at ``rho = r / ((1 + cos(pi/n)) / 2)``: the silhouette is t
 ``r (1 - cos(pi/n)) / 2`` of the true cylinder's at every view (3e-6 mm, 1e-4 px at the default
 rig with 512 sections).  A pin spec's silhouette is therefore exact to far below the 0.01 px the
 rendering is held to; Mitsuba's analytic ``cylinder`` is not used because it intersects in float32
-in the JIT variants (DESIGN.md, Mitsuba notes).
+in the JIT variants (docs/commands/mesh.md).
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ import numpy as np
 import trimesh
 
 from rig.core import BodySpec, ComponentSpec, PinSpec, write_bytes_atomic
+
+__all__ = ["PIN_SECTIONS", "ROUNDED_STEPS", "tip_profile", "pin_mesh", "body_mesh", "component_meshes", "export_ply"]
 
 PIN_SECTIONS = 512
 
@@ -50,8 +52,7 @@ def pin_mesh(pin: PinSpec, tip_y_mm: float, sections: int = PIN_SECTIONS) -> tri
     v = mesh.vertices
     # revolve's axis (z) becomes +Y; (x, y) -> (x, z) keeps the surface outward-facing
     vertices = np.stack((v[:, 0] + pin.x_mm, v[:, 2] + tip_y_mm, v[:, 1] + pin.z_mm), axis=1)
-    out = trimesh.Trimesh(vertices, mesh.faces[:, ::-1], process=False)
-    return out
+    return trimesh.Trimesh(vertices, mesh.faces[:, ::-1], process=False)
 
 
 def body_mesh(body: BodySpec, bottom_y_mm: float) -> trimesh.Trimesh:

@@ -12,7 +12,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.camera import rotate_xz, shaft_rotation_matrix
 from rig.core import ComponentSpec, GripSpec, RunoutSpec, ShaftSpec
+
+__all__ = [
+    "TWO_PI",
+    "GripPose",
+    "draw_grip",
+    "draw_runout",
+    "shaft_angle_errors",
+    "angle_error_prior",
+    "tips_in_axis_frame",
+    "points_at_views",
+]
 
 TWO_PI = 2 * np.pi
 
@@ -132,12 +144,10 @@ def angle_error_prior(spec: ShaftSpec, commanded_rad: np.ndarray, amplitude_deg:
 
 
 def tips_in_axis_frame(component: ComponentSpec, grip: GripPose, tip_y_mm: float) -> np.ndarray:
-    """(N, 3) pin tips in frame R at the first view's true pose (centred on the nominal axis)."""
-    layout = component.layout_xz_mm
-    c, s = np.cos(grip.rotation_rad), np.sin(grip.rotation_rad)
-    x = layout[:, 0] * c + layout[:, 1] * s + grip.offset_x_mm
-    z = -layout[:, 0] * s + layout[:, 1] * c + grip.offset_z_mm
-    return np.stack((x, np.full_like(x, tip_y_mm), z), axis=1)
+    """(N, 3) pin tips in frame R at the first view's true pose (centred on the nominal axis): the
+    layout turned by the grip's rotation about the axis (paper 000, eq. 2) and shifted by its offset."""
+    xz = rotate_xz(component.layout_xz_mm, grip.rotation_rad) + (grip.offset_x_mm, grip.offset_z_mm)
+    return np.stack((xz[:, 0], np.full_like(xz[:, 0], tip_y_mm), xz[:, 1]), axis=1)
 
 
 def points_at_views(points_mm: np.ndarray, view_angles_rad: np.ndarray, runout_mm: np.ndarray) -> np.ndarray:
@@ -146,7 +156,5 @@ def points_at_views(points_mm: np.ndarray, view_angles_rad: np.ndarray, runout_m
     pts = np.asarray(points_mm, float)
     out = []
     for angle, (rx, rz) in zip(view_angles_rad, runout_mm):
-        c, s = np.cos(angle), np.sin(angle)
-        m = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-        out.append(pts @ m.T + np.array([rx, 0.0, rz]))
+        out.append(pts @ shaft_rotation_matrix(angle).T + np.array([rx, 0.0, rz]))
     return np.stack(out)

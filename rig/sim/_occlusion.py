@@ -16,11 +16,26 @@ import numpy as np
 
 from pipeline import occlusion as occ
 from pipeline.bounds import tip_crb
-from rig.core import ComponentSpec, RigSpec
+from rig.core import ComponentSpec, RigSpec, UsageError
 
 from ._analytic import Scenario
 from ._camera import rig_calibration
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
+
+__all__ = [
+    "DEFAULT_MARGIN_PX",
+    "DEFAULT_MIN_SEPARATION_DEG",
+    "METHODS",
+    "GRIP_SCHEMES",
+    "SELECTIONS",
+    "OcclusionPlan",
+    "focal_length_px",
+    "grip_bounds",
+    "free_intervals",
+    "predicted_error_mm",
+    "plan_angles",
+    "split_at_zero",
+]
 
 DEFAULT_MARGIN_PX = 1.0  # least gap between two silhouettes in a planned view
 
@@ -73,13 +88,20 @@ def free_intervals(
     grip : ``box`` (every grip pose within the rig's bounds), ``paper`` (the six extremes of
         paper 001) or ``nominal``
     belt_deg : belt angle error bound (default the rig's shaft amplitude_deg)
+
+    Raises
+    ------
+    UsageError : an unknown method or grip scheme, or a margin with the tangent construction.
     """
     if method not in METHODS:
-        raise ValueError(f"unknown method '{method}' (choose from {', '.join(METHODS)})")
+        raise UsageError(f"unknown occlusion test '{method}' (choose from {', '.join(METHODS)})")
     if grip not in GRIP_SCHEMES:
-        raise ValueError(f"unknown grip scheme '{grip}' (choose from {', '.join(GRIP_SCHEMES)})")
+        raise UsageError(f"unknown grip scheme '{grip}' (choose from {', '.join(GRIP_SCHEMES)})")
     if method == "tangent" and margin_px != 0:
-        raise ValueError("the tangent construction has no pixel margin: use --margin-px 0 or method exact")
+        raise UsageError(
+            f"the tangent construction has no pixel margin (got {margin_px:g} px): use a margin of 0 px "
+            f"or the exact test"
+        )
     belt = rig.shaft.amplitude_deg if belt_deg is None else belt_deg
     layout, diameters, lz = component.layout_xz_mm, component.diameters_mm, rig.camera.distance_to_axis_mm
     start = time.perf_counter()
@@ -135,11 +157,12 @@ def plan_angles(
 
     Raises
     ------
-    ValueError when K such angles at least ``min_separation_deg`` apart do not exist; the message
-    names the component and rig and gives the largest feasible K.
+    UsageError : an unknown selection (or method or grip scheme, :func:`free_intervals`).
+    ValueError : K such angles at least ``min_separation_deg`` apart do not exist; the message
+        names the component and rig and gives the largest feasible K.
     """
     if selection not in SELECTIONS:
-        raise ValueError(f"unknown angle selection '{selection}' (choose from {', '.join(SELECTIONS)})")
+        raise UsageError(f"unknown angle selection '{selection}' (choose from {', '.join(SELECTIONS)})")
     plan = free_intervals(component, rig, method=method, grip=grip, margin_px=margin_px)
     usable = np.deg2rad(plan.usable_deg)
     try:

@@ -1,11 +1,11 @@
 """Renderer-agnostic description of the backlit rig: camera, backlight and the part's meshes.
 
-Everything here is in the axis frame R (mm, DESIGN.md): the camera's pose comes from
-:class:`rig.camera.Camera` (true tilt), the backlight is a uniform emitting rectangle behind the
+Everything here is in the axis frame R (mm, docs/conventions.md): the camera's pose comes from
+:class:`rig.sim.Camera` (true tilt), the backlight is a uniform emitting rectangle behind the
 axis facing the camera, and the part's meshes are placed per view by one rigid transform,
-:func:`part_to_axis`, built exactly as :func:`rig.motion.tips_in_axis_frame` and
-:func:`rig.motion.points_at_views` place the truth (grip, then true view angle, then runout).
-A renderer (:mod:`rig.render_mitsuba`) turns this into its own scene.
+:func:`part_to_axis`, built exactly as :func:`rig.sim.tips_in_axis_frame` and
+:func:`rig.sim.points_at_views` place the truth (grip, then true view angle, then runout).
+A renderer (:class:`rig.render.MitsubaRenderer`) turns this into its own scene.
 """
 
 from __future__ import annotations
@@ -15,37 +15,37 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.camera import shaft_rotation_matrix
 from rig.core import ComponentSpec, RigSpec
 
 from ._camera import Camera
 from ._mesh import component_meshes
 from ._motion import GripPose
 
+__all__ = [
+    "BACKLIGHT_BEHIND_MM",
+    "part_to_axis",
+    "SceneDescription",
+    "describe_scene",
+    "crop_window",
+]
+
 BACKLIGHT_BEHIND_MM = 60.0  # distance of the backlight behind the rotation axis
-
-
-BACKLIGHT_RADIANCE = 1.0  # background of the linear image
-
-
-def rotation_about_axis(angle_rad: float) -> np.ndarray:
-    """3x3 turn about +Y by angle: (x, z) -> (x cos t + z sin t, -x sin t + z cos t) (paper 000, eq. 2)."""
-    c, s = math.cos(angle_rad), math.sin(angle_rad)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def part_to_axis(grip: GripPose, view_angle_rad: float, runout_mm=(0.0, 0.0)) -> np.ndarray:
     """4x4 transform from the component frame to frame R at one view.
 
     The grip turns the part by its rotation and shifts it by its offset (this is the first
-    view's pose, :func:`rig.motion.tips_in_axis_frame`); the shaft then turns it by the view's
-    true angle about +Y and the rotation centre is displaced by the view's runout (x, z)
-    (:func:`rig.motion.points_at_views`).
+    view's pose, :func:`rig.sim.tips_in_axis_frame`); the shaft then turns it by the view's
+    true angle about +Y (:func:`pipeline.camera.shaft_rotation_matrix`, paper 000 eq. 2) and the
+    rotation centre is displaced by the view's runout (x, z) (:func:`rig.sim.points_at_views`).
     """
     grip_m = np.eye(4)
-    grip_m[:3, :3] = rotation_about_axis(grip.rotation_rad)
+    grip_m[:3, :3] = shaft_rotation_matrix(grip.rotation_rad)
     grip_m[:3, 3] = (grip.offset_x_mm, 0.0, grip.offset_z_mm)
     view_m = np.eye(4)
-    view_m[:3, :3] = rotation_about_axis(view_angle_rad)
+    view_m[:3, :3] = shaft_rotation_matrix(view_angle_rad)
     view_m[:3, 3] = (runout_mm[0], 0.0, runout_mm[1])
     return view_m @ grip_m
 
@@ -87,7 +87,7 @@ class SceneDescription:
 
 
 def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None = None) -> SceneDescription:
-    """The scene of ``component`` on ``rig`` (meshes from :func:`rig.mesh.component_meshes`)."""
+    """The scene of ``component`` on ``rig`` (meshes from :func:`rig.sim.component_meshes`)."""
     camera = Camera.from_spec(rig)
     width, height = camera.resolution_px
     fov_x = math.degrees(2 * math.atan(width * camera.pixel_pitch_mm / (2 * camera.focal_length_mm)))
@@ -100,7 +100,7 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
     half_w = 1.5 * depth * (width / 2 + abs(cx - width / 2)) * camera.pixel_pitch_mm / camera.focal_length_mm
     half_h = 1.5 * depth * (height / 2 + abs(cy - height / 2)) * camera.pixel_pitch_mm / camera.focal_length_mm
     light = np.diag([half_w, half_h, 1.0, 1.0])
-    light[:3, :3] = rotation_about_axis(math.pi) @ light[:3, :3]  # normal -z: faces the camera
+    light[:3, :3] = shaft_rotation_matrix(math.pi) @ light[:3, :3]  # normal -z: faces the camera
     light[:3, 3] = (0.0, 0.0, BACKLIGHT_BEHIND_MM)
     kwargs = {} if sections is None else {"sections": sections}
     meshes = {

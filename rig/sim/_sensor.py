@@ -1,7 +1,7 @@
 """Sensor effects after rendering: lens distortion, exposure and gain, shot and read noise, quantisation.
 
 The rendered linear image has background 1 (the backlight) and pin 0.  :func:`to_digital` turns it
-into the digital numbers a camera of :class:`rig.specs.SensorSpec` delivers; :func:`distort_image`
+into the digital numbers a camera of :class:`rig.core.SensorSpec` delivers; :func:`distort_image`
 applies an OpenCV lens model (k1, k2, p1, p2, k3) by remapping the ideal pinhole render.
 Pixel coordinates are continuous with pixel centres at i + 0.5 (:mod:`pipeline.camera`); the
 normalised coordinates of OpenCV's model are ((u - cx) / f, (v - cy) / f), the same in both
@@ -16,6 +16,8 @@ import numpy as np
 from rig.core import SensorSpec
 
 from ._camera import Camera
+
+__all__ = ["background_dn", "to_digital", "has_distortion", "distort_points", "undistort_points", "distort_image"]
 
 
 def background_dn(sensor: SensorSpec) -> float:
@@ -47,6 +49,7 @@ def to_digital(linear: np.ndarray, sensor: SensorSpec, rng: np.random.Generator)
 
 
 def has_distortion(sensor: SensorSpec) -> bool:
+    """Whether the sensor's lens has any distortion coefficient other than 0."""
     return any(c != 0.0 for c in sensor.distortion)
 
 

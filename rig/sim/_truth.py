@@ -6,7 +6,7 @@ generators of its cylinder that touch the planes through the optical centre C = 
 parallel to +Y: in the (x, z) plane they are the tangent points from C to the pin's circle.
 C lies in plane A (y = 0), so on line L (the image of plane A) the edges are the projections of
 those tangent points themselves.  The tip feature is the projection of the end-face centre and the
-silhouette's lowest image point (the near rim, not the centre; DESIGN.md).
+silhouette's lowest image point (the near rim, not the centre; docs/conventions.md, the tip model).
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ from rig.core import ComponentSpec, PinSpec
 
 from ._camera import Camera
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
+
+__all__ = ["tangent_points", "view_truth", "edge_u_at_row"]
 
 
 def tangent_points(camera: Camera, centre_xz: np.ndarray, radius_mm: float) -> np.ndarray:

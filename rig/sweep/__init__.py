@@ -1,58 +1,7 @@
 """Sweep layer: a grid of cells and trials run on a Dask cluster, and its tables."""
 
-from ._run import WORKER_WAIT_S, Progress, cell_payload, load_results, open_client, prepare_out, results_path, run_sweep
-from ._spec import (
-    ANALYTIC_ONLY,
-    RENDERED_METHODS,
-    RENDERED_ONLY,
-    Cell,
-    Grid,
-    Method,
-    Overrides,
-    PositiveInt,
-    Sweep,
-    SweepSpec,
-    cell_key,
-    cell_seed,
-    definition,
-    load_sweep,
-)
-from ._tables import INT_AXES, TIMING_COLUMNS, bound_statistic, cell_summaries, cells_frame, trial_table
-from ._task import error_message, image_path, in_memory_manifest, rows_json, run_trial, worker_name
+from ._run import run_sweep
+from ._spec import load_sweep
+from ._tables import TIMING_COLUMNS
 
-__all__ = [
-    "WORKER_WAIT_S",
-    "results_path",
-    "cell_payload",
-    "prepare_out",
-    "load_results",
-    "Progress",
-    "open_client",
-    "run_sweep",
-    "RENDERED_METHODS",
-    "RENDERED_ONLY",
-    "ANALYTIC_ONLY",
-    "Method",
-    "PositiveInt",
-    "Overrides",
-    "Grid",
-    "SweepSpec",
-    "Cell",
-    "Sweep",
-    "cell_key",
-    "cell_seed",
-    "load_sweep",
-    "definition",
-    "TIMING_COLUMNS",
-    "INT_AXES",
-    "trial_table",
-    "bound_statistic",
-    "cell_summaries",
-    "cells_frame",
-    "worker_name",
-    "error_message",
-    "run_trial",
-    "in_memory_manifest",
-    "image_path",
-    "rows_json",
-]
+__all__ = ["run_sweep", "load_sweep", "TIMING_COLUMNS"]

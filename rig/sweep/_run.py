@@ -2,11 +2,12 @@
 
 :func:`run_sweep` writes the resolved definition to ``DIR/sweep.json`` (or checks that the one
 there is the same), submits one task per (cell, trial) that has no results file yet
-(:func:`rig.sweep_task.run_trial`) to a Dask cluster (a LocalCluster of worker processes, or the
+(:func:`rig.sweep._task.run_trial`) to a Dask cluster (a LocalCluster of worker processes, or the
 scheduler at an address), and writes each task's rows to ``DIR/results/cell_CCCC/trial_TTTT.json``
 as its result comes back: only the client writes results, once per (cell, trial), so a task that
 Dask recomputes after losing a worker is not counted twice.  When every task is back it rebuilds
-the tables from all results files (:mod:`rig.sweep_tables`) and writes ``run.json``.
+the tables from all results files (:mod:`rig.sweep._tables`) and writes ``run.json``.  Progress is
+a bar on stderr (:func:`rig.core.progress_bar`): trials done, their rate, the time left and the cells done.
 """
 
 from __future__ import annotations
@@ -15,19 +16,41 @@ import hashlib
 import json
 import logging
 import os
-import sys
 import time
 from asyncio import CancelledError
+from collections import Counter
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from rig.core import FolderBusyError, SweepError, atomic_path, folder_lock, write_bytes_atomic, write_json_atomic
+from rig.core import (
+    FolderBusyError,
+    SweepError,
+    atomic_path,
+    folder_lock,
+    json_text,
+    progress_bar,
+    round_trip,
+    write_bytes_atomic,
+    write_json_atomic,
+)
 
 from ._spec import Cell, Sweep, definition
 from ._tables import cell_summaries, cells_frame, trial_table
-from ._task import error_message, rows_json, run_trial
+from ._task import error_message, run_trial
+
+__all__ = [
+    "WORKER_WAIT_S",
+    "results_path",
+    "cell_payload",
+    "prepare_out",
+    "load_results",
+    "open_client",
+    "run_sweep",
+]
+
+_log = logging.getLogger(__name__)
 
 WORKER_WAIT_S = 120  # how long a run waits for the first worker of a remote scheduler
 
@@ -81,17 +104,17 @@ def prepare_out(sweep: Sweep, out: Path, software: dict) -> dict:
         try:
             old = json.loads(path.read_text())
         except json.JSONDecodeError as exc:
-            raise SweepError(f"{path} is not readable JSON ({exc}); choose another --out") from None
+            raise SweepError(f"{path} is not readable JSON ({exc}); write the sweep to another folder") from None
         old_def = {k: v for k, v in old.items() if k != "software"}
-        new_def = json.loads(json.dumps(record))
+        new_def = round_trip(record)
         if old_def != new_def:
             raise SweepError(
                 f"{out} holds a different sweep ({', '.join(_differences(old_def, new_def))} "
-                f"differ); choose another --out"
+                f"differ); write this one to another folder"
             )
         return old
     if out.exists() and any(out.iterdir()):
-        raise SweepError(f"{out} is not empty and holds no sweep.json; choose another --out")
+        raise SweepError(f"{out} is not empty and holds no sweep.json; write the sweep to another folder")
     write_json_atomic(path, {**record, "software": software})
     return record
 
@@ -120,58 +143,10 @@ def load_results(sweep: Sweep, out: Path) -> tuple[dict, list[str]]:
     return results, bad
 
 
-class Progress:
-    """Cells done, trials done, trials/s and ETA on stderr: one line updated in place on a terminal,
-    a plain line every few seconds otherwise."""
-
-    def __init__(self, sweep: Sweep, done: set, enabled: bool = True, stream=None):
-        self.trials = sweep.spec.trials
-        self.total = sweep.tasks
-        self.left = {c.index: self.trials for c in sweep.cells}
-        for cell, _ in done:
-            self.left[cell] -= 1
-        self.done = len(done)
-        self.computed = 0
-        # sys.stderr as it is now, not as it was at import (a caller may have replaced it since)
-        self.enabled, self.stream = enabled, stream if stream is not None else sys.stderr
-        self.tty = enabled and self.stream.isatty()
-        self.start = time.perf_counter()
-        self.last = 0.0
-
-    def update(self, cell: int) -> None:
-        self.left[cell] -= 1
-        self.done += 1
-        self.computed += 1
-        now = time.perf_counter()
-        if self.enabled and (self.tty or now - self.last >= 5.0 or self.done == self.total):
-            self.last = now
-            self._show(now)
-
-    def line(self, now: float | None = None) -> str:
-        elapsed = (now or time.perf_counter()) - self.start
-        rate = self.computed / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
-        cells = sum(v == 0 for v in self.left.values())
-        eta_text = f"{eta:.0f} s" if np.isfinite(eta) else "-"
-        return f"cells {cells}/{len(self.left)}  trials {self.done}/{self.total}  {rate:.2f} trials/s  ETA {eta_text}"
-
-    def _show(self, now: float) -> None:
-        if self.tty:
-            self.stream.write("\r" + self.line(now) + "\033[K")
-        else:
-            self.stream.write(self.line(now) + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def open_client(scheduler: str | None, workers: int | None):
     """(client, cluster or None, label): the scheduler at ``scheduler``, or a LocalCluster of
     ``workers`` processes (default: the machine's cores), one thread each."""
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # deferred: 0.4 s to import, only a run that computes needs it
 
     if scheduler:
         try:
@@ -209,11 +184,12 @@ def run_sweep(
 
     Parameters
     ----------
-    sweep : :func:`rig.sweep_spec.load_sweep`
+    sweep : :func:`rig.sweep.load_sweep`
     out : output folder (created; one holding the same sweep is resumed)
     scheduler : a Dask scheduler's address (``tcp://host:8786``); None: a LocalCluster
     workers : LocalCluster worker processes (default: the machine's cores)
     client : an open ``distributed.Client`` to use instead (tests)
+    progress : show a progress bar on stderr (when it is a terminal)
 
     Returns
     -------
@@ -224,12 +200,14 @@ def run_sweep(
     SweepError
     """
     if workers is not None and workers < 1:
-        raise SweepError(f"--workers must be at least 1, got {workers}")
+        raise SweepError(f"workers must be at least 1, got {workers}")
     if workers is not None and scheduler:
-        raise SweepError("--workers sizes the LocalCluster; with --scheduler the cluster has its own workers")
+        raise SweepError(
+            f"a worker count sizes a LocalCluster; the scheduler at {scheduler} has its own workers (got {workers})"
+        )
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise SweepError(f"--out {out} is a file, not a folder")
+        raise SweepError(f"{out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     try:
         with folder_lock(out, "rig sweep"):  # two runs into one folder would compute the same trials twice
@@ -246,7 +224,7 @@ def _run_locked(sweep: Sweep, out: Path, scheduler, workers, client, progress: b
         images_dir = str((out / sweep.spec.images).resolve())  # an absolute path in the file stays as it is
     results, bad = load_results(sweep, out)
     for path in bad:
-        print(f"rig: {path} does not read back as this sweep's results; computing that trial again", file=sys.stderr)
+        _log.warning("%s does not read back as this sweep's results; computing that trial again", path)
     todo = [(c, t) for c in sweep.cells for t in range(sweep.spec.trials) if (c.index, t) not in results]
     run = {
         "sweep": sweep.spec.name,
@@ -258,7 +236,6 @@ def _run_locked(sweep: Sweep, out: Path, scheduler, workers, client, progress: b
         "tasks_lost": 0,
         "lost": [],
     }
-    meter = Progress(sweep, set(results), enabled=progress)
     if todo:
         own = client is None
         t0 = time.perf_counter()
@@ -270,9 +247,8 @@ def _run_locked(sweep: Sweep, out: Path, scheduler, workers, client, progress: b
         try:
             info = client.scheduler_info(n_workers=-1)["workers"]
             run.update(scheduler=label, workers=len(info), worker_threads=sum(w["nthreads"] for w in info.values()))
-            _compute(sweep, out, client, todo, images_dir, results, run, meter)
+            _compute(sweep, out, client, todo, images_dir, results, run, progress)
         finally:
-            meter.close()
             if own:
                 client.close()
                 if cluster is not None:
@@ -306,38 +282,48 @@ def _run_locked(sweep: Sweep, out: Path, scheduler, workers, client, progress: b
     return {**run, "cells": summaries}
 
 
-def _compute(sweep: Sweep, out: Path, client, todo, images_dir, results: dict, run: dict, meter: Progress) -> None:
+def _compute(sweep: Sweep, out: Path, client, todo, images_dir, results: dict, run: dict, progress: bool) -> None:
     """Submit the missing tasks and write each result as it arrives; fill ``run``'s timings."""
 
-    from distributed import as_completed
+    from distributed import as_completed  # deferred: 0.4 s to import, only a run that computes needs it
 
     digest = hashlib.sha256(json.dumps(definition(sweep), sort_keys=True).encode()).hexdigest()[:12]
     payloads = {c.index: cell_payload(sweep, c, images_dir) for c in sweep.cells}
-    start = meter.start = time.perf_counter()
-    futures = [
-        client.submit(run_trial, payloads[c.index], t, key=f"rig-sweep-{digest}-{c.index}-{t}", pure=False)
-        for c, t in todo
-    ]
+    left = Counter(c.index for c, _ in todo)  # trials still to come per cell
+    cells = len(sweep.cells)
     task_s = []
-    for future in as_completed(futures):
-        try:
-            # a result lost with its worker after it was done is computed again: result() waits for it
-            result = future.result()
-        except (Exception, CancelledError) as exc:  # lost for good (e.g. its worker died every time it ran it)
-            cell, trial = (int(x) for x in str(future.key).rsplit("-", 2)[1:])
-            run["tasks_lost"] += 1
-            if len(run["lost"]) < 10:
-                run["lost"].append({"cell": cell, "trial": trial, "error": error_message(exc)})
-            continue
-        key = (result["cell"], result["trial"])
-        if key in results:  # cannot happen with one future per key; a guard against writing twice
-            continue
-        write_bytes_atomic(results_path(out, *key), rows_json(result).encode())
-        results[key] = result
-        task_s.append(result["task_s"])
-        run["tasks_computed"] += 1
-        meter.update(result["cell"])
-        future.release()
+    start = time.perf_counter()
+    with progress_bar(
+        sweep.tasks, f"sweep {sweep.spec.name}", initial=sweep.tasks - len(todo), enabled=progress
+    ) as bar:
+        bar.set_postfix_str(f"cells {cells - len(left)}/{cells}")
+        futures = [
+            client.submit(run_trial, payloads[c.index], t, key=f"rig-sweep-{digest}-{c.index}-{t}", pure=False)
+            for c, t in todo
+        ]
+        for future in as_completed(futures):
+            try:
+                # a result lost with its worker after it was done is computed again: result() waits for it
+                result = future.result()
+            except (Exception, CancelledError) as exc:  # lost for good (e.g. its worker died every time it ran it)
+                cell, trial = (int(x) for x in str(future.key).rsplit("-", 2)[1:])
+                run["tasks_lost"] += 1
+                if len(run["lost"]) < 10:
+                    run["lost"].append({"cell": cell, "trial": trial, "error": error_message(exc)})
+                continue
+            key = (result["cell"], result["trial"])
+            if key in results:  # cannot happen with one future per key; a guard against writing twice
+                continue
+            write_bytes_atomic(results_path(out, *key), json_text(result, indent=1).encode())
+            results[key] = result
+            task_s.append(result["task_s"])
+            run["tasks_computed"] += 1
+            bar.update()
+            left[result["cell"]] -= 1
+            if not left[result["cell"]]:
+                del left[result["cell"]]
+                bar.set_postfix_str(f"cells {cells - len(left)}/{cells}")
+            future.release()
     wall = time.perf_counter() - start
     slots = max(run["worker_threads"], 1)
     n = len(task_s)

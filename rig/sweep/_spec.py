@@ -1,6 +1,6 @@
 """Sweep files: a base component and rig, a grid (or list) of overrides, trials per cell.
 
-A sweep file is TOML (README, "rig sweep")::
+A sweep file is TOML (docs/commands/sweep.md)::
 
     name = "angle-vs-pins"
     component = "table1-4pin"      # base component: a name in scenes/components or a path
@@ -20,7 +20,7 @@ A sweep file is TOML (README, "rig sweep")::
 
 :func:`load_sweep` validates the file and resolves every cell into its own component and rig
 spec (the overrides applied, re-validated, and the part checked to fit the image) before anything
-runs; every problem is a :class:`rig.specs.SpecError` naming the sweep file and the field.  A cell's
+runs; every problem is a :class:`rig.core.SpecError` naming the sweep file and the field.  A cell's
 draws come from :func:`cell_seed`, a hash of the sweep seed and the cell's key without its method,
 so a cell keeps its numbers when the grid around it grows, and cells that differ only in the
 method see the same trials.
@@ -42,6 +42,7 @@ from rig.core import (
     NonNegFloat,
     RigSpec,
     SpecError,
+    UsageError,
     check_fits,
     load_component,
     load_rig,
@@ -49,12 +50,26 @@ from rig.core import (
 )
 from rig.evaluate import ESTIMATORS, HEADLINE_ENVELOPE
 from rig.render import RenderSettings
-from rig.sim import plan_angles
+from rig.sim import commanded_angles
+
+__all__ = [
+    "RENDERED_METHODS",
+    "RENDERED_ONLY",
+    "ANALYTIC_ONLY",
+    "Method",
+    "PositiveInt",
+    "Overrides",
+    "Grid",
+    "SweepSpec",
+    "Cell",
+    "Sweep",
+    "cell_key",
+    "cell_seed",
+    "load_sweep",
+    "definition",
+]
 
 RENDERED_METHODS = (*ESTIMATORS, "envelope")
-
-
-# the envelope's settings in a sweep: exact polygons with the joint fit's view angles (rig validate's headline)
 
 
 # axes that mean something in one mode only
@@ -114,7 +129,7 @@ class SweepSpec(_Model):
     images: str | None = None  # rendered mode: write the views' PNGs here (relative to --out)
     crop: bool = True  # rendered mode: render only the window around the tips and line L
     # commanded angles: the rig's (K evenly spread with a views axis), or an occlusion-free plan of
-    # K angles per cell as rig render --angles auto / auto-crb
+    # K angles per cell (rig.sim.commanded_angles, as rig render's auto / auto-crb)
     angles: Literal["rig", "auto", "auto-crb"] = "rig"
     grid: Grid | None = None
     cells: list[Overrides] | None = Field(None, min_length=1)
@@ -272,16 +287,10 @@ def _apply(
         raise SpecError(path, label, str(exc)) from None
     if angles != "rig":
         try:
-            plan = plan_angles(
-                component, rig, len(rig.shooting.angles_deg), selection="crb" if angles == "auto-crb" else "even"
-            )
-        except ValueError as exc:
-            raise SpecError(
-                path, f"{label}.angles" if where == "grid" else f"{where}.angles", f"{angles}: {exc}"
-            ) from None
-        rig = rig.model_copy(
-            update={"shooting": rig.shooting.model_copy(update={"angles_deg": [float(a) for a in plan]})}
-        )
+            plan = commanded_angles(angles, component, rig)
+        except UsageError as exc:
+            raise SpecError(path, f"{label}.angles" if where == "grid" else f"{where}.angles", str(exc)) from None
+        rig = rig.model_copy(update={"shooting": rig.shooting.model_copy(update={"angles_deg": plan})})
     return component, rig
 
 

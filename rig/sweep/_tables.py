@@ -1,6 +1,6 @@
 """A sweep's tables, rebuilt from its results files: the tidy trial table and the per-cell summaries.
 
-``trials``: one row per (cell, trial, method) (columns in README, "rig sweep");
+``trials``: one row per (cell, trial, method) (columns in docs/commands/sweep.md);
 ``cells``: per (cell, method) the papers' statistic over the ok trials (max over pins of |mean| +
 3 std in x and z, and in y), the failures and their reasons, median times, and for the envelope
 the statistics of |e| = |k - pitch|.
@@ -13,9 +13,12 @@ from collections import Counter
 
 import numpy as np
 
+from rig.core import json_line
 from rig.evaluate import abs_stats, max_error_statistic, nan_bounds
 
 from ._spec import Sweep
+
+__all__ = ["TIMING_COLUMNS", "INT_AXES", "trial_table", "bound_statistic", "cell_summaries", "cells_frame"]
 
 TIMING_COLUMNS = ("render_s", "features_ms", "fit_ms", "envelope_ms", "task_s", "worker")
 
@@ -29,7 +32,7 @@ def _axis_columns(sweep: Sweep) -> list[str]:
 
 
 def _json_or_empty(value) -> str:
-    return "" if value is None else json.dumps(value)
+    return "" if value is None else json_line(value)
 
 
 def trial_table(sweep: Sweep, results: dict):
@@ -37,13 +40,13 @@ def trial_table(sweep: Sweep, results: dict):
 
     Parameters
     ----------
-    results : (cell, trial) -> the task's result (:func:`rig.sweep_task.run_trial`)
+    results : (cell, trial) -> the task's result (:func:`rig.sweep._task.run_trial`)
 
     Returns
     -------
     pandas.DataFrame
     """
-    import pandas as pd
+    import pandas as pd  # deferred: 0.4 s to import, only the tables need it
 
     axes = _axis_columns(sweep)
     records = []
@@ -148,7 +151,7 @@ def _median(values) -> float | None:
 
 
 def cell_summaries(sweep: Sweep, table) -> list[dict]:
-    """Per (cell, method) of the table: the fields of ``cells.json`` (README, "rig sweep")."""
+    """Per (cell, method) of the table: the fields of ``cells.json`` (docs/commands/sweep.md)."""
     axes = _axis_columns(sweep)
     out = []
     for cell in sweep.cells:
@@ -187,13 +190,13 @@ def cell_summaries(sweep: Sweep, table) -> list[dict]:
 
 def cells_frame(summaries: list[dict]):
     """``cells.csv``: the summaries with the failure reasons and pitch statistics as JSON strings."""
-    import pandas as pd
+    import pandas as pd  # deferred: 0.4 s to import, only the tables need it
 
     flat = [
         {
             **s,
-            "failure_reasons": json.dumps(s["failure_reasons"]),
-            **({"abs_pitch_error_mm": json.dumps(s["abs_pitch_error_mm"])} if "abs_pitch_error_mm" in s else {}),
+            "failure_reasons": json_line(s["failure_reasons"]),
+            **({"abs_pitch_error_mm": json_line(s["abs_pitch_error_mm"])} if "abs_pitch_error_mm" in s else {}),
         }
         for s in summaries
     ]

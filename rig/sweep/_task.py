@@ -4,12 +4,12 @@
 the trial number, and returns the trial's rows (one per method) as plain Python values, so nothing
 but the installed package is needed on the worker and the result travels back through Dask.
 
-* analytic: :func:`rig.simulate.simulate_trial` with ``trial_rng(cell seed, trial)`` (the draws of
-  :func:`rig.simulate.run_cell`), then each estimator on the projected tips.
-* rendered: the trial's truth (:func:`rig.dataset.draw_trial`), its views rendered by
-  :func:`rig.dataset.render_view` with one renderer per worker process and scene, then
-  :func:`rig.estimate.estimate_trial` per pose method and
-  :func:`rig.estimate_envelope.envelope_trial` (exact polygons, the joint fit's angles) for the envelope.
+* analytic: :func:`rig.sim.simulate_trial` with ``trial_rng(cell seed, trial)`` (the draws of
+  :func:`rig.harness.run_cell`), then each estimator on the projected tips.
+* rendered: the trial's draws (:func:`rig.sim.draw_trial`), its views rendered by
+  :func:`rig.render.render_view` with one renderer per worker process and scene, then
+  :func:`rig.evaluate.estimate_trial` per pose method and
+  :func:`rig.evaluate.envelope_trial` (exact polygons, the joint fit's angles) for the envelope.
   The images are written by the worker when the payload names a folder.
 
 An exception inside a trial is caught and returned as failed rows carrying the message; a method
@@ -18,7 +18,6 @@ that fails alone fails its row only.
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import threading
@@ -55,6 +54,8 @@ from rig.sim import (
     trial_rng,
 )
 
+__all__ = ["worker_name", "error_message", "run_trial", "in_memory_manifest", "image_path"]
+
 _RENDER_LOCK = threading.Lock()  # one Mitsuba render at a time in a process (a worker may run threads)
 
 
@@ -67,7 +68,7 @@ _MAX_RENDERERS = 2
 def worker_name() -> str:
     """The Dask worker's address, or host:pid outside a worker."""
     try:
-        from distributed import get_worker
+        from distributed import get_worker  # deferred: 0.4 s to import; in a worker it is loaded already
 
         return str(get_worker().address)
     except (ImportError, ValueError):
@@ -79,13 +80,15 @@ def _specs(component_json: str, rig_json: str):
     return ComponentSpec.model_validate_json(component_json), RigSpec.model_validate_json(rig_json)
 
 
-def _finite_or_none(a: np.ndarray) -> list:
-    return [[None if not np.isfinite(x) else float(x) for x in row] for row in np.asarray(a, float)]
+def _finite_or_none(a) -> list:
+    """An array as nested lists of floats, None (JSON null) where it has no finite value."""
+    a = np.asarray(a, float)
+    return [_finite_or_none(row) for row in a] if a.ndim > 1 else [float(x) if np.isfinite(x) else None for x in a]
 
 
 def _row(method: str, errors_mm: np.ndarray | None = None, error: str = "", reason: str = "", **times) -> dict:
     """One method's row: per-pin errors (N, 3) in frame R, mm (NaN where not estimated), or an error
-    (with the estimator's failure code as ``reason`` where it gives one, :mod:`rig.failures`)."""
+    (with the estimator's failure code as ``reason`` where it gives one, :data:`rig.evaluate.REASONS`)."""
     row = {
         "method": method,
         "status": "failed" if errors_mm is None else "ok",
@@ -115,7 +118,7 @@ def error_message(exc: BaseException) -> str:
 
 
 def run_trial(payload: dict, trial: int) -> dict:
-    """Run trial ``trial`` of the cell described by ``payload`` (built by :func:`rig.sweep.cell_payload`).
+    """Run trial ``trial`` of the cell described by ``payload`` (built by :func:`rig.sweep._run.cell_payload`).
 
     Returns
     -------
@@ -182,7 +185,7 @@ def _renderer(component, rig, settings):
 
 def in_memory_manifest(component, rig, commanded_deg, window) -> dict:
     """The parts of a dataset manifest the estimators read, for a trial rendered in memory
-    (the same entries :func:`rig.dataset.render_dataset` writes)."""
+    (the same entries :func:`rig.render.render_dataset` writes)."""
 
     camera = Camera.from_spec(rig)
     include = rig.sensor.calibration_includes_distortion
@@ -283,12 +286,5 @@ def _envelope_row(images, manifest, calibration, model, scenario, tips, layout) 
     row = _row("envelope", errors, **times)
     pitch = row_pitch_mm(layout.centres_xz)
     if pitch is not None:
-        row["pitch_errors_mm"] = [
-            None if not np.isfinite(e) else float(e) for e in pitch_errors(layout, centres, pitch)
-        ]
+        row["pitch_errors_mm"] = _finite_or_none(pitch_errors(layout, centres, pitch))
     return row
-
-
-def rows_json(result: dict) -> str:
-    """A task's result as the text of its results file."""
-    return json.dumps(result, indent=1, allow_nan=True) + "\n"

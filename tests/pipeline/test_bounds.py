@@ -92,19 +92,20 @@ def test_unobservable_pin_is_refused():
 
 def _seven_pin_errors(rig, trials):
     """Errors of the joint fit without and with the runout modelled, on the same trials, and the bound."""
-    from pipeline.pose import fit_joint
+    from pipeline.pose import JointOptions, fit_joint
     from rig.core import load_component
-    from rig.experiments import Solver
     from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
     scenario = Scenario.from_specs(load_component("table1-7pin"), rig)
     calibration = rig_calibration(rig)
-    solve = Solver(scenario, calibration)
+    # the runout as a per-view nuisance with the rig's spread, the rows weighted by the image errors
+    runout = JointOptions(runout_sigma_mm=scenario.runout_sigma_mm(), obs_sigma_px=scenario.image_sigma_px())
     plain, modelled, bound = [], [], 0.0
     for t in range(trials):
         trial = simulate_trial(scenario, trial_rng(5, t))
-        plain.append(fit_joint(calibration, trial.observations_uv, trial.commanded_rad).tips_mm - trial.tips_mm)
-        modelled.append(solve("joint", trial.observations_uv, trial.commanded_rad).tips_mm - trial.tips_mm)
+        obs, cmd = trial.observations_uv, trial.commanded_rad
+        plain.append(fit_joint(calibration, obs, cmd).tips_mm - trial.tips_mm)
+        modelled.append(fit_joint(calibration, obs, cmd, options=runout).tips_mm - trial.tips_mm)
         bound = bound + tip_crb(
             calibration,
             trial.tips_mm,

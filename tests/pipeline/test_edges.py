@@ -10,7 +10,6 @@ from pipeline.edges import (
     identify,
     normalise,
     profile_edges,
-    row_edges,
     sample_line,
 )
 
@@ -69,11 +68,11 @@ def test_slanted_edges_along_rows():
     for slope in (0.0, 0.05, -0.12):
         img = slanted_edge_image(20.37, slope)
         rows = np.arange(4, 20)
-        points, polarity = row_edges(img, rows, EdgeOptions(operator="area", half_window_px=5))
-        expected = 20.37 + slope * (rows + 0.5 - 12.0)
-        assert points[1] == pytest.approx(rows + 0.5)
-        assert points[0] == pytest.approx(expected, abs=1e-6)
-        assert np.all(polarity == -1)
+        found = profile_edges(img[rows], EdgeOptions(operator="area", half_window_px=5))
+        expected = 20.37 + slope * (rows + 0.5 - 12.0)  # the edge where it crosses each row's centre
+        assert found.profile.tolist() == list(range(len(rows)))  # one edge per row
+        assert found.position_px == pytest.approx(expected, abs=1e-6)
+        assert np.all(found.polarity == -1)
 
 
 def test_noise_spreads_but_does_not_bias():

@@ -3,15 +3,16 @@
 import numpy as np
 import pytest
 
-from pipeline.camera import rotate_about_axis
+from pipeline.camera import Calibration, rotate_about_axis, rotate_xz
 from pipeline.envelope import (
     Correction,
     Layout,
     LineEdges,
     back_projection_rays,
+    chebyshev_centres,
     correction_eq18,
     estimate_envelope,
-    inscribed_circle_polygon,
+    exact_regions,
     rigid_fit,
     view_wedges,
 )
@@ -88,38 +89,42 @@ def test_exact_and_raster_envelopes_find_a_known_circle(default_rig, k):
         assert abs(raster.radii[0] - radius) <= (1 + np.sqrt(2)) / 2 * h
 
 
-def test_inscribed_circle_of_a_regular_polygon():
-    for n, circum, c in ((3, 1.0, (0.2, -0.1)), (6, 0.5, (3.0, 1.0)), (11, 2.0, (-1.0, 0.0))):
-        phi = 0.3 + 2 * np.pi * np.arange(n) / n
-        poly = np.column_stack((c[0] + circum * np.cos(phi), c[1] + circum * np.sin(phi)))
-        for vertices in (poly, poly[::-1]):  # either orientation
-            centre, r = inscribed_circle_polygon(vertices)
-            assert centre == pytest.approx(c, abs=1e-9)
-            assert r == pytest.approx(circum * np.cos(np.pi / n), abs=1e-9)
-
-
-def test_inscribed_circle_matches_a_linear_program_on_random_convex_polygons():
+def test_exact_inscribed_circle_matches_a_linear_program_on_random_wedges():
+    """Random wedges around a point in K views: the exact region's inscribed circle is the optimum
+    of the linear program over the wedges' rays (built from the views' own normals and origins)."""
     from scipy.optimize import linprog
-    from scipy.spatial import ConvexHull
 
+    calibration = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    fx, (cx, cy) = calibration.focal_length_px, calibration.principal_point_px
     rng = np.random.default_rng(3)
     for _ in range(20):
-        pts = rng.normal(size=(int(rng.integers(4, 30)), 2)) * rng.uniform(0.1, 3.0, 2)
-        poly = pts[ConvexHull(pts).vertices]
-        centre, r = inscribed_circle_polygon(poly)
-        # the oracle: max r subject to a_i . c + r <= b_i over the edges' inward unit normals
-        edge = np.roll(poly, -1, axis=0) - poly
-        outward = np.stack((edge[:, 1], -edge[:, 0]), axis=1)  # hull vertices are counter-clockwise
-        outward /= np.linalg.norm(outward, axis=1, keepdims=True)
+        k = int(rng.integers(3, 9))
+        point = rng.uniform(-8.0, 8.0, 2)
+        angles = 2 * np.pi * np.arange(k) / k + rng.uniform(-0.3, 0.3, k)
+        angles -= angles[0]
+        views = []
+        for theta in angles:
+            seen = rotate_xz(point, theta)  # the point as the fixed camera sees it
+            u = cx + fx * seen[0] / (seen[1] + calibration.axis_distance_mm)
+            uv = np.array([[u - rng.uniform(3.0, 80.0), u + rng.uniform(3.0, 80.0)], [cy, cy]])
+            views.append(view_wedges(calibration, LineEdges(uv, np.array([-1, 1])), theta))
+        assert all(v.wedge_of(point) == 0 for v in views)
+        regions = exact_regions(views, (point[0] - 30, point[0] + 30, point[1] - 30, point[1] + 30))
+        assert len(regions) == 1 and regions[0].wedges.tolist() == [0] * k
+        centre, r = chebyshev_centres(views, regions)
+        # the oracle: max r subject to n . (c - o) >= r for every ray's unit normal n into its wedge
+        normals = np.concatenate([np.stack((v.normal_left[0], v.normal_right[0])) for v in views])
+        origins = np.repeat([v.origin_xz for v in views], 2, axis=0)
         lp = linprog(
             [0.0, 0.0, -1.0],
-            A_ub=np.column_stack((outward, np.ones(len(poly)))),
-            b_ub=np.einsum("ij,ij->i", outward, poly),
+            A_ub=np.column_stack((-normals, np.ones(len(normals)))),
+            b_ub=-np.einsum("ij,ij->i", normals, origins),
             bounds=[(None, None)] * 2 + [(0, None)],
         )
-        assert r == pytest.approx(lp.x[2], abs=1e-9)
-        # the centre may be non-unique (two parallel binding edges): check it is inscribed instead
-        assert (np.einsum("ij,ij->i", outward, poly) - outward @ centre >= r - 1e-9).all()
+        assert lp.status == 0
+        assert r[0] == pytest.approx(lp.x[2], abs=1e-9)
+        # and the circle found is inside every wedge
+        assert np.all(np.einsum("ij,ij->i", normals, centre[0] - origins) >= r[0] - 1e-9)
 
 
 def test_circle_fit_rejects_a_faulty_edge_the_inscribed_circle_follows(default_rig):

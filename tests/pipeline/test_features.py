@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline.camera import Calibration, ray_directions, rotate_about_axis, to_camera
+from pipeline.camera import Calibration, project, ray_directions, rotate_about_axis, to_camera
 from pipeline.features import (
     FeatureOptions,
     PartModel,
@@ -11,7 +11,6 @@ from pipeline.features import (
     edges_on_line_L,
     extract_view,
     line_L,
-    predicted_tips_uv,
 )
 
 CAL = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
@@ -34,7 +33,7 @@ def _expected(angle, pins):
     at_view = rotate_about_axis(MODEL.nominal_tips_mm(), angle)
     z = to_camera(CAL, at_view)[:, 2]
     fx = CAL.focal_length_px
-    centre = predicted_tips_uv(CAL, MODEL, angle) + SHIFT
+    centre = project(CAL, at_view) + SHIFT
     half = fx * 0.3 / z
     bottom = centre[:, 1] + fx * 5.0 * 0.3 / (z * (z - 0.3))
     return centre, [(centre[p, 0] - half[p], centre[p, 0] + half[p], bottom[p]) for p in pins]

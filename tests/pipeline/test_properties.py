@@ -21,7 +21,7 @@ from pipeline import edges as E
 from pipeline import envelope as V
 from pipeline import occlusion as O
 from pipeline import pose as P
-from pipeline.camera import Calibration, project, rotate_about_axis
+from pipeline.camera import Calibration, project, rotate_about_axis, rotate_xz
 
 _COMMON = dict(
     deadline=None,
@@ -245,25 +245,6 @@ def test_area_operator_is_exact_on_a_box_filtered_step(edge_px, falling, dark, b
 
 
 @given(
-    image=st.integers(2, 24).flatmap(
-        lambda h: st.integers(2, 40).flatmap(
-            lambda w: st.lists(st.lists(st.floats(-1.0, 2.0), min_size=w, max_size=w), min_size=h, max_size=h)
-        )
-    ),
-    data=st.data(),
-    options=edge_options,
-)
-def test_row_edges_are_points_on_the_rows(image, data, options):
-    img = np.array(image)
-    rows = np.array(data.draw(st.lists(st.integers(0, img.shape[0] - 1), min_size=1, max_size=5)))
-    points, polarity = E.row_edges(img, rows, options)
-    assert points.shape == (2, len(polarity))
-    assert np.all(np.isfinite(points))
-    assert np.all((points[0] >= 0) & (points[0] <= img.shape[1]))
-    assert set(points[1] - 0.5) <= set(rows.astype(float))
-
-
-@given(
     image=st.integers(2, 40).flatmap(
         lambda h: st.integers(2, 40).flatmap(
             lambda w: st.lists(st.lists(st.integers(0, 65535), min_size=w, max_size=w), min_size=h, max_size=h)
@@ -409,7 +390,7 @@ CAL0 = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)  # no tilt: line L is th
 def _circle_edges(centres_xz, radii, angle_rad):
     """Exact line-L edges of discs seen at one view (overlapping silhouettes merged): the tangents
     from the optical centre at image slopes tan(phi -+ asin(r / d)), without tilt."""
-    q = V._turn(centres_xz, angle_rad)
+    q = rotate_xz(centres_xz, angle_rad)
     depth = q[:, 1] + CAL0.axis_distance_mm
     phi, half = np.arctan2(q[:, 0], depth), np.arcsin(radii / np.hypot(q[:, 0], depth))
     spans = sorted(zip(np.tan(phi - half), np.tan(phi + half)))

@@ -601,11 +601,11 @@ FLAG_CASES = {
     ),
     "NaN angle": (
         ["render", "--component", "table1-2pin", "--angles", "0,nan,90", "--out", "{tmp}/new"],
-        "--angles: nan is not a shaft angle",
+        "commanded angles: nan is not a shaft angle in degrees (-360 to 720), in '0,nan,90'",
     ),
     "angle beyond two turns": (
         ["render", "--component", "table1-2pin", "--angles", "0,1000", "--out", "{tmp}/new"],
-        "--angles: 1000 is not a shaft angle",
+        "commanded angles: 1000 is not a shaft angle",
     ),
     "the same angle twice": (
         ["render", "--component", "table1-2pin", "--angles", "0,90,450", "--out", "{tmp}/new"],
@@ -613,11 +613,11 @@ FLAG_CASES = {
     ),
     "one angle": (
         ["render", "--component", "table1-2pin", "--angles", "45", "--out", "{tmp}/new"],
-        "--angles needs at least 2 angles",
+        "commanded angles: at least 2 are needed, got '45'",
     ),
     "zero trials": (
         ["render", "--component", "table1-2pin", "--angles", ANGLES, "--trials", "0", "--out", "{tmp}/new"],
-        "--trials must be at least 1",
+        "trials must be at least 1, got 0",
     ),
     "estimate --json over the truth": (
         ["estimate", "{dir}", "--method", "joint", "--json", "{dir}/truth.json"],
@@ -638,7 +638,7 @@ FLAG_CASES = {
     "render --out is a file": (_render("{dir}/score.json"), "score.json: is a file, not a folder"),
     "render over a different dataset": (
         _render("{dir}", seed=SEED + 1),
-        "holds a different dataset (seed differ); refusing to overwrite it",
+        "holds a different dataset (seed differ)",
     ),
     "render into a folder that is not a dataset": (_render("{dir}/images"), "is not empty and holds no manifest.json"),
     "occlusion check at a spp the sampler cannot stratify": (
@@ -671,7 +671,7 @@ FLAG_CASES = {
     ),
     "--force over an unreadable manifest": (
         ["render", "--component", "table1-2pin", "--angles", ANGLES, "--out", "{tmp}/junk", "--force"],
-        "--force replaces only a dataset it can read",
+        "only a dataset whose manifest can be read is replaced",
     ),
 }
 

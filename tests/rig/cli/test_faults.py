@@ -6,7 +6,7 @@ n-th image (or trial checkpoint) of the run appears, which lands them between vi
 image and its manifest entry and inside renders.  After every kill the folder must hold no file
 taken as complete that is not (every listed file matches its checksum); every rerun must leave
 what was complete untouched, and the final folder must equal an uninterrupted run's byte for byte
-(the estimates: except the timing fields, rig.estimate.TIMING_FIELDS).
+(the estimates: except the timing fields, rig.evaluate.TIMING_FIELDS).
 """
 
 import errno

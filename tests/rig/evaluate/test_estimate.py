@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.core import EstimateError, load_component
+from rig.core import DatasetError, load_component
 from rig.evaluate import estimate_dataset, score_dataset
 from rig.render import render_dataset
 
@@ -70,13 +70,13 @@ def test_score_without_truth_or_estimates_is_a_one_line_error(tmp_path, capsys):
     assert main(["estimate", str(tmp_path), "--method", "joint"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("rig: error:") for line in err)
-    with pytest.raises(EstimateError):
+    with pytest.raises(DatasetError, match="truth.json: not found: nothing to score against"):
         score_dataset(tmp_path)
 
 
 @pytest.mark.render
 def test_features_from_the_rows_of_interest_equal_the_whole_frames(dataset):
-    # rig.estimate normalises only the rows pipeline.features reads; nothing outside them matters
+    # rig.evaluate.view_features normalises only the rows pipeline.features reads; nothing outside them matters
     from pipeline.edges import normalise
     from pipeline.features import extract_view
     from rig.data import read_png

@@ -6,7 +6,8 @@ part): trial 1 is rendered again from something other than what the manifest sta
 without pin P2, shaft angles far off the commanded ones, a grip far off its bound -- with its
 images' checksums and its truth updated, or one of its views replaced by a blank frame.  The
 merged-pins case is a real render of a custom part whose two pins stand one behind the other at
-the commanded angles.  Detection reads only what the pipeline may know (rig.failures).
+the commanded angles.  Detection reads only what the pipeline may know (rig.evaluate's failure
+checks, docs/reliability.md).
 """
 
 import json

@@ -30,14 +30,14 @@ def without_timing(methods: dict) -> dict:
 
 
 def record_writes(monkeypatch) -> list[Path]:
-    """Where the rig creates files (rig.io's atomic writes) and folders, while the test runs."""
+    """Where the rig creates files (rig.core's atomic writes) and folders, while the test runs."""
     import tempfile
 
     made = []
     mkstemp, mkdir = tempfile.mkstemp, Path.mkdir
 
     def recording_mkstemp(*args, **kwargs):
-        made.append(Path(kwargs.get("dir") or "."))  # rig.io.atomic_path passes dir=
+        made.append(Path(kwargs.get("dir") or "."))  # rig.core.atomic_path passes dir=
         return mkstemp(*args, **kwargs)
 
     def recording_mkdir(self, *args, **kwargs):

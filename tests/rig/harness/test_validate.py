@@ -91,5 +91,6 @@ def test_validate_rejects_a_bad_angle_list_in_one_line(tmp_path, capsys):
     args = ["validate", "--component", "dp15", "--trials", "2", "--angles", "10,x", "--out", str(tmp_path / "s")]
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert "--angles" in err and err.count("\n") == 1
+    assert "commanded angles must be paper, auto, auto-crb or degrees separated by commas, got '10,x'" in err
+    assert err.count("\n") == 1
     assert not (tmp_path / "s").exists()  # nothing rendered

@@ -8,7 +8,7 @@ import pytest
 
 from rig.core import DatasetError, load_component
 from rig.data import image_path, read_exr, read_png, sha256_file, verify_dataset
-from rig.render._dataset import _view_rngs, render_dataset
+from rig.render import render_dataset
 
 pytestmark = pytest.mark.render
 
@@ -98,7 +98,9 @@ def test_png_decodes_to_the_intended_numbers(dataset, small_rig):
     t, k = 1, 2
     trial = truth["trials"][t]
     renderer.set_pose(part_to_axis(GripPose(**trial["grip"]), trial["shaft_angles_rad"][k], trial["runout_mm"][k]))
-    noise_rng, render_seed = _view_rngs(11, t, k)
+    # the view's own streams, as the module documents them: spawn keys (t, 1, k) and (t, 2, k) of the seed
+    noise_rng = np.random.default_rng(np.random.SeedSequence(11, spawn_key=(t, 1, k)))
+    render_seed = int(np.random.SeedSequence(11, spawn_key=(t, 2, k)).generate_state(1)[0])
     linear = renderer.render(tuple(manifest["image"]["window_px"]), render_seed)
     intended = to_digital(linear, small_rig.sensor, noise_rng)
     stored = read_png(dataset / image_path(t, k))
@@ -231,7 +233,7 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 
     assert main(["render", "--component", "table1-2pin", "--angles", "0,x", "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--angles" in err[0]
+    assert len(err) == 1 and err[0].startswith("rig: error: ") and "angles" in err[0] and "'0,x'" in err[0]
     (tmp_path / "b").mkdir()
     (tmp_path / "b" / "notes.txt").write_text("keep me")
     assert (

@@ -258,7 +258,7 @@ def test_report_refuses_what_it_cannot_use_in_one_line(dataset, tmp_path, capsys
         ),
         (["report", str(tmp_path)], "neither a sweep folder"),
         (["report", str(unscored)], "rig score"),
-        (["report", str(dataset), "--occlusion", str(tmp_path / "no.json")], "--occlusion"),
+        (["report", str(dataset), "--occlusion", str(tmp_path / "no.json")], "no.json: no such occlusion output"),
     ):
         assert main(args) == 2
         err = capsys.readouterr().err

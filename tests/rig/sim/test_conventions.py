@@ -1,4 +1,4 @@
-"""The frames and conventions of DESIGN.md, each against a hand computation."""
+"""The frames and conventions of docs/conventions.md, each against a hand computation."""
 
 import numpy as np
 import pytest

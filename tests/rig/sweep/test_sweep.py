@@ -165,7 +165,7 @@ def scheduler(tmp_path_factory):
 
 
 def test_analytic_sweep_gives_run_cell_numbers(reference):
-    """Every cell's trials and statistic are those of rig.simulate.run_cell with the cell's seed."""
+    """Every cell's trials and statistic are those of rig.harness.run_cell with the cell's seed."""
     sweep = load_sweep(TINY)
     table = _table(reference)
     assert list(table.columns)[:3] == ["cell", "cell_key", "angle_error_deg"]
@@ -399,7 +399,8 @@ BAD_SWEEPS = [
     ("trials = 4\n[[cells]]\nviews = 4\n[[cells]]\nviews = 4\n", "cells[1]: cell views=4 is listed twice"),
     (
         'trials = 4\nangles = "auto"\n[grid]\nviews = [80]\n',
-        "grid (cell views=80).angles: auto: table1-4pin on default: no 80 occlusion-free shooting angles",
+        # the field is the sweep's, the reason rig.sim.commanded_angles's
+        ("grid (cell views=80).angles: auto", "table1-4pin on default: no 80 occlusion-free shooting angles"),
     ),
     ('trials = 4\nangles = "every"\n[grid]\nviews = [4]\n', "angles: "),
 ]
@@ -412,7 +413,7 @@ def test_bad_sweep_file_is_one_line_exit_2(tmp_path, capsys, body, expected):
     assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"rig: error: {path}: ") and "\n" not in err
-    assert expected in err
+    assert all(needle in err for needle in ((expected,) if isinstance(expected, str) else expected)), err
     assert not (tmp_path / "out").exists()  # nothing ran, nothing written
 
 
@@ -434,30 +435,30 @@ def test_a_folder_being_written_is_refused(reference, capsys):
     assert "is being written by another process" in capsys.readouterr().err
 
 
-def test_progress_lines_without_a_terminal():
-    from rig.sweep import Progress
+class _Terminal(io.StringIO):
+    """A stderr that says it is a terminal, so that the progress bar draws."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_is_a_bar_on_the_stderr_of_the_moment(tmp_path, monkeypatch):
+    """Trials done with rate and ETA, and the cells done, on sys.stderr as it is while the sweep runs
+    (not the stream that was sys.stderr when rig.sweep was imported); nothing when progress is off."""
+    from distributed import Client
+
+    from rig.sweep import run_sweep
 
     sweep = load_sweep(TINY)
-    stream = io.StringIO()
-    n = sweep.spec.trials
-    meter = Progress(sweep, {(0, t) for t in range(n - 1)}, stream=stream)
-    meter.update(0)
-    for cell in (1, 2, 3):
-        for _ in range(n):
-            meter.update(cell)
-    lines = stream.getvalue().splitlines()
-    assert lines[0].startswith(f"cells 1/4  trials {n}/{4 * n}  ") and "trials/s" in lines[0] and "ETA" in lines[0]
-    assert len(lines) == 2 and lines[-1].startswith(f"cells 4/4  trials {4 * n}/{4 * n}  ")  # every 5 s and at the end
-    assert "\r" not in stream.getvalue()
-
-
-def test_progress_writes_to_the_stderr_of_the_moment(monkeypatch):
-    """Not to the stream that was sys.stderr when rig.sweep was imported (a replaced or closed one)."""
-    from rig.sweep import Progress
-
-    sweep = load_sweep(TINY)
-    stream = io.StringIO()
-    monkeypatch.setattr(sys, "stderr", stream)
-    meter = Progress(sweep, set())
-    meter.update(0)
-    assert stream.getvalue().startswith("cells 0/4  trials 1/")
+    with Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=":0") as client:
+        stream = _Terminal()
+        monkeypatch.setattr(sys, "stderr", stream)
+        run_sweep(sweep, tmp_path / "shown", client=client)
+        shown = stream.getvalue()
+        stream = _Terminal()
+        monkeypatch.setattr(sys, "stderr", stream)
+        run_sweep(sweep, tmp_path / "quiet", client=client, progress=False)
+        quiet = stream.getvalue()
+    assert f"sweep {sweep.spec.name}" in shown and f"/{sweep.tasks}" in shown
+    assert "trial/s" in shown and "cells 0/4" in shown and "cells 4/4" in shown
+    assert f"sweep {sweep.spec.name}" not in quiet
