@@ -13,6 +13,7 @@ import numpy as np
 from rig import __version__
 from rig.core import (
     SCENES_DIR,
+    FolderOccupiedError,
     RigError,
     UsageError,
     software_versions,
@@ -198,6 +199,10 @@ def _log_to_stderr() -> None:
     logger.propagate = False
 
 
+# the flag that resolves a fault, added to the library's description of it
+_FLAG_HINTS = {FolderOccupiedError: " (rig render --force replaces it, removing only the rig's own files)"}
+
+
 def main(argv: list[str] | None = None) -> int:
     """The ``rig`` command: run one subcommand; a :class:`rig.core.RigError` is one line, exit 2."""
     _log_to_stderr()
@@ -206,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except RigError as exc:
-        print(f"rig: error: {exc}", file=sys.stderr)
+        print(f"rig: error: {exc}{_FLAG_HINTS.get(type(exc), '')}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)

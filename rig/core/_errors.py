@@ -18,6 +18,7 @@ __all__ = [
     "SpecError",
     "UsageError",
     "DatasetError",
+    "FolderOccupiedError",
     "EstimateError",
     "BaselineError",
     "SweepError",
@@ -51,6 +52,10 @@ class UsageError(RigError):
 
 class DatasetError(RigError):
     """A dataset folder that cannot be written or read as asked."""
+
+
+class FolderOccupiedError(DatasetError):
+    """The output folder holds another dataset or other files, and replacing it was not asked for."""
 
 
 class EstimateError(RigError):

@@ -55,28 +55,15 @@ def progress_bar(total: int, description: str, *, unit: str = "trial", initial: 
     >>> with progress_bar(3, "render dp15", unit="view", enabled=False) as bar:
     ...     bar.update(3)
     """
-    terminal = sys.stderr.isatty()
-    if terminal:
-        return tqdm(
-            total=total,
-            desc=description,
-            unit=unit,
-            initial=initial,
-            disable=not enabled,
-            leave=False,
-            dynamic_ncols=True,
-            file=_StderrOfTheMoment(),
-        )
-    return tqdm(
-        total=total,
-        desc=description,
-        unit=unit,
-        initial=initial,
-        disable=not enabled,
-        leave=True,
-        ncols=100,
-        ascii=True,
-        mininterval=LOG_INTERVAL_S,
-        delay=LOG_INTERVAL_S,
-        file=_LogLinesOfTheMoment(),
-    )
+    if sys.stderr.isatty():
+        style = {"leave": False, "dynamic_ncols": True, "file": _StderrOfTheMoment()}
+    else:
+        style = {
+            "leave": True,
+            "ncols": 100,
+            "ascii": True,
+            "mininterval": LOG_INTERVAL_S,
+            "delay": LOG_INTERVAL_S,
+            "file": _LogLinesOfTheMoment(),
+        }
+    return tqdm(total=total, desc=description, unit=unit, initial=initial, disable=not enabled, **style)

@@ -32,6 +32,7 @@ import numpy as np
 from rig.core import (
     ComponentSpec,
     DatasetError,
+    FolderOccupiedError,
     RigSpec,
     folder_lock,
     is_temporary,
@@ -286,10 +287,7 @@ def _resume_or_replace(out: Path, record: dict, truth: dict, force: bool) -> dic
     else:
         return None
     if not force:
-        raise DatasetError(
-            f"{problem}; refusing to overwrite it: write to another folder, or force its replacement "
-            f"(only the rig's own files are removed)"
-        )
+        raise FolderOccupiedError(f"{problem}; refusing to overwrite it: write to another folder, or replace it")
     removed, kept = clear_dataset(out)
     shown = ", ".join(kept[:5]) + (f" and {len(kept) - 5} more" if len(kept) > 5 else "")
     _log.info(

@@ -21,22 +21,7 @@ ROOT = Path(__file__).parents[3]
 ANGLES = "0,90,200"
 SEED = 21
 
-GOOD_COMPONENT = """
-name = "probe"
-[pin_defaults]
-diameter_mm = 0.6
-length_mm = 8.0
-[[pins]]
-x_mm = 6.0
-z_mm = 8.0
-[[pins]]
-x_mm = -4.5
-z_mm = 8.0
-[body]
-center_mm = [0.75, 8.0]
-size_mm = [13.5, 3.0]
-height_mm = 5.0
-"""
+GOOD_COMPONENT = (ROOT / "tests/data/probe.toml").read_text()
 GOOD_RIG = (ROOT / "scenes/rigs/default.toml").read_text()
 
 

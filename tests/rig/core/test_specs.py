@@ -12,22 +12,7 @@ from rig.core import SpecError, check_fits, load_component, load_rig
 
 PAPER_TABLE1 = [(6, 8), (-4.5, 8), (9, 4), (-10, 5), (6, -8), (-7.6, 8), (14.5, 12), (-13, -18)]
 
-GOOD = """
-name = "probe"
-[pin_defaults]
-diameter_mm = 0.6
-length_mm = 8.0
-[[pins]]
-x_mm = 6.0
-z_mm = 8.0
-[[pins]]
-x_mm = -4.5
-z_mm = 8.0
-[body]
-center_mm = [0.75, 8.0]
-size_mm = [13.5, 3.0]
-height_mm = 5.0
-"""
+GOOD = (Path(__file__).parents[3] / "tests/data/probe.toml").read_text()
 
 
 @pytest.mark.parametrize("n", range(2, 9))

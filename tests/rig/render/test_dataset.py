@@ -57,6 +57,20 @@ class Counting:
         return Renderer()
 
 
+def _render_one_trial(out, rig, counter) -> None:
+    """One 2-view trial of the 2-pin part through a counting renderer."""
+    render_dataset(
+        load_component("table1-2pin"),
+        rig,
+        out,
+        trials=1,
+        commanded_deg=ANGLES[:2],
+        seed=1,
+        progress=False,
+        renderer_factory=counter,
+    )
+
+
 def test_manifest_and_truth(dataset):
     manifest = json.loads((dataset / "manifest.json").read_text())
     truth = json.loads((dataset / "truth.json").read_text())
@@ -182,16 +196,7 @@ def test_other_settings_are_refused(dataset, small_rig):
 def test_failed_render_is_retried_once(tmp_path, small_rig):
     counter = Counting(fail_on={2}, failures=1)
     out = tmp_path / "set"
-    render_dataset(
-        load_component("table1-2pin"),
-        small_rig,
-        out,
-        trials=1,
-        commanded_deg=ANGLES[:2],
-        seed=1,
-        progress=False,
-        renderer_factory=counter,
-    )
+    _render_one_trial(out, small_rig, counter)
     assert counter.renders == 3 and verify_dataset(out) == []
 
 
@@ -199,32 +204,14 @@ def test_a_view_that_keeps_failing_stops_without_half_written_files(tmp_path, sm
     counter = Counting(fail_on={2, 3}, failures=2)
     out = tmp_path / "set"
     with pytest.raises(DatasetError, match="trial 0 view 1 failed to render after 2 attempts"):
-        render_dataset(
-            load_component("table1-2pin"),
-            small_rig,
-            out,
-            trials=1,
-            commanded_deg=ANGLES[:2],
-            seed=1,
-            progress=False,
-            renderer_factory=counter,
-        )
+        _render_one_trial(out, small_rig, counter)
     files = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
     assert files == ["images/trial_0000/view_00.png", "manifest.json", "truth.json"]
     manifest = json.loads((out / "manifest.json").read_text())
     assert list(manifest["checksums"]) == [image_path(0, 0)] and not manifest["complete"]
     # a rerun completes it, keeping view 0
     counter = Counting()
-    render_dataset(
-        load_component("table1-2pin"),
-        small_rig,
-        out,
-        trials=1,
-        commanded_deg=ANGLES[:2],
-        seed=1,
-        progress=False,
-        renderer_factory=counter,
-    )
+    _render_one_trial(out, small_rig, counter)
     assert counter.renders == 1 and verify_dataset(out) == []
 
 
