@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 import numpy as np
 
-__all__ = ["jsonable", "json_text", "json_line", "round_trip"]
+__all__ = ["jsonable", "json_text", "json_line", "json_digest", "round_trip"]
 
 
 def jsonable(obj):
@@ -31,3 +32,17 @@ def json_line(payload) -> str:
 def round_trip(payload) -> object:
     """The payload as it reads back from JSON (to compare with a stored file)."""
     return json.loads(json_line(payload))
+
+
+def json_digest(payload) -> str:
+    """SHA-256 (hex) of the payload's canonical JSON: sorted keys, no whitespace.
+
+    What identifies a dataset in a baseline, a checkpoint's settings or a sweep's definition.
+
+    Examples
+    --------
+    >>> json_digest({"b": 1, "a": [1.5]}) == json_digest({"a": [1.5], "b": 1})
+    True
+    """
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=jsonable)
+    return hashlib.sha256(text.encode()).hexdigest()

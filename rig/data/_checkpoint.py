@@ -20,7 +20,16 @@ from contextlib import nullcontext, suppress
 from functools import lru_cache
 from pathlib import Path
 
-from rig.core import folder_lock, is_temporary, json_text, remove_temporaries, write_bytes_atomic, write_json_atomic
+from rig.core import (
+    folder_lock,
+    is_temporary,
+    json_digest,
+    json_text,
+    remove_temporaries,
+    round_trip,
+    write_bytes_atomic,
+    write_json_atomic,
+)
 
 from ._format import read_png, sha256_file
 
@@ -75,10 +84,10 @@ class Checkpoint:
         self.key = {
             "name": name,
             "manifest_sha256": sha256_file(self.folder / "manifest.json"),
-            "settings": json.loads(json.dumps(settings)),
+            "settings": round_trip(settings),
             "code_sha256": code_digest(),
         }
-        digest = hashlib.sha256(json.dumps(self.key, sort_keys=True).encode()).hexdigest()[:16]
+        digest = json_digest(self.key)[:16]
         self.path = self.folder / f".{name}-{digest}.partial"
         # a read-only dataset (an archive) is estimated without a checkpoint
         self.enabled = os.access(self.folder, os.W_OK)

@@ -18,7 +18,6 @@ per part are recorded and reported, never compared.
 
 from __future__ import annotations
 
-import hashlib
 import inspect
 import json
 import math
@@ -29,7 +28,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from pipeline.features import FeatureOptions
-from rig.core import BaselineError, DatasetError, UsageError
+from rig.core import BaselineError, DatasetError, UsageError, json_digest, round_trip
 from rig.data import verify_dataset
 from rig.evaluate import (
     ESTIMATORS,
@@ -100,12 +99,6 @@ class Tolerance:
         return max(self.relative * abs(baseline_mm), self.absolute_mm)
 
 
-def _digest(payload) -> str:
-    """SHA-256 of a JSON value in canonical form (sorted keys, no whitespace)."""
-    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
 def dataset_identity(folder: str | Path) -> dict:
     """What makes a dataset the one a baseline belongs to.
 
@@ -138,9 +131,9 @@ def dataset_identity(folder: str | Path) -> dict:
         "trials": len(manifest["views"]),
         "views": len(manifest["commanded_deg"]),
         "commanded_deg": manifest["commanded_deg"],
-        "settings_sha256": _digest(settings),
-        "images_sha256": _digest(sorted(manifest["checksums"].items())),
-        "truth_sha256": _digest(json.loads(truth_path.read_text())),
+        "settings_sha256": json_digest(settings),
+        "images_sha256": json_digest(sorted(manifest["checksums"].items())),
+        "truth_sha256": json_digest(json.loads(truth_path.read_text())),
     }
 
 
@@ -238,14 +231,10 @@ def pipeline_settings(envelope: dict = HEADLINE_ENVELOPE) -> dict:
 
     iterations = inspect.signature(estimate_dataset).parameters["outer_iterations"].default
     return {
-        "feature_options": _jsonable(asdict(FeatureOptions())),
+        "feature_options": round_trip(asdict(FeatureOptions())),
         "outer_iterations": iterations,
         "envelope": dict(envelope),
     }
-
-
-def _jsonable(value):
-    return json.loads(json.dumps(value, default=str))
 
 
 @contextmanager

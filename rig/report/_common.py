@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from dataclasses import dataclass
 
-from rig.core import software_versions
+from rig.core import json_text, software_versions
 from rig.evaluate import REASONS
 
 from ._html import definitions, esc, num, paragraph, table, text_cell
@@ -83,7 +82,7 @@ def failure_section(failed: dict[str, list[dict]], degraded: dict[str, list[dict
 def specs_details(specs: dict[str, dict]) -> str:
     """Collapsible full specs (JSON), one block per name."""
     return "\n".join(
-        f"<details><summary>{esc(name)}</summary><pre>{esc(json.dumps(spec, indent=2))}</pre></details>"
+        f"<details><summary>{esc(name)}</summary><pre>{esc(json_text(spec).rstrip())}</pre></details>"
         for name, spec in specs.items()
     )
 

@@ -12,7 +12,6 @@ a bar on stderr (:func:`rig.core.progress_bar`): trials done, their rate, the ti
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
@@ -29,6 +28,7 @@ from rig.core import (
     SweepError,
     atomic_path,
     folder_lock,
+    json_digest,
     json_text,
     progress_bar,
     round_trip,
@@ -287,7 +287,7 @@ def _compute(sweep: Sweep, out: Path, client, todo, images_dir, results: dict, r
 
     from distributed import as_completed  # deferred: 0.4 s to import, only a run that computes needs it
 
-    digest = hashlib.sha256(json.dumps(definition(sweep), sort_keys=True).encode()).hexdigest()[:12]
+    digest = json_digest(definition(sweep))[:12]
     payloads = {c.index: cell_payload(sweep, c, images_dir) for c in sweep.cells}
     left = Counter(c.index for c, _ in todo)  # trials still to come per cell
     cells = len(sweep.cells)
