@@ -41,19 +41,55 @@ def measurement_jacobian(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Jacobian of the predicted tip images with respect to tips, view angles and runout.
 
+    The derivatives of (u, v)_ki of the module's measurement model at the nominal geometry (zero
+    runout), analytic: the pinhole derivative d(u, v)/dp_C, times T, times Ry(theta_k) (tips),
+    dRy/dtheta P_i (angles) or the x and z columns (runout).
+
     Parameters
     ----------
-    calibration : the calibrated camera
-    tips_mm : (N, 3) tips in frame R at the first view's pose, mm
-    view_angles_rad : (K,) shaft angle of each view from the first, rad
-    valid : (K, N) bool, optional; rows of withheld observations are left out
+    calibration : Calibration
+        The calibrated camera and axis.
+    tips_mm : array_like (N, 3)
+        Tips in frame R at the first view's pose, mm.
+    view_angles_rad : array_like (K,)
+        Shaft angle of each view from the first, rad.
+    valid : array_like (K, N) of bool, optional
+        Observations to keep; the rows of withheld ones are left out.  Default: all.
 
     Returns
     -------
-    d_tips : (M, 3N) px/mm, columns (x, y, z) of pin 0, then pin 1, ...
-    d_angles : (M, K) px/rad, one column per view (column 0 belongs to the gauge view)
-    d_runout : (M, 2K) px/mm, columns (r_x, r_z) of view 0, then view 1, ...
+    d_tips : ndarray (M, 3N)
+        px/mm, columns (x, y, z) of pin 0, then pin 1, ...
+    d_angles : ndarray (M, K)
+        px/rad, one column per view (column 0 belongs to the gauge view).
+    d_runout : ndarray (M, 2K)
+        px/mm, columns (r_x, r_z) of view 0, then view 1, ...
+
     where M = 2 x (number of valid observations), rows (u, v) per observation in (k, i) order.
+
+    Raises
+    ------
+    ValueError
+        If the shapes of ``tips_mm``, ``view_angles_rad`` and ``valid`` do not agree.
+
+    Examples
+    --------
+    Two pins in four views, one observation withheld:
+
+    >>> import numpy as np
+    >>> from pipeline.bounds import measurement_jacobian
+    >>> from pipeline.camera import Calibration
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.2, 8.0]])
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> valid = np.ones((4, 2), bool)
+    >>> valid[1, 0] = False
+    >>> [d.shape for d in measurement_jacobian(cal, tips, angles, valid)]
+    [(14, 6), (14, 4), (14, 8)]
+    >>> d_tips, _, _ = measurement_jacobian(cal, tips, angles)
+    >>> np.round(d_tips[:2, :3], 3)  # (u, v) of pin 0 in view 0 by its (x, y, z), px/mm
+    array([[ 25.84 ,   0.   ,  -1.202],
+           [  0.   , -25.84 ,  -1.002]])
     """
     tips = np.asarray(tips_mm, float)
     angles = np.asarray(view_angles_rad, float)
@@ -105,23 +141,71 @@ def tip_crb(
 ) -> np.ndarray:
     """Lower bound on the covariance of each pin tip's estimate.
 
+    The tip block of the inverse (Bayesian) Fisher information of the module docstring, from
+    the Jacobian of :func:`measurement_jacobian`; the Fisher matrix is equilibrated before it is
+    inverted, since tips, angles and runout carry different units.
+
     Parameters
     ----------
-    calibration : the calibrated camera
-    tips_mm : (N, 3) nominal tips in frame R at the first view's pose, mm
-    view_angles_rad : (K,) nominal shaft angle of each view from the first, rad
-    obs_sigma_px : standard deviation of one image coordinate (u or v) from image noise and edge
-        quantisation, px -- runout excluded, it is modelled by ``runout_sigma_mm``
-    angle_prior_sigma_rad : None: the view angles k >= 1 are free unknowns (the joint fit's bound);
+    calibration : Calibration
+        The calibrated camera and axis.
+    tips_mm : array_like (N, 3)
+        Nominal tips in frame R at the first view's pose, mm.
+    view_angles_rad : array_like (K,)
+        Nominal shaft angle of each view from the first, rad.
+    obs_sigma_px : float
+        Standard deviation of one image coordinate (u or v) from image noise and edge
+        quantisation, px -- runout excluded, it is modelled by ``runout_sigma_mm``.
+    angle_prior_sigma_rad : float or array_like (K,), optional
+        None (default): the view angles k >= 1 are free unknowns (the joint fit's bound);
         a scalar or (K,) array (entry 0 unused): the standard deviation of each view angle's
-        Gaussian prior (the MAP fit's Bayesian bound), 0 marking an angle known exactly
-    runout_sigma_mm : standard deviation of each runout coordinate (x, z) of each view, mm;
-        None or 0 for no runout
-    valid : (K, N) bool, optional; observations left out (occluded pins)
+        Gaussian prior, rad (the MAP fit's Bayesian bound), 0 marking an angle known exactly.
+    runout_sigma_mm : float, optional
+        Standard deviation of each runout coordinate (x, z) of each view, mm;
+        None (default) or 0 for no runout.
+    valid : array_like (K, N) of bool, optional
+        Observations to use; those left out (occluded pins) are False.  Default: all.
 
     Returns
     -------
-    (N, 3, 3) covariance bound of each tip (x, y, z), mm^2
+    ndarray (N, 3, 3)
+        Covariance bound of each tip (x, y, z), mm^2.
+
+    Raises
+    ------
+    ValueError
+        If ``obs_sigma_px`` is not positive, an angle prior width is negative, the shapes do not
+        agree (see :func:`measurement_jacobian`), or the views do not determine every tip (the
+        Fisher information is singular).
+
+    Examples
+    --------
+    Two pins seen in four views a quarter turn apart, 0.1 px image noise; the bound's standard
+    deviations in um, with the view angles free and with them known exactly:
+
+    >>> import numpy as np
+    >>> from pipeline.bounds import tip_crb
+    >>> from pipeline.camera import Calibration
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.2, 8.0]])
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> cov = tip_crb(cal, tips, angles, obs_sigma_px=0.1)
+    >>> cov.shape
+    (2, 3, 3)
+    >>> np.round(1e3 * np.sqrt(np.diagonal(cov, axis1=1, axis2=2)), 2)
+    array([[ 3.26,  1.81, 16.02],
+           [ 3.28,  1.81, 12.15]])
+    >>> known = tip_crb(cal, tips, angles, obs_sigma_px=0.1, angle_prior_sigma_rad=0.0)
+    >>> np.round(1e3 * np.sqrt(np.diagonal(known, axis1=1, axis2=2)), 2)
+    array([[2.54, 1.81, 2.55],
+           [2.54, 1.81, 2.56]])
+
+    One view cannot place a tip in depth:
+
+    >>> tip_crb(cal, tips, angles[:1], obs_sigma_px=0.1)
+    Traceback (most recent call last):
+        ...
+    ValueError: the views do not determine every tip: the Fisher information is singular
     """
     if not obs_sigma_px > 0:
         raise ValueError(f"obs_sigma_px must be positive, got {obs_sigma_px!r}")

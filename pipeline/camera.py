@@ -56,8 +56,38 @@ class Calibration:
         (cx, cy) in continuous pixel coordinates (pixel centres at i + 0.5).
     axis_distance_mm : float
         Lz, distance from the optical centre to the rotation axis.
-    axis_tilt_rad : tuple of float
-        (alpha, beta), the calibrated tilt of the axis from the camera's Y axis.
+    axis_tilt_rad : tuple of float, optional
+        (alpha, beta), rad, the calibrated tilt of the axis from the camera's Y axis (see
+        :func:`tilt_rotation`): alpha tips the axis toward the camera, beta leans it in the image.
+        Default (0, 0), an axis along the camera's Y axis.
+
+    Attributes
+    ----------
+    focal_length_px : float
+        f / pitch, the focal length in pixels.
+    rotation : ndarray (3, 3)
+        T = Rx(alpha) Rz(beta), from axis-frame directions to camera-frame directions.
+
+    Raises
+    ------
+    ValueError
+        If the focal length, the pixel pitch or the axis distance is not a positive finite number.
+
+    Examples
+    --------
+    The rig of the tests: a 16 mm lens, 4.8 um pixels, a 1280 x 960 sensor and the axis 121 mm
+    from the optical centre.
+
+    >>> from pipeline.camera import Calibration
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> round(cal.focal_length_px, 3)
+    3333.333
+    >>> cal.rotation.tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    >>> Calibration(16.0, 0.0, (640.0, 480.0), 121.0)
+    Traceback (most recent call last):
+        ...
+    ValueError: Calibration.pixel_pitch_mm must be a positive number, got 0.0
     """
 
     focal_length_mm: float
@@ -74,6 +104,7 @@ class Calibration:
 
     @property
     def focal_length_px(self) -> float:
+        """f / pitch, the focal length in pixels."""
         return self.focal_length_mm / self.pixel_pitch_mm
 
     @cached_property
@@ -83,7 +114,36 @@ class Calibration:
 
 
 def tilt_rotation(alpha_rad: float, beta_rad: float) -> np.ndarray:
-    """T = Rx(alpha) Rz(beta): axis-frame directions to camera-frame directions."""
+    """T = Rx(alpha) Rz(beta): axis-frame directions to camera-frame directions.
+
+    Rx turns about the camera's X axis (alpha tips the axis's top toward the camera), Rz about its
+    Z axis (beta leans the axis in the image); the axis direction seen from the camera is
+    T (0, 1, 0).
+
+    Parameters
+    ----------
+    alpha_rad : float
+        Tilt alpha about X, rad.
+    beta_rad : float
+        Tilt beta about Z, rad.
+
+    Returns
+    -------
+    ndarray (3, 3)
+        The rotation T (dimensionless), acting on column vectors: p_C = T p_R.
+
+    Examples
+    --------
+    A quarter turn about Z (beta) takes the axis +Y to the camera's -X:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import tilt_rotation
+    >>> t = tilt_rotation(0.0, np.pi / 2)
+    >>> np.round(t @ [0.0, 1.0, 0.0], 12) + 0.0
+    array([-1.,  0.,  0.])
+    >>> np.allclose(tilt_rotation(0.003, -0.002) @ tilt_rotation(0.003, -0.002).T, np.eye(3))
+    True
+    """
     ca, sa = np.cos(alpha_rad), np.sin(alpha_rad)
     cb, sb = np.cos(beta_rad), np.sin(beta_rad)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]])
@@ -256,13 +316,64 @@ def shaft_rotation_matrix_xz(angle_rad: np.ndarray | float) -> np.ndarray:
 
 
 def to_camera(calibration: Calibration, points_mm: np.ndarray) -> np.ndarray:
-    """Axis-frame points (..., 3) to camera-frame points (..., 3), mm."""
+    """Axis-frame points (..., 3) to camera-frame points (..., 3), mm.
+
+    p_C = T (p_R + (0, 0, Lz)): shifted to the optical centre, then turned by the axis tilt.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    points_mm : array_like (..., 3)
+        Points (x, y, z) in the axis frame R, mm.
+
+    Returns
+    -------
+    ndarray (..., 3)
+        The points in the camera frame C, mm; z_C is the depth in front of the optical centre.
+
+    Examples
+    --------
+    >>> from pipeline.camera import Calibration, to_camera
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> to_camera(cal, [[0.0, 0.0, 0.0], [1.0, -5.0, 8.0]])
+    array([[  0.,   0., 121.],
+           [  1.,  -5., 129.]])
+    """
     shifted = np.asarray(points_mm, dtype=float) + np.array([0.0, 0.0, calibration.axis_distance_mm])
     return shifted @ calibration.rotation.T
 
 
 def project(calibration: Calibration, points_mm: np.ndarray) -> np.ndarray:
-    """Image coordinates (..., 2) = (u, v) in px of axis-frame points (..., 3) in mm."""
+    """Image coordinates (..., 2) = (u, v) in px of axis-frame points (..., 3) in mm.
+
+    The pinhole model of the module docstring: u = cx + f/pitch * x_C / z_C and
+    v = cy - f/pitch * y_C / z_C, with p_C from :func:`to_camera` (no lens distortion).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    points_mm : array_like (..., 3)
+        Points (x, y, z) in the axis frame R, mm; in front of the camera (z_C > 0).
+
+    Returns
+    -------
+    ndarray (..., 2)
+        (u, v), px, continuous coordinates (pixel centres at integer + 0.5; u right, v down).
+
+    Examples
+    --------
+    The axis point of plane A images at the principal point; a pin tip 5 mm below plane A
+    images lower in the image (larger v):
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> np.round(project(cal, [[0.0, 0.0, 0.0], [1.0, -5.0, 8.0]]), 3)
+    array([[640.   , 480.   ],
+           [665.84 , 609.199]])
+    """
     p_c = to_camera(calibration, points_mm)
     fx = calibration.focal_length_px
     cx, cy = calibration.principal_point_px
@@ -270,7 +381,32 @@ def project(calibration: Calibration, points_mm: np.ndarray) -> np.ndarray:
 
 
 def normalized_coordinates(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
-    """(u, v) px (..., 2) to normalised camera coordinates (x_C/z_C, y_C/z_C) (..., 2)."""
+    """(u, v) px (..., 2) to normalised camera coordinates (x_C/z_C, y_C/z_C) (..., 2).
+
+    The inverse of the pinhole projection up to depth: a = (u - cx) / f, b = -(v - cy) / f with f
+    in px (b is positive above the principal point, where +Y points).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera.
+    uv_px : array_like (..., 2)
+        Image points (u, v), px, continuous coordinates.
+
+    Returns
+    -------
+    ndarray (..., 2)
+        (x_C / z_C, y_C / z_C), dimensionless.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, normalized_coordinates
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> np.round(normalized_coordinates(cal, [[640.0, 480.0], [1640.0, 180.0]]), 12) + 0.0
+    array([[0.  , 0.  ],
+           [0.3 , 0.09]])
+    """
     uv_px = np.asarray(uv_px, dtype=float)
     fx = calibration.focal_length_px
     cx, cy = calibration.principal_point_px
@@ -278,7 +414,36 @@ def normalized_coordinates(calibration: Calibration, uv_px: np.ndarray) -> np.nd
 
 
 def ray_directions(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
-    """Unit back-projection directions (..., 3) in the axis frame; every ray starts at (0, 0, -Lz)."""
+    """Unit back-projection directions (..., 3) in the axis frame; every ray starts at (0, 0, -Lz).
+
+    The direction (a, b, 1) of :func:`normalized_coordinates` in the camera frame, turned back to
+    frame R by T^T and normalised: the points (0, 0, -Lz) + s d, s > 0, all image at (u, v).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    uv_px : array_like (..., 2)
+        Image points (u, v), px, continuous coordinates.
+
+    Returns
+    -------
+    ndarray (..., 3)
+        Unit directions (x, y, z) in the axis frame R (dimensionless).
+
+    Examples
+    --------
+    A point along the ray projects back onto the pixel it came from:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project, ray_directions
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (0.003, -0.002))
+    >>> d = ray_directions(cal, [[1000.0, 300.0]])
+    >>> np.allclose(np.linalg.norm(d, axis=-1), 1.0)
+    True
+    >>> np.round(project(cal, [0.0, 0.0, -121.0] + 50.0 * d), 9)
+    array([[1000.,  300.]])
+    """
     ab = normalized_coordinates(calibration, uv_px)
     d_c = np.concatenate((ab, np.ones(ab.shape[:-1] + (1,))), axis=-1)
     d_r = d_c @ calibration.rotation  # T^T d for each row

@@ -49,10 +49,32 @@ OPERATORS = ("moment", "area", "crossing")
 class EdgeOptions:
     """Options of edge identification and refinement.
 
-    operator : ``moment``, ``area`` or ``crossing``.
-    half_window_px : samples each side of the crossing used by the operator (window 2w + 2).
-    level : normalised level whose crossings identify edges.
-    min_contrast : smallest level difference across a window to accept it as an edge.
+    Parameters
+    ----------
+    operator : str, optional
+        ``moment``, ``area`` (default) or ``crossing``; see the module docstring.
+    half_window_px : int, optional
+        Samples each side of the crossing used by the operator (window 2w + 2), px.  Default 4.
+    level : float, optional
+        Normalised level whose crossings identify edges.  Default 0.5.
+    min_contrast : float, optional
+        Smallest level difference across a window to accept it as an edge (normalised units).
+        Default 0.3.
+
+    Raises
+    ------
+    ValueError
+        If ``operator`` is not one of :data:`OPERATORS` or ``half_window_px`` is below 1.
+
+    Examples
+    --------
+    >>> from pipeline.edges import EdgeOptions
+    >>> EdgeOptions(operator="moment", half_window_px=3)
+    EdgeOptions(operator='moment', half_window_px=3, level=0.5, min_contrast=0.3)
+    >>> EdgeOptions(operator="sobel")
+    Traceback (most recent call last):
+        ...
+    ValueError: unknown edge operator 'sobel' (choose from moment, area, crossing)
     """
 
     operator: str = "area"
@@ -71,10 +93,29 @@ class EdgeOptions:
 class ProfileEdges:
     """Edges found on a stack of 1-D profiles.
 
-    profile : (n,) index of the profile each edge is on
-    position_px : (n,) sub-pixel position along the profile, continuous coordinates
-    polarity : (n,) -1 where the profile goes from bright to dark, +1 from dark to bright
-    contrast : (n,) bright minus dark level across the edge (normalised units)
+    Parameters
+    ----------
+    profile : ndarray (n,) of int
+        Index of the profile each edge is on.
+    position_px : ndarray (n,) of float
+        Sub-pixel position along the profile, px, continuous coordinates (sample i covers
+        [i, i + 1), its centre at i + 0.5).
+    polarity : ndarray (n,) of int
+        -1 where the profile goes from bright to dark, +1 from dark to bright.
+    contrast : ndarray (n,) of float
+        Bright minus dark level across the edge (normalised units).
+
+    Examples
+    --------
+    What :func:`profile_edges` returns for a dark band from 12.3 px to 27.6 px:
+
+    >>> import numpy as np
+    >>> from pipeline.edges import profile_edges
+    >>> x = np.arange(40)
+    >>> profile = 1.0 - (np.clip(x + 1 - 12.3, 0, 1) - np.clip(x + 1 - 27.6, 0, 1))
+    >>> edges = profile_edges(profile[None])
+    >>> edges.profile, np.round(edges.position_px, 9), edges.polarity, np.round(edges.contrast, 9)
+    (array([0, 0]), array([12.3, 27.6]), array([-1,  1]), array([1., 1.]))
     """
 
     profile: np.ndarray
@@ -91,16 +132,39 @@ def estimate_background(image: np.ndarray, kernel_px: int = 31, degree: int = 2,
     polynomial fitted to them is the estimate.  The fit, unlike the closing itself, stays
     right up to the image border where a vignetted backlight slopes.
 
+    When fewer than 4 (degree + 1)^2 grid pixels are background, the closing itself, resized to
+    the image, is returned instead of the fit.
+
     Parameters
     ----------
-    image : (H, W) array, any numeric type
-    kernel_px : side of the closing's kernel; must exceed the widest silhouette in pixels
-    degree : degree of the polynomial in u and v
-    step_px : grid spacing of the pixels used in the fit
+    image : array_like (H, W)
+        The image, any numeric type (rows v, columns u).
+    kernel_px : int, optional
+        Side of the closing's kernel, px; must exceed the widest silhouette.  Default 31.
+    degree : int, optional
+        Degree of the polynomial in u and v.  Default 2.
+    step_px : int, optional
+        Grid spacing of the pixels used in the fit, px.  Default 4.
 
     Returns
     -------
-    (H, W) float32 background in the image's units
+    ndarray (H, W) of float32
+        Background in the image's units.
+
+    Examples
+    --------
+    A vignetted backlight (a quadratic fall-off) behind a 10 px wide dark pin:
+
+    >>> import numpy as np
+    >>> from pipeline.edges import estimate_background
+    >>> v, u = np.mgrid[0:60, 0:80]
+    >>> backlight = 200.0 - 0.01 * ((u - 40) ** 2 + (v - 30) ** 2)
+    >>> image = np.where((u >= 30) & (u < 40), 20.0, backlight)
+    >>> background = estimate_background(image)
+    >>> background.shape, background.dtype
+    ((60, 80), dtype('float32'))
+    >>> bool(np.abs(background - backlight).max() < 0.01)
+    True
     """
     img = np.asarray(image, dtype=np.float32)
     h, w = img.shape
@@ -133,16 +197,33 @@ def normalise(
 ) -> np.ndarray:
     """Image as a camera delivers it (8 to 16 bit) to float: background about 1, pin about 0.
 
+    (image - black_level) / (background - black_level), the denominator at least 1e-6.
+
     Parameters
     ----------
-    image : (H, W) digital numbers
-    black_level : digital number of no light (the sensor's offset)
-    background : background in digital numbers (array or scalar); estimated from the image when None
-    kernel_px : kernel of :func:`estimate_background`
+    image : array_like (H, W)
+        Digital numbers.
+    black_level : float, optional
+        Digital number of no light (the sensor's offset).  Default 0.
+    background : array_like (H, W) or float, optional
+        Background in digital numbers (array or scalar); estimated from the image by
+        :func:`estimate_background` when None (default).
+    kernel_px : int, optional
+        Kernel of :func:`estimate_background`, px.  Default 31.
 
     Returns
     -------
-    (H, W) float32
+    ndarray (H, W) of float32
+        The normalised image (dimensionless).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.edges import normalise
+    >>> image = np.full((4, 6), 200, np.uint8)
+    >>> image[:, 2:4] = 20
+    >>> np.round(normalise(image, black_level=20, background=200.0)[0], 6) + 0.0
+    array([1., 1., 0., 0., 1., 1.], dtype=float32)
     """
     if background is not None and np.ndim(background) == 0:  # one fused pass (OpenCV): 4x numpy's time
         scale = 1.0 / max(float(background) - black_level, 1e-6)
@@ -157,15 +238,35 @@ def normalise(
 def identify(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()):
     """Crossings of the half level, to the pixel, whose windows fit and hold a single edge.
 
+    A crossing between samples ``left`` and ``left + 1`` is kept when its window (w samples
+    before ``left``, w + 1 after it, w = ``options.half_window_px``) lies inside the profile and
+    no other crossing of the same profile lies within w + 1 samples of it: the window's end
+    samples, from which the operators take the two levels, must lie on the plateaus.
+
     Parameters
     ----------
-    profiles : (P, L) normalised profiles
+    profiles : array_like (P, L) or (L,)
+        Normalised profiles (background about 1, pin about 0), one per row.
+    options : EdgeOptions, optional
+        ``level`` and ``half_window_px`` are used here.
 
     Returns
     -------
-    profile : (n,) profile index
-    left : (n,) sample index just before the crossing
-    polarity : (n,) -1 bright to dark, +1 dark to bright
+    profile : ndarray (n,) of int
+        Profile index.
+    left : ndarray (n,) of int
+        Sample index just before the crossing.
+    polarity : ndarray (n,) of int
+        -1 bright to dark, +1 dark to bright.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.edges import identify
+    >>> x = np.arange(40)
+    >>> profile = 1.0 - (np.clip(x + 1 - 12.3, 0, 1) - np.clip(x + 1 - 27.6, 0, 1))
+    >>> identify(profile)
+    (array([0, 0]), array([11, 27]), array([-1,  1]))
     """
     prof = np.atleast_2d(np.asarray(profiles, dtype=np.float64))
     above = prof >= options.level
@@ -186,7 +287,42 @@ def identify(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()):
 
 
 def refine(profiles: np.ndarray, identified, options: EdgeOptions = EdgeOptions()) -> ProfileEdges:
-    """Sub-pixel position of each identified edge with the chosen operator."""
+    """Sub-pixel position of each identified edge with the chosen operator.
+
+    The operators (``moment``, ``area``, ``crossing``) are described in the module docstring;
+    each works on the window of 2w + 2 samples around the crossing, its two levels the means of
+    the window's first and last min(2, w) samples.  Edges whose contrast is below
+    ``options.min_contrast`` are dropped.
+
+    Parameters
+    ----------
+    profiles : array_like (P, L) or (L,)
+        The normalised profiles :func:`identify` was given.
+    identified : tuple of ndarray
+        ``(profile, left, polarity)`` from :func:`identify`.
+    options : EdgeOptions, optional
+        ``operator``, ``half_window_px`` and ``min_contrast`` are used here.
+
+    Returns
+    -------
+    ProfileEdges
+        Positions in continuous px along the profile (sample i centred at i + 0.5).
+
+    Examples
+    --------
+    A dark band from 12.3 px to 27.6 px, imaged by area-integrating samples: the ``area``
+    operator is exact, the others carry a phase bias:
+
+    >>> import numpy as np
+    >>> from pipeline.edges import EdgeOptions, identify, refine
+    >>> x = np.arange(40)
+    >>> profile = 1.0 - (np.clip(x + 1 - 12.3, 0, 1) - np.clip(x + 1 - 27.6, 0, 1))
+    >>> found = identify(profile)
+    >>> np.round(refine(profile, found).position_px, 9)
+    array([12.3, 27.6])
+    >>> np.round(refine(profile, found, EdgeOptions(operator="crossing")).position_px, 3)
+    array([12.214, 27.667])
+    """
     prof = np.atleast_2d(np.asarray(profiles, dtype=np.float64))
     rows, left, polarity = identified
     w = options.half_window_px
@@ -224,26 +360,81 @@ def refine(profiles: np.ndarray, identified, options: EdgeOptions = EdgeOptions(
 
 
 def profile_edges(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()) -> ProfileEdges:
-    """:func:`identify` then :func:`refine`."""
+    """:func:`identify` then :func:`refine`: sub-pixel edges on a stack of profiles.
+
+    Parameters
+    ----------
+    profiles : array_like (P, L) or (L,)
+        Normalised profiles (background about 1, pin about 0), one per row.
+    options : EdgeOptions, optional
+        Operator, window, level and contrast threshold.
+
+    Returns
+    -------
+    ProfileEdges
+        The edges of every profile, in profile order, then along each profile.
+
+    Examples
+    --------
+    A dark band from 12.3 px to 27.6 px, and the same profile reversed:
+
+    >>> import numpy as np
+    >>> from pipeline.edges import profile_edges
+    >>> x = np.arange(40)
+    >>> profile = 1.0 - (np.clip(x + 1 - 12.3, 0, 1) - np.clip(x + 1 - 27.6, 0, 1))
+    >>> edges = profile_edges(np.stack((profile, profile[::-1])))
+    >>> edges.profile, edges.polarity
+    (array([0, 0, 1, 1]), array([-1,  1, -1,  1]))
+    >>> np.round(edges.position_px, 9)
+    array([12.3, 27.6, 12.4, 27.7])
+    """
     return refine(profiles, identify(profiles, options), options)
 
 
 def sample_line(normalised: np.ndarray, start_uv, end_uv, step_px: float = 1.0):
     """Bilinear samples of the image along a segment, for edges on a line that is not a row.
 
+    The segment is cut into L = max(int(length / step_px), 2) equal steps (so the actual step is
+    length / L, about ``step_px``); outside the image the border pixels are repeated.
+
     Parameters
     ----------
-    start_uv, end_uv : (2,) segment ends in continuous pixel coordinates
-    step_px : spacing of the samples
+    normalised : array_like (H, W)
+        Normalised image (background about 1, pin about 0).
+    start_uv, end_uv : array_like (2,)
+        Segment ends (u, v), px, continuous pixel coordinates (pixel centres at i + 0.5).
+    step_px : float, optional
+        Spacing of the samples, px.  Default 1.
 
     Returns
     -------
-    profile : (L,) float samples, sample i centred at start + (i + 0.5) step along the segment
-    points : (2, L) their (u, v) positions
+    profile : ndarray (L,) of float
+        Samples, sample i centred at start + (i + 0.5) step along the segment.
+    points : ndarray (2, L)
+        Their (u, v) positions, px.
 
     Raises
     ------
-    ValueError : the ends coincide or are not finite
+    ValueError
+        If the ends coincide or are not finite.
+
+    Examples
+    --------
+    Along a row the samples fall on the pixel centres, so the profile is the row itself:
+
+    >>> import numpy as np
+    >>> from pipeline.edges import sample_line
+    >>> image = np.tile(np.linspace(0.0, 1.0, 5), (3, 1))
+    >>> profile, points = sample_line(image, (0.0, 1.5), (5.0, 1.5))
+    >>> np.round(profile, 6) + 0.0
+    array([0.  , 0.25, 0.5 , 0.75, 1.  ])
+    >>> points
+    array([[0.5, 1.5, 2.5, 3.5, 4.5],
+           [1.5, 1.5, 1.5, 1.5, 1.5]])
+    >>> sample_line(image, (1.0, 1.0), (1.0, 1.0))
+    Traceback (most recent call last):
+        ...
+    ValueError: sample_line needs two distinct finite ends, got [1.0, 1.0] and [1.0, 1.0]
     """
     start = np.asarray(start_uv, float)
     end = np.asarray(end_uv, float)

@@ -97,6 +97,17 @@ class LineEdges:
         u then v of each edge point, px, continuous coordinates.
     polarity : (n,) int
         -1 entering a silhouette with increasing u (bright to dark), +1 leaving it.
+
+    Examples
+    --------
+    The two sides of one pin's silhouette on L (as :func:`pipeline.features.edges_on_line_L`
+    returns them):
+
+    >>> import numpy as np
+    >>> from pipeline.envelope import LineEdges
+    >>> edges = LineEdges(np.array([[658.97, 675.23], [480.0, 480.0]]), np.array([-1, 1]))
+    >>> edges.points_uv.shape, edges.polarity.tolist()
+    ((2, 2), [-1, 1])
     """
 
     points_uv: np.ndarray
@@ -107,17 +118,47 @@ class LineEdges:
 class ViewWedges:
     """The silhouette wedges of one view in plane A, frame R.
 
+    Made by :func:`view_wedges`.
+
     Attributes
     ----------
-    angle_rad : the view's shaft angle from the first view
-    axis_distance_mm : Lz
-    origin_xz : (2,) optical centre of the view, mm
-    s_left, s_right : (W,) image slopes x/z (in the view's own, untilted frame) of each wedge's
-        entering and leaving ray, ascending; a point is inside wedge w iff its slope lies in
-        [s_left[w], s_right[w]]
-    normal_left, normal_right : (W, 2) unit normals of the two rays in frame R, pointing into
-        the wedge; the wedge is {p : normal . (p - origin) >= 0} for both
-    unpaired : number of edge points that did not pair into a wedge (missing partner edges)
+    angle_rad : float
+        The view's shaft angle from the first view, rad.
+    axis_distance_mm : float
+        Lz, mm.
+    origin_xz : ndarray (2,)
+        Optical centre of the view in frame R, mm.
+    s_left, s_right : ndarray (W,)
+        Image slopes x/z (in the view's own, untilted frame) of each wedge's entering and leaving
+        ray, ascending; a point is inside wedge w iff its slope lies in [s_left[w], s_right[w]].
+    normal_left, normal_right : ndarray (W, 2)
+        Unit normals of the two rays in frame R, pointing into the wedge; the wedge is
+        {p : normal . (p - origin) >= 0} for both.
+    unpaired : int
+        Number of edge points that did not pair into a wedge (missing partner edges).
+
+    Methods
+    -------
+    slopes(points_xz)
+        Image slope x/z of points (..., 2), mm, seen from this view, and whether they are in
+        front of the optical centre.
+    wedge_of(points_xz)
+        Index of the wedge holding each point (...,), -1 outside every wedge.
+
+    Examples
+    --------
+    Two silhouettes and a fifth, unpaired edge in the view at angle 0:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.envelope import LineEdges, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> edges = LineEdges(np.array([[600.0, 620.0, 700.0, 720.0, 800.0], [480.0] * 5]), np.array([-1, 1, -1, 1, -1]))
+    >>> view = view_wedges(cal, edges, 0.0)
+    >>> view.s_left, view.s_right, view.unpaired
+    (array([-0.012,  0.018]), array([-0.006,  0.024]), 1)
+    >>> view.wedge_of(np.array([[-1.0, 0.0], [2.5, 0.0], [0.0, 0.0]]))
+    array([ 0,  1, -1])
     """
 
     angle_rad: float
@@ -151,9 +192,20 @@ class Layout:
 
     Parameters
     ----------
-    centres_xz : (N, 2) nominal centres in the component frame, mm
-    diameters : (N,) mm
-    names : optional pin names
+    centres_xz : ndarray (N, 2)
+        Nominal centres (x, z) in the component frame, mm.
+    diameters : ndarray (N,)
+        Pin diameters, mm.
+    names : tuple of str, optional
+        Pin names.  Default: none.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.envelope import Layout
+    >>> layout = Layout(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), ("P1", "P2"))
+    >>> layout.centres_xz.shape, layout.names
+    ((2, 2), ('P1', 'P2'))
     """
 
     centres_xz: np.ndarray
@@ -164,7 +216,31 @@ class Layout:
 @dataclass(frozen=True)
 class Correction:
     """Pose of the part: ``centre = Rot(rotation_rad) @ nominal + (offset_x_mm, offset_z_mm)``
-    (Rot: paper 000 eq. 2).  ``pins`` are the indices of the pins it was computed from."""
+    (Rot: paper 000 eq. 2).  ``pins`` are the indices of the pins it was computed from.
+
+    Parameters
+    ----------
+    offset_x_mm, offset_z_mm : float
+        The offset (x, z), mm.
+    rotation_rad : float
+        The rotation rho, rad (a positive rho turns +Z toward +X).
+    pins : tuple of int, optional
+        Indices of the pins the correction was computed from.  Default: none.
+
+    Methods
+    -------
+    apply(nominal_xz)
+        The centres (..., 2), mm, of nominal points (..., 2), mm, at this pose.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.envelope import Correction
+    >>> pose = Correction(0.05, -0.03, np.pi / 2)
+    >>> np.round(pose.apply(np.array([[0.0, 1.0], [1.0, 0.0]])), 12) + 0.0
+    array([[ 1.05, -0.03],
+           [ 0.05, -1.03]])
+    """
 
     offset_x_mm: float
     offset_z_mm: float
@@ -172,6 +248,7 @@ class Correction:
     pins: tuple[int, ...] = ()
 
     def apply(self, nominal_xz: np.ndarray) -> np.ndarray:
+        """Centres (..., 2), mm, of nominal points (..., 2), mm, at this pose."""
         return rotate_xz(nominal_xz, self.rotation_rad) + np.array([self.offset_x_mm, self.offset_z_mm])
 
 
@@ -179,13 +256,44 @@ class Correction:
 class Region:
     """One connected region of the envelope.
 
+    Made by :func:`exact_regions` (with ``polygon_xz``) or :func:`raster_regions` (with
+    ``cells``).
+
     Attributes
     ----------
-    centre_xz : (2,) representative point, mm (exact: the polygon's vertex mean; raster: the
-        component's cell centroid), used to match regions to pins
-    wedges : (K,) index of the wedge of each view the region lies in
-    polygon_xz : (m, 2) vertices (exact envelope), or None
-    cells : (c, 2) cell centres (raster envelope), or None
+    centre_xz : ndarray (2,)
+        Representative point, mm (exact: the polygon's vertex mean; raster: the component's cell
+        centroid), used to match regions to pins.
+    wedges : ndarray (K,) of int
+        Index of the wedge of each view the region lies in (raster: at ``centre_xz``, -1 where
+        the centroid is outside every wedge of a view).
+    polygon_xz : ndarray (m, 2) or None
+        Vertices of the convex polygon, mm (exact envelope), or None.
+    cells : ndarray (c, 2) or None
+        Cell centres, mm (raster envelope), or None.
+
+    Examples
+    --------
+    One round pin of radius 0.3 mm at (x, z) = (1, 2) mm, seen in four views a quarter turn apart
+    by an untilted camera; its exact edges on line L (the row v = 480) come from the tangents:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import LineEdges, exact_regions, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> views = [view_wedges(cal, line_edges(np.array([[1.0, 2.0]]), 0.3, a), a) for a in angles]
+    >>> (region,) = exact_regions(views, (-1.0, 3.0, 0.0, 4.0))
+    >>> region.wedges, region.polygon_xz.shape, region.cells is None
+    (array([0, 0, 0, 0]), (8, 2), True)
+    >>> np.round(region.centre_xz, 3)
+    array([1., 2.])
     """
 
     centre_xz: np.ndarray
@@ -200,17 +308,51 @@ class EnvelopeResult:
 
     Attributes
     ----------
-    centres_xz : (N, 2) largest-inscribed-circle centres in frame R, mm (NaN unless status ok)
-    radii : (N,) their radii, mm
-    fit_centres_xz, fit_radii : the robust known-radius circle fit to the rays of each pin's
-        wedges (:func:`circle_fit_to_rays`), mm; fit_radii is the measured mean ray distance
-    status : (N,) ``ok``, ``merged`` (one region holds several pins), ``split`` (several
-        regions within the pin's cross-section) or ``missing``
-    region_of_pin : (N,) index into ``regions``, -1 unless ok
-    regions : every region found (pins and ghosts)
-    coarse_pose : the pose used to assign regions to pins
-    correction_eq18, correction_rigid : :class:`Correction` by eq. 18 and by the rigid fit
-    method : ``exact`` or ``raster``
+    centres_xz : ndarray (N, 2)
+        Largest-inscribed-circle centres in frame R, mm (NaN unless status ok).
+    radii : ndarray (N,)
+        Their radii, mm.
+    fit_centres_xz, fit_radii : ndarray (N, 2), ndarray (N,)
+        The robust known-radius circle fit to the rays of each pin's wedges
+        (:func:`circle_fit_to_rays`), mm; fit_radii is the measured mean ray distance.
+    status : ndarray (N,) of str
+        ``ok``, ``merged`` (one region holds several pins), ``split`` (several regions within the
+        pin's cross-section) or ``missing``.
+    region_of_pin : ndarray (N,) of int
+        Index into ``regions``, -1 unless ok.
+    regions : list of Region
+        Every region found (pins and ghosts).
+    coarse_pose : Correction
+        The pose used to assign regions to pins.
+    correction_eq18, correction_rigid : Correction or None
+        :class:`Correction` by eq. 18 and by the rigid fit (None with fewer than two ok pins).
+    method : str
+        ``exact`` or ``raster``.
+
+    Examples
+    --------
+    Two pins of 0.6 mm at (x, z) = (+-3, 8) mm, the part gripped 0.05 mm off in x, -0.03 mm in z and
+    turned by 0.01 rad; exact edges on line L (the row v = 480 of an untilted camera) in six views:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import Correction, Layout, LineEdges, estimate_envelope
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> layout = Layout(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6))
+    >>> true_xz = Correction(0.05, -0.03, 0.01).apply(layout.centres_xz)
+    >>> angles = np.deg2rad([0.0, 40.0, 130.0, 180.0, 220.0, 310.0])
+    >>> edges = [line_edges(true_xz, 0.3, a) for a in angles]
+    >>> result = estimate_envelope(cal, edges, angles, layout)
+    >>> result.method, result.status.tolist(), len(result.regions)
+    ('exact', ['ok', 'ok'], 2)
+    >>> np.allclose(result.centres_xz, true_xz, atol=1e-9), np.allclose(result.radii, 0.3)
+    (True, True)
     """
 
     centres_xz: np.ndarray
@@ -234,15 +376,41 @@ def back_projection_rays(calibration: Calibration, points_uv: np.ndarray, view_a
 
     Parameters
     ----------
-    points_uv : (2, n) u then v, px
-    view_angle_rad : shaft angle of the view from the first view
+    calibration : Calibration
+        The calibrated camera and axis.
+    points_uv : array_like (2, n)
+        u then v of the edge points, px.
+    view_angle_rad : float
+        Shaft angle of the view from the first view, rad.
 
     Returns
     -------
-    origin_xz : (2,) the view's optical centre, mm: (0, -Lz) turned by -theta
-    directions_xz : (n, 2) unit directions of the rays in frame R (the ray's y component, zero
-        for points exactly on L, is dropped: the ray is projected onto plane A)
-    slopes : (n,) x/z of the directions in the view's own frame (the order of the edges along L)
+    origin_xz : ndarray (2,)
+        The view's optical centre, mm: (0, -Lz) turned by -theta.
+    directions_xz : ndarray (n, 2)
+        Unit directions (x, z) of the rays in frame R (the ray's y component, zero for points
+        exactly on L, is dropped: the ray is projected onto plane A).
+    slopes : ndarray (n,)
+        x/z of the directions in the view's own frame (the order of the edges along L).
+
+    Examples
+    --------
+    The principal point and a point 1000 px right of it; turning the part by a quarter turn
+    puts the camera at +X in frame R:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.envelope import back_projection_rays
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> points = np.array([[640.0, 1640.0], [480.0, 480.0]])
+    >>> origin, directions, slopes = back_projection_rays(cal, points, 0.0)
+    >>> origin, np.round(directions, 6), np.round(slopes, 12)
+    (array([   0., -121.]), array([[0.      , 1.      ],
+           [0.287348, 0.957826]]), array([0. , 0.3]))
+    >>> origin, directions, _ = back_projection_rays(cal, points, np.pi / 2)
+    >>> np.round(origin, 9) + 0.0, np.round(directions, 6) + 0.0
+    (array([121.,   0.]), array([[-1.      ,  0.      ],
+           [-0.957826,  0.287348]]))
     """
     uv = np.asarray(points_uv, float).T
     d = ray_directions(calibration, uv)[:, [0, 2]]
@@ -257,6 +425,35 @@ def view_wedges(calibration: Calibration, edges: LineEdges, view_angle_rad: floa
     An entering edge (-1) opens a wedge and the next leaving edge (+1) closes it; an edge
     without a partner (a silhouette cut by the image border, a missed edge) is counted in
     ``unpaired`` and dropped.  Overlapping pins give one wider wedge, which still holds both.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    edges : LineEdges
+        The view's edge points on line L, px, with their polarities.
+    view_angle_rad : float
+        Shaft angle of the view from the first view, rad.
+
+    Returns
+    -------
+    ViewWedges
+        The view's wedges in frame R, ordered along L.
+
+    Examples
+    --------
+    Two silhouettes and a fifth edge without a partner:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.envelope import LineEdges, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> edges = LineEdges(np.array([[600.0, 620.0, 700.0, 720.0, 800.0], [480.0] * 5]), np.array([-1, 1, -1, 1, -1]))
+    >>> view = view_wedges(cal, edges, 0.0)
+    >>> len(view.s_left), view.unpaired
+    (2, 1)
+    >>> view.s_left, view.s_right  # x/z of the rays: (u - cx) / f
+    (array([-0.012,  0.018]), array([-0.006,  0.024]))
     """
     origin, directions, slopes = back_projection_rays(calibration, edges.points_uv, view_angle_rad)
     order = np.argsort(slopes)
@@ -358,8 +555,42 @@ def exact_regions(
 
     Parameters
     ----------
-    box_xz : (x_min, x_max, z_min, z_max), mm
-    min_area_mm2 : polygons smaller than this (slivers from rounding) are dropped
+    views : list of ViewWedges
+        The wedges of every view (K views).
+    box_xz : tuple of float
+        (x_min, x_max, z_min, z_max), the search box in frame R, mm.
+    min_area_mm2 : float, optional
+        Polygons smaller than this (slivers from rounding), mm^2, are dropped.  Default 1e-8.
+
+    Returns
+    -------
+    list of Region
+        Every region (pins and ghosts), each with ``polygon_xz``, ``wedges`` (K,) and
+        ``centre_xz`` (the vertex mean).
+
+    Examples
+    --------
+    One round pin of radius 0.3 mm at (x, z) = (1, 2) mm, seen in four views a quarter turn apart
+    by an untilted camera; its exact edges on line L (the row v = 480) come from the tangents:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import LineEdges, exact_regions, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> views = [view_wedges(cal, line_edges(np.array([[1.0, 2.0]]), 0.3, a), a) for a in angles]
+    >>> regions = exact_regions(views, (-1.0, 3.0, 0.0, 4.0))
+    >>> len(regions), regions[0].wedges
+    (1, array([0, 0, 0, 0]))
+    >>> polygon = regions[0].polygon_xz  # about the 0.6 mm square around the pin, corners slightly cut
+    >>> len(polygon), bool(np.all(np.hypot(*(polygon - [1.0, 2.0]).T) > 0.3))
+    (8, True)
     """
     x0, x1, z0, z1 = box_xz
     polys = np.array([[[x0, z0], [x1, z0], [x1, z1], [x0, z1]]], float)
@@ -432,9 +663,44 @@ def chebyshev_centres(
     ``on_edge_mm`` of the line) can bind, so those are solved first; a region whose circle then
     leaves any of its half-planes is solved again on all of them.
 
+    Parameters
+    ----------
+    views : list of ViewWedges
+        The wedges of every view.
+    regions : list of Region
+        Exact regions (from :func:`exact_regions`), R of them.
+    on_edge_mm : float, optional
+        Distance within which a polygon vertex counts as on a half-plane's line, mm.
+        Default 1e-9.
+
     Returns
     -------
-    centres : (R, 2) mm; radii : (R,) mm
+    centres : ndarray (R, 2)
+        Centres of the largest inscribed circles, mm (NaN for an unbounded or empty region).
+    radii : ndarray (R,)
+        Their radii, mm.
+
+    Examples
+    --------
+    One round pin of radius 0.3 mm at (x, z) = (1, 2) mm in four views a quarter turn apart (exact
+    edges on line L, from the tangents); every wedge is tangent to the pin, so the largest circle
+    in the envelope is the pin itself:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import LineEdges, chebyshev_centres, exact_regions, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> views = [view_wedges(cal, line_edges(np.array([[1.0, 2.0]]), 0.3, a), a) for a in angles]
+    >>> centres, radii = chebyshev_centres(views, exact_regions(views, (-1.0, 3.0, 0.0, 4.0)))
+    >>> np.round(centres, 9), np.round(radii, 9)
+    (array([[1., 2.]]), array([0.3]))
     """
     if not regions:
         return np.zeros((0, 2)), np.zeros(0)
@@ -464,10 +730,44 @@ def chebyshev_centres(
 def raster_mask(views: list[ViewWedges], box_xz, resolution_mm: float):
     """The virtual imaging plane: cells inside a wedge of every view.
 
+    Parameters
+    ----------
+    views : list of ViewWedges
+        The wedges of every view.
+    box_xz : tuple of float
+        (x_min, x_max, z_min, z_max), the rastered box in frame R, mm.
+    resolution_mm : float
+        h, the cell side, mm.
+
     Returns
     -------
-    mask : (nz, nx) bool, row j at z = z_min + (j + 0.5) h, column i at x = x_min + (i + 0.5) h
-    xs, zs : (nx,), (nz,) cell-centre coordinates, mm
+    mask : ndarray (nz, nx) of bool
+        Row j at z = z_min + (j + 0.5) h, column i at x = x_min + (i + 0.5) h.
+    xs, zs : ndarray (nx,), ndarray (nz,)
+        Cell-centre coordinates, mm.
+
+    Examples
+    --------
+    One round pin of radius 0.3 mm at (x, z) = (1, 2) mm, seen in four views a quarter turn apart
+    by an untilted camera; its exact edges on line L (the row v = 480) come from the tangents:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import LineEdges, raster_mask, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> views = [view_wedges(cal, line_edges(np.array([[1.0, 2.0]]), 0.3, a), a) for a in angles]
+    >>> mask, xs, zs = raster_mask(views, (-1.0, 3.0, 0.0, 4.0), 0.05)
+    >>> mask.shape, int(mask.sum())  # about the 0.6 mm square around the pin: 0.36 / 0.05^2 = 144 cells
+    ((80, 80), 144)
+    >>> xs[:3], zs[:3]
+    (array([-0.975, -0.925, -0.875]), array([0.025, 0.075, 0.125]))
     """
     x0, x1, z0, z1 = box_xz
     xs = x0 + (np.arange(max(int(np.ceil((x1 - x0) / resolution_mm)), 1)) + 0.5) * resolution_mm
@@ -491,7 +791,44 @@ def _distance_peak(mask: np.ndarray, xs: np.ndarray, zs: np.ndarray, h: float):
 
 def raster_regions(views: list[ViewWedges], box_xz, resolution_mm: float) -> list[Region]:
     """Connected regions (8-connectivity) of the raster envelope in the box; centre_xz is the
-    component's cell centroid."""
+    component's cell centroid.
+
+    Parameters
+    ----------
+    views : list of ViewWedges
+        The wedges of every view (K views).
+    box_xz : tuple of float
+        (x_min, x_max, z_min, z_max), the rastered box in frame R, mm.
+    resolution_mm : float
+        The cell side, mm.
+
+    Returns
+    -------
+    list of Region
+        Every region, each with ``cells`` (its cell centres, mm), ``centre_xz`` and ``wedges``
+        (K,), the wedge of each view at the centroid (-1 where it lies outside).
+
+    Examples
+    --------
+    One round pin of radius 0.3 mm at (x, z) = (1, 2) mm, seen in four views a quarter turn apart
+    by an untilted camera; its exact edges on line L (the row v = 480) come from the tangents:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import LineEdges, raster_regions, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> views = [view_wedges(cal, line_edges(np.array([[1.0, 2.0]]), 0.3, a), a) for a in angles]
+    >>> (region,) = raster_regions(views, (-1.0, 3.0, 0.0, 4.0), 0.05)
+    >>> region.cells.shape, region.wedges, np.round(region.centre_xz, 6)
+    ((144, 2), array([0, 0, 0, 0]), array([1., 2.]))
+    """
     mask, xs, zs = raster_mask(views, box_xz, resolution_mm)
     count, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
     regions = []
@@ -507,7 +844,49 @@ def raster_regions(views: list[ViewWedges], box_xz, resolution_mm: float) -> lis
 def refine_raster(views: list[ViewWedges], region: Region, coarse_mm: float, resolution_mm: float):
     """Inscribed circle of one raster region re-rastered at ``resolution_mm`` in its own window
     (the region's bounding box plus two coarse cells); only fine cells within one coarse cell of
-    the region's coarse cells are kept, so neighbouring regions do not leak in."""
+    the region's coarse cells are kept, so neighbouring regions do not leak in.
+
+    Parameters
+    ----------
+    views : list of ViewWedges
+        The wedges of every view.
+    region : Region
+        A raster region (from :func:`raster_regions`, with ``cells``).
+    coarse_mm : float
+        The cell side the region was found at, mm.
+    resolution_mm : float
+        The fine cell side, mm.
+
+    Returns
+    -------
+    centre : ndarray (2,)
+        Centre of the largest inscribed circle, mm (tie rule in the module docstring).
+    radius : float
+        Its radius, mm (0 with the region's own centre when no fine cell is left).
+
+    Examples
+    --------
+    One round pin of radius 0.3 mm at (x, z) = (1, 2) mm in four views a quarter turn apart (exact
+    edges on line L, from the tangents), found on 0.05 mm cells and refined on 0.005 mm ones; the
+    radius comes out to within a cell:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import LineEdges, raster_regions, refine_raster, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> views = [view_wedges(cal, line_edges(np.array([[1.0, 2.0]]), 0.3, a), a) for a in angles]
+    >>> (region,) = raster_regions(views, (-1.0, 3.0, 0.0, 4.0), 0.05)
+    >>> centre, radius = refine_raster(views, region, 0.05, 0.005)
+    >>> np.round(centre, 6), round(radius, 4)
+    (array([1., 2.]), 0.2975)
+    """
     lo = region.cells.min(axis=0) - 2 * coarse_mm
     hi = region.cells.max(axis=0) + 2 * coarse_mm
     mask, xs, zs = raster_mask(views, (lo[0], hi[0], lo[1], hi[1]), resolution_mm)
@@ -553,12 +932,51 @@ def circle_fit_to_rays(
 
     Parameters
     ----------
-    wedges : (P, K) wedge of each view per pin; radii_mm : (P,) known radii; start_xz : (P, 2)
+    views : list of ViewWedges
+        The wedges of every view (K views).
+    wedges : array_like (P, K) of int
+        Wedge of each view per pin (every index valid).
+    radii_mm : array_like (P,)
+        Known (nominal) radii, mm.
+    start_xz : array_like (P, 2)
+        Starting centres, mm (the inscribed-circle centres).
+    iterations : int, optional
+        Reweighted fits.  Default 5.
+    reject_sigma : float, optional
+        Rays with a residual beyond this many robust standard deviations are rejected.
+        Default 3.
+    floor_mm : float, optional
+        Smallest robust standard deviation, mm.  Default 1e-4.
 
     Returns
     -------
-    centres : (P, 2) mm; radii : (P,) the mean distance from each centre to its kept rays, mm
-    (a measured radius; equals the known one when the rays are exact)
+    centres : ndarray (P, 2)
+        Fitted centres, mm (NaN where the kept rays do not determine one).
+    radii : ndarray (P,)
+        The mean distance from each centre to its kept rays, mm (a measured radius; equals the
+        known one when the rays are exact).
+
+    Examples
+    --------
+    One round pin of radius 0.3 mm at (x, z) = (1, 2) mm in four views a quarter turn apart (exact
+    edges on line L, from the tangents); from a start 0.02 mm off, the fit lands on the pin:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import LineEdges, circle_fit_to_rays, exact_regions, view_wedges
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    >>> views = [view_wedges(cal, line_edges(np.array([[1.0, 2.0]]), 0.3, a), a) for a in angles]
+    >>> (region,) = exact_regions(views, (-1.0, 3.0, 0.0, 4.0))
+    >>> centres, radii = circle_fit_to_rays(views, region.wedges[None], np.array([0.3]), np.array([[1.02, 1.99]]))
+    >>> np.round(centres, 9), np.round(radii, 9)
+    (array([[1., 2.]]), array([0.3]))
     """
     a, b = _half_planes(views, wedges)
     n, target = -a, -b + np.asarray(radii_mm, float)[:, None]  # n . c = n . o + r
@@ -583,7 +1001,33 @@ def circle_fit_to_rays(
 
 
 def rigid_fit(nominal_xz: np.ndarray, measured_xz: np.ndarray) -> Correction:
-    """Least-squares rigid transform (2-D Procrustes) with measured ~ Rot(rho) nominal + t."""
+    """Least-squares rigid transform (2-D Procrustes) with measured ~ Rot(rho) nominal + t.
+
+    tan rho = sum (p_z q_x - p_x q_z) / sum p . q over the centred points p (nominal) and q
+    (measured); t moves the nominal centroid, turned, onto the measured one.
+
+    Parameters
+    ----------
+    nominal_xz : array_like (N, 2)
+        Nominal pin centres (x, z), mm.
+    measured_xz : array_like (N, 2)
+        The measured centres of the same pins, mm.
+
+    Returns
+    -------
+    Correction
+        The pose (offset mm, rotation rad), ``pins`` empty.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.envelope import Correction, rigid_fit
+    >>> nominal = np.array([[3.0, 8.0], [-3.0, 8.0], [0.0, -5.0]])
+    >>> measured = Correction(0.05, -0.03, 0.01).apply(nominal)
+    >>> fit = rigid_fit(nominal, measured)
+    >>> [round(x, 9) for x in (fit.offset_x_mm, fit.offset_z_mm, fit.rotation_rad)]
+    [0.05, -0.03, 0.01]
+    """
     p = np.asarray(nominal_xz, float)
     q = np.asarray(measured_xz, float)
     pc, qc = p - p.mean(axis=0), q - q.mean(axis=0)
@@ -599,7 +1043,36 @@ def rigid_fit(nominal_xz: np.ndarray, measured_xz: np.ndarray) -> Correction:
 def correction_eq18(nominal_xz: np.ndarray, measured_xz: np.ndarray, usable: np.ndarray) -> Correction | None:
     """Eq. 18: x_bar, z_bar = midpoint of the two usable pins farthest apart in the layout,
     theta = direction of the line through them; returned relative to the layout's same pair
-    (offset such that the nominal midpoint maps to the measured one)."""
+    (offset such that the nominal midpoint maps to the measured one).
+
+    Parameters
+    ----------
+    nominal_xz : array_like (N, 2)
+        Nominal pin centres (x, z), mm.
+    measured_xz : ndarray (N, 2)
+        Measured centres, mm (rows of unusable pins are not read).
+    usable : array_like (N,) of bool
+        Pins whose measured centres may be used.
+
+    Returns
+    -------
+    Correction or None
+        The pose, ``pins`` the pair used; None with fewer than two usable pins.
+
+    Examples
+    --------
+    Of the pins 0 and 2, farthest apart in the layout:
+
+    >>> import numpy as np
+    >>> from pipeline.envelope import Correction, correction_eq18
+    >>> nominal = np.array([[3.0, 8.0], [-3.0, 8.0], [0.0, -5.0]])
+    >>> measured = Correction(0.05, -0.03, 0.01).apply(nominal)
+    >>> pose = correction_eq18(nominal, measured, np.array([True, True, True]))
+    >>> [round(x, 9) for x in (pose.offset_x_mm, pose.offset_z_mm, pose.rotation_rad)], pose.pins
+    ([0.05, -0.03, 0.01], (0, 2))
+    >>> print(correction_eq18(nominal, measured, np.array([True, False, False])))
+    None
+    """
     idx = np.flatnonzero(usable)
     if len(idx) < 2:
         return None
@@ -635,6 +1108,36 @@ def coarse_pose(
     that would put that pin on it; the proposal matching most pins to some region within
     ``match_tolerance_mm`` wins (ties: the least squared misfit), then two rigid fits on the
     matched pairs refine it.  Regions' sizes play no part.
+
+    Parameters
+    ----------
+    layout : Layout
+        Nominal pin centres and diameters.
+    region_centres : ndarray (R, 2)
+        ``centre_xz`` of every region, mm.
+    prior : Correction
+        The machine's coarse pose of the part.
+    search_radius_mm : float
+        How far a region may be from a pin's prior position to propose a translation, mm.
+    match_tolerance_mm : float
+        Largest pin-to-region distance that counts as a match, mm.
+
+    Returns
+    -------
+    Correction
+        The pose; ``prior`` itself when no region is within reach.
+
+    Examples
+    --------
+    Regions at two pins (moved by the grip) and a ghost between them:
+
+    >>> import numpy as np
+    >>> from pipeline.envelope import Correction, Layout, coarse_pose
+    >>> layout = Layout(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6))
+    >>> regions = np.array([[3.13, 7.94], [0.1, 9.3], [-2.87, 8.0]])
+    >>> pose = coarse_pose(layout, regions, Correction(0.0, 0.0, 0.0), 1.5, 0.24)
+    >>> [round(x, 4) for x in (pose.offset_x_mm, pose.offset_z_mm, pose.rotation_rad)]
+    [0.05, -0.0296, 0.01]
     """
     nominal = layout.centres_xz
     if len(region_centres) == 0:
@@ -683,9 +1186,44 @@ def assign_regions(layout: Layout, regions: list[Region], pose: Correction, reac
     also is the only candidate of another pin: ``merged`` (two pins too close to separate);
     several: ``split``; none: ``missing``.
 
+    Parameters
+    ----------
+    layout : Layout
+        Nominal pin centres and diameters.
+    regions : list of Region
+        The envelope's regions: all exact (with ``polygon_xz``) or all raster (with ``cells``).
+    pose : Correction
+        The pose of the layout (from :func:`coarse_pose`).
+    reach_fraction : float, optional
+        Share of a pin's nominal radius within which a region is a candidate.  Default 0.9.
+
     Returns
     -------
-    status : (N,) str; region_of_pin : (N,) int (-1 unless ok)
+    status : ndarray (N,) of str
+        ``ok``, ``merged``, ``split`` or ``missing`` per pin.
+    region_of_pin : ndarray (N,) of int
+        Index into ``regions``, -1 unless ok.
+
+    Examples
+    --------
+    Small square regions at both pins and a ghost; then one region spanning both pins:
+
+    >>> import numpy as np
+    >>> from pipeline.envelope import Correction, Layout, Region, assign_regions
+    >>> layout = Layout(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6))
+    >>> square = 0.25 * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+    >>> centres = np.array([[3.13, 7.94], [0.1, 9.3], [-2.87, 8.0]])
+    >>> regions = [Region(c, np.zeros(4, int), polygon_xz=c + square) for c in centres]
+    >>> status, region_of_pin = assign_regions(layout, regions, Correction(0.05, -0.03, 0.01))
+    >>> status.tolist(), region_of_pin
+    (['ok', 'ok'], array([0, 2]))
+    >>> status, _ = assign_regions(layout, regions[:2], Correction(0.05, -0.03, 0.01))
+    >>> status.tolist()
+    ['ok', 'missing']
+    >>> across = np.array([[-3.2, 7.8], [3.2, 7.8], [3.2, 8.2], [-3.2, 8.2]])
+    >>> band = Region(np.array([0.0, 8.0]), np.zeros(4, int), polygon_xz=across)
+    >>> assign_regions(layout, [band], Correction(0.0, 0.0, 0.0))[0].tolist()
+    ['merged', 'merged']
     """
     predicted = pose.apply(layout.centres_xz)
     reach = reach_fraction * np.asarray(layout.diameters, float) / 2
@@ -716,7 +1254,30 @@ def assign_regions(layout: Layout, regions: list[Region], pose: Correction, reac
 
 def search_box(layout: Layout, prior: Correction, margin_mm: float) -> tuple[float, float, float, float]:
     """Box around the layout at the prior pose, grown by ``margin_mm`` (the coarse-grip bound
-    plus a pin radius)."""
+    plus a pin radius).
+
+    Parameters
+    ----------
+    layout : Layout
+        Nominal pin centres and diameters.
+    prior : Correction
+        The machine's coarse pose of the part.
+    margin_mm : float
+        The coarse-grip bound, mm; the largest pin radius is added to it.
+
+    Returns
+    -------
+    tuple of float
+        (x_min, x_max, z_min, z_max), mm.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.envelope import Correction, Layout, search_box
+    >>> layout = Layout(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6))
+    >>> [round(float(x), 3) for x in search_box(layout, Correction(0.0, 0.0, 0.0), 1.5)]
+    [-4.8, 4.8, 6.2, 9.8]
+    """
     p = prior.apply(layout.centres_xz)
     r = float(np.max(layout.diameters)) / 2 + margin_mm
     return (p[:, 0].min() - r, p[:, 0].max() + r, p[:, 1].min() - r, p[:, 1].max() + r)
@@ -739,21 +1300,70 @@ def estimate_envelope(
 
     Parameters
     ----------
-    calibration : the calibrated camera and axis
-    edges_per_view : (K,) :class:`LineEdges`
-    view_angles_rad : (K,) shaft angle of each view from the first (commanded or fitted)
-    layout : nominal pin centres and diameters
-    method : ``exact`` (polygons and LP) or ``raster`` (virtual imaging plane)
-    resolution_mm : raster cell size (``raster`` only)
-    coarse_resolution_mm : cell size of the raster's region-finding pass
-    prior : the machine's coarse pose of the part (default: nominal, on the axis)
-    grip_bound_mm : how far the part may be from the prior (search box margin and vote radius)
-    match_tolerance_mm : region-to-pin distance accepted by the pose vote (default: 0.4 of the
-        smallest pin diameter, less than the gap a ghost keeps from the pin it borders)
+    calibration : Calibration
+        The calibrated camera and axis.
+    edges_per_view : list of LineEdges (K,)
+        The edges on line L of each view.
+    view_angles_rad : array_like (K,)
+        Shaft angle of each view from the first (commanded or fitted), rad.
+    layout : Layout
+        Nominal pin centres and diameters.
+    method : str, optional
+        ``exact`` (polygons and LP; default) or ``raster`` (virtual imaging plane).
+    resolution_mm : float, optional
+        Raster cell size, mm (``raster`` only).  Default 0.002.
+    coarse_resolution_mm : float, optional
+        Cell size of the raster's region-finding pass, mm.  Default 0.02.
+    prior : Correction, optional
+        The machine's coarse pose of the part (default: nominal, on the axis).
+    grip_bound_mm : float, optional
+        How far the part may be from the prior (search box margin and vote radius), mm.
+        Default 1.5.
+    match_tolerance_mm : float, optional
+        Region-to-pin distance accepted by the pose vote, mm (default: 0.4 of the smallest pin
+        diameter, less than the gap a ghost keeps from the pin it borders).
 
     Returns
     -------
-    :class:`EnvelopeResult` with centres in frame R at the first view's pose, mm
+    EnvelopeResult
+        Centres in frame R at the first view's pose, mm.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown or the number of views of edges and of view angles differ.
+
+    Examples
+    --------
+    Two pins of 0.6 mm at (x, z) = (+-3, 8) mm, the part gripped 0.05 mm off in x, -0.03 mm in z and
+    turned by 0.01 rad; exact edges on line L (the row v = 480 of an untilted camera) in six views:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, rotate_xz
+    >>> from pipeline.envelope import Correction, Layout, LineEdges, estimate_envelope
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> def line_edges(centres_xz, radius, angle):  # exact line-L edges of round pins in one view
+    ...     q = rotate_xz(centres_xz, angle)  # the pins as the fixed camera sees them
+    ...     phi = np.arctan2(q[:, 0], q[:, 1] + 121.0)  # direction of each centre from the camera
+    ...     half = np.arcsin(radius / np.hypot(q[:, 0], q[:, 1] + 121.0))
+    ...     u = 640.0 + cal.focal_length_px * np.tan(np.r_[phi - half, phi + half])
+    ...     return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.repeat([-1, 1], len(q)))
+    >>> layout = Layout(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6))
+    >>> true_xz = Correction(0.05, -0.03, 0.01).apply(layout.centres_xz)
+    >>> angles = np.deg2rad([0.0, 40.0, 130.0, 180.0, 220.0, 310.0])
+    >>> edges = [line_edges(true_xz, 0.3, a) for a in angles]
+    >>> result = estimate_envelope(cal, edges, angles, layout)
+    >>> result.status.tolist(), np.allclose(result.centres_xz, true_xz, atol=1e-9)
+    (['ok', 'ok'], True)
+    >>> rigid = result.correction_rigid
+    >>> [round(x, 6) for x in (rigid.offset_x_mm, rigid.offset_z_mm, rigid.rotation_rad)], rigid.pins
+    ([0.05, -0.03, 0.01], (0, 1))
+
+    The raster envelope finds the centres to about a cell (2 um) and the circle fit exactly:
+
+    >>> raster = estimate_envelope(cal, edges, angles, layout, method="raster")
+    >>> bool(np.abs(raster.centres_xz - true_xz).max() < 0.002), np.allclose(raster.fit_centres_xz, true_xz)
+    (True, True)
     """
     if method not in ("exact", "raster"):
         raise ValueError(f"unknown envelope method '{method}' (choose exact or raster)")

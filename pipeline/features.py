@@ -60,10 +60,32 @@ __all__ = [
 class PartModel:
     """The nominal part as the pipeline knows it.
 
-    layout_xz_mm : (N, 2) pin positions (x, z) in the part frame, mm (frame R with no grip error)
-    diameters_mm : (N,) pin diameters, mm
-    tip_y_mm : height of the pin tips in frame R (negative: below plane A), mm
-    names : (N,) pin names, for messages
+    Parameters
+    ----------
+    layout_xz_mm : ndarray (N, 2)
+        Pin positions (x, z) in the part frame, mm (frame R with no grip error).
+    diameters_mm : ndarray (N,)
+        Pin diameters, mm.
+    tip_y_mm : float
+        Height of the pin tips in frame R (negative: below plane A), mm.
+    names : tuple of str (N,)
+        Pin names, for messages.
+
+    Attributes
+    ----------
+    n_pins : int
+        N, the number of pins (of names).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.features import PartModel
+    >>> model = PartModel(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
+    >>> model.n_pins
+    2
+    >>> model.nominal_tips_mm()
+    array([[ 3., -5.,  8.],
+           [-3., -5.,  8.]])
     """
 
     layout_xz_mm: np.ndarray
@@ -73,10 +95,11 @@ class PartModel:
 
     @property
     def n_pins(self) -> int:
+        """N, the number of pins."""
         return len(self.names)
 
     def nominal_tips_mm(self) -> np.ndarray:
-        """(N, 3) nominal tips in frame R."""
+        """(N, 3) nominal tips (x, tip_y_mm, z) in frame R, mm."""
         xz = np.asarray(self.layout_xz_mm, float)
         return np.stack((xz[:, 0], np.full(len(xz), self.tip_y_mm), xz[:, 1]), axis=1)
 
@@ -85,13 +108,38 @@ class PartModel:
 class FeatureOptions:
     """Options of the feature extraction.
 
-    edge : operator and window of the sub-pixel edges
-    band_rows : rows of the mid-line band just above the tip
-    band_gap_rows : rows left out between the band and the tip's lowest row (the end face's rim)
-    bottom_columns : columns either side of the mid-line whose bottom edges are averaged
-    min_area_px : smaller dark components are dirt or noise, not pins
-    search_step_rows : row spacing of the component search, px (1: every row)
-    line_band_rows : image rows either side of line L whose edges are averaged, px (0: L only)
+    Parameters
+    ----------
+    edge : EdgeOptions, optional
+        Operator and window of the sub-pixel edges.
+    band_rows : int, optional
+        Rows of the mid-line band just above the tip, px.  Default 12.
+    band_gap_rows : int, optional
+        Rows left out between the band and the tip's lowest row (the end face's rim), px.
+        Default 3.
+    bottom_columns : int, optional
+        Columns either side of the mid-line whose bottom edges are averaged, px.  Default 1.
+    min_area_px : int, optional
+        Smaller dark components are dirt or noise, not pins, px^2.  Default 20.
+    search_step_rows : int, optional
+        Row spacing of the component search, px (1: every row).  Default 8.
+    line_band_rows : int, optional
+        Image rows either side of line L whose edges are averaged, px (0: L only).  Default 4.
+
+    Raises
+    ------
+    ValueError
+        If ``search_step_rows`` is below 1 or ``line_band_rows`` is negative.
+
+    Examples
+    --------
+    >>> from pipeline.features import FeatureOptions
+    >>> FeatureOptions(search_step_rows=1).edge.operator
+    'area'
+    >>> FeatureOptions(search_step_rows=0)
+    Traceback (most recent call last):
+        ...
+    ValueError: search_step_rows must be >= 1 and line_band_rows >= 0
     """
 
     edge: EdgeOptions = EdgeOptions()
@@ -109,15 +157,39 @@ class FeatureOptions:
 
 @dataclass(frozen=True)
 class ViewFeatures:
-    """Features of one view.
+    """Features of one view, as :func:`extract_view` returns them.
 
-    tips_uv : (N, 2) tip-centre image of each nominal pin, px; NaN where not measured
-    valid : (N,) the observation may enter the pose fit
-    hidden : (N,) no silhouette was assigned to the pin
-    merged : (N,) the pin's silhouette touches or overlaps another pin's (withheld)
-    edges_L_uv : (2, n) edge points on line L, u then v, px
-    edges_L_polarity : (n,) -1 bright to dark going along L (left edge), +1 dark to bright
-    shift_px : (2,) common image shift of the found tips from the nominal prediction
+    Parameters
+    ----------
+    tips_uv : ndarray (N, 2)
+        Tip-centre image (u, v) of each nominal pin, px, sensor coordinates; NaN where not
+        measured.
+    valid : ndarray (N,) of bool
+        The observation may enter the pose fit.
+    hidden : ndarray (N,) of bool
+        No silhouette was assigned to the pin.
+    merged : ndarray (N,) of bool
+        The pin's silhouette touches or overlaps another pin's (withheld).
+    edges_L_uv : ndarray (2, n)
+        Edge points on line L, u then v, px.
+    edges_L_polarity : ndarray (n,) of int
+        -1 bright to dark going along L (left edge), +1 dark to bright.
+    shift_px : ndarray (2,)
+        Common image shift (du, dv) of the found tips from the nominal prediction, px (NaN when
+        no silhouette was found).
+
+    Examples
+    --------
+    A view in which no pin shows: every pin is hidden, none valid.
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.features import PartModel, extract_view
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> model = PartModel(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
+    >>> features = extract_view(np.ones((160, 200)), cal, model, 0.0, origin_px=(540, 470))
+    >>> features.hidden, features.valid, features.edges_L_uv.shape
+    (array([ True,  True]), array([False, False]), (2, 0))
     """
 
     tips_uv: np.ndarray
@@ -135,10 +207,30 @@ def line_L(calibration: Calibration) -> tuple[float, float]:
     Plane A has normal n = T (0, 1, 0) in the camera frame and holds the optical centre, so an
     image point (a, b) = ((u - cx) / f, -(v - cy) / f) is on it where n0 a + n1 b + n2 = 0.
 
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+
     Returns
     -------
-    v0 : v of L at u = cx
-    slope : dv / du
+    v0 : float
+        v of L at u = cx, px.
+    slope : float
+        dv / du (dimensionless).
+
+    Examples
+    --------
+    Without tilt, L is the principal row; tipping the axis toward the camera moves it down:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.features import line_L
+    >>> [round(float(x), 6) for x in line_L(Calibration(16.0, 0.0048, (640.0, 480.0), 121.0))]
+    [480.0, 0.0]
+    >>> tilted = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (np.deg2rad(0.4), np.deg2rad(-0.3)))
+    >>> [round(float(x), 6) for x in line_L(tilted)]
+    [503.271435, 0.005236]
     """
     n = calibration.rotation[:, 1]
     cy = calibration.principal_point_px[1]
@@ -152,7 +244,29 @@ def axis_lean(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
     du/ds = (f d0 - (u - cx) d2) / z and dv/ds = -(f d1 + (v - cy) d2) / z, so the image direction
     does not depend on the depth z (every parallel line meets the axis's vanishing point).
 
-    uv_px : (..., 2) sensor px.  Returns (...) du/dv (0 for an untilted axis).
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    uv_px : array_like (..., 2)
+        Sensor points (u, v), px.
+
+    Returns
+    -------
+    ndarray (...)
+        du/dv, dimensionless (0 for an untilted axis).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.features import axis_lean
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> axis_lean(cal, [[100.0, 900.0]]) + 0.0
+    array([0.])
+    >>> tilted = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (np.deg2rad(0.4), np.deg2rad(-0.3)))
+    >>> np.round(axis_lean(tilted, [[640.0, 480.0], [100.0, 900.0]]), 6)
+    array([-0.005236, -0.006362])
     """
     d = calibration.rotation[:, 1]
     f = calibration.focal_length_px
@@ -181,16 +295,61 @@ def edges_on_line_L(
 
     Parameters
     ----------
-    normalised : (H, W) normalised image (a crop at ``origin_px`` of the sensor)
-    calibration : the calibrated camera and axis
-    origin_px : (x0, y0), sensor pixel of the image's pixel (0, 0)
-    band_rows : rows either side of L, px (0: the samples along L only)
-    match_px : largest u difference on L between an edge and a carried row crossing, px
+    normalised : array_like (H, W)
+        Normalised image (a crop at ``origin_px`` of the sensor), background about 1, pin about 0.
+    calibration : Calibration
+        The calibrated camera and axis.
+    origin_px : tuple of int, optional
+        (x0, y0), sensor pixel of the image's pixel (0, 0).  Default (0, 0).
+    options : EdgeOptions, optional
+        Operator and window of the sub-pixel edges.
+    band_rows : int, optional
+        Rows either side of L, px (0: the samples along L only).  Default 4.
+    match_px : float, optional
+        Largest u difference on L between an edge and a carried row crossing, px.  Default 1.5.
 
     Returns
     -------
-    points : (2, n) u then v in sensor px, on L
-    polarity : (n,) -1 where the image goes from bright to dark along increasing u
+    points : ndarray (2, n)
+        u then v in sensor px, on L, in the order of the edges along L.
+    polarity : ndarray (n,) of int
+        -1 where the image goes from bright to dark along increasing u, +1 dark to bright.
+
+    Raises
+    ------
+    ValueError
+        If line L does not cross the image from its left to its right border.
+
+    Examples
+    --------
+    Two pins of 0.6 mm at (x, z) = (+-3, 8) mm, imaged as area-covered silhouettes in a crop of
+    the sensor; their four sides on L (here the row v = 480):
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project
+    >>> from pipeline.features import PartModel, edges_on_line_L
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> model = PartModel(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
+    >>> tips_uv = project(cal, model.nominal_tips_mm())  # the view at angle 0
+    >>> half = cal.focal_length_px * 0.3 / 129.0  # half a pin's image width at depth 129 mm, px
+    >>> bottom = tips_uv[:, 1] + cal.focal_length_px * 5.0 * 0.3 / (129.0 * 128.7)  # the near rim
+    >>> origin = (540, 470)  # a 200 x 160 px crop of the sensor
+    >>> u, v = origin[0] + np.arange(200.0), origin[1] + np.arange(160.0)
+    >>> cover = [np.outer(np.clip(b - v, 0, 1), np.clip(np.minimum(c + half, u + 1) - np.maximum(c - half, u), 0, 1))
+    ...          for c, b in zip(tips_uv[:, 0], bottom)]  # the share of each pixel a pin covers
+    >>> image = 1.0 - np.maximum(*cover)
+    >>> points, polarity = edges_on_line_L(image, cal, origin)
+    >>> np.round(points, 3)
+    array([[554.729, 570.233, 709.767, 725.271],
+           [480.   , 480.   , 480.   , 480.   ]])
+    >>> polarity
+    array([-1,  1, -1,  1])
+    >>> np.allclose(points[0], np.sort(np.r_[tips_uv[:, 0] - half, tips_uv[:, 0] + half]), atol=1e-6)
+    True
+    >>> edges_on_line_L(image, cal, (540, 500))
+    Traceback (most recent call last):
+        ...
+    ValueError: line L (v = 480.0 px at u = cx) is not inside the image rows 500..660
     """
     x0, y0 = origin_px
     h, w = normalised.shape
@@ -297,7 +456,31 @@ def rows_of_interest(
 
     Parameters
     ----------
-    window_px : (x0, y0, w, h) of the image on the sensor, px
+    calibration : Calibration
+        The calibrated camera and axis.
+    model : PartModel
+        The nominal part.
+    commanded_rad : float
+        Commanded shaft angle of the view from the first view's, rad.
+    window_px : tuple of int
+        (x0, y0, w, h) of the image on the sensor, px.
+    options : FeatureOptions, optional
+        ``line_band_rows`` widens the band around L.  Default: ``FeatureOptions()``.
+
+    Returns
+    -------
+    v0, v1 : int
+        The first and one past the last sensor row, px, clipped to [y0, y0 + h].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.features import PartModel, rows_of_interest
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> model = PartModel(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
+    >>> rows_of_interest(cal, model, 0.0, (0, 0, 1280, 960))
+    (474, 643)
     """
     options = FeatureOptions() if options is None else options
     x0, y0, w, h = window_px
@@ -325,15 +508,59 @@ def extract_view(
 
     Parameters
     ----------
-    normalised : (H, W) normalised image, background about 1, pin about 0
-    calibration : the calibrated camera and axis
-    model : the nominal part
-    commanded_rad : commanded shaft angle of this view from the first view's, rad
-    origin_px : (x0, y0), sensor pixel of the image's pixel (0, 0)
+    normalised : array_like (H, W)
+        Normalised image, background about 1, pin about 0; it must hold line L and the pins
+        only, not the part's body.
+    calibration : Calibration
+        The calibrated camera and axis.
+    model : PartModel
+        The nominal part.
+    commanded_rad : float
+        Commanded shaft angle of this view from the first view's, rad.
+    origin_px : tuple of int, optional
+        (x0, y0), sensor pixel of the image's pixel (0, 0).  Default (0, 0).
+    options : FeatureOptions, optional
+        Options of the search, the edges and the tip features.
 
     Returns
     -------
-    :class:`ViewFeatures`
+    ViewFeatures
+        Tips in sensor px (NaN where not measured), the valid, hidden and merged flags, and the
+        edges on line L.
+
+    Raises
+    ------
+    ValueError
+        If line L does not cross the image (see :func:`edges_on_line_L`).
+
+    Examples
+    --------
+    Two pins of 0.6 mm at (x, z) = (+-3, 8) mm, tips 5 mm below plane A, imaged as
+    area-covered silhouettes in a crop of the sensor:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project
+    >>> from pipeline.features import PartModel, extract_view
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> model = PartModel(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
+    >>> tips_uv = project(cal, model.nominal_tips_mm())  # the view at angle 0
+    >>> half = cal.focal_length_px * 0.3 / 129.0  # half a pin's image width at depth 129 mm, px
+    >>> bottom = tips_uv[:, 1] + cal.focal_length_px * 5.0 * 0.3 / (129.0 * 128.7)  # the near rim
+    >>> origin = (540, 470)  # a 200 x 160 px crop of the sensor
+    >>> u, v = origin[0] + np.arange(200.0), origin[1] + np.arange(160.0)
+    >>> cover = [np.outer(np.clip(b - v, 0, 1), np.clip(np.minimum(c + half, u + 1) - np.maximum(c - half, u), 0, 1))
+    ...          for c, b in zip(tips_uv[:, 0], bottom)]  # the share of each pixel a pin covers
+    >>> image = 1.0 - np.maximum(*cover)
+    >>> features = extract_view(image, cal, model, 0.0, origin_px=origin)
+    >>> features.valid, features.hidden, features.merged
+    (array([ True,  True]), array([False, False]), array([False, False]))
+    >>> np.round(features.tips_uv, 2)
+    array([[717.52, 609.2 ],
+           [562.48, 609.2 ]])
+    >>> np.allclose(features.tips_uv, tips_uv, atol=0.005)
+    True
+    >>> features.edges_L_uv.shape, features.edges_L_polarity
+    ((2, 4), array([-1,  1, -1,  1]))
     """
     img = np.asarray(normalised, np.float32)
     x0, y0 = origin_px

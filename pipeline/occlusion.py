@@ -61,7 +61,23 @@ TWO_PI = 2.0 * np.pi
 
 @dataclass(frozen=True)
 class GripBounds:
-    """Bounds of the coarse grip: |tx|, |tz| <= offset_mm and |rho| <= rotation_rad."""
+    """Bounds of the coarse grip: |tx|, |tz| <= offset_mm and |rho| <= rotation_rad.
+
+    Parameters
+    ----------
+    offset_mm : float
+        e, the largest offset of the part in x and in z, mm.
+    rotation_rad : float
+        rho_max, the largest rotation of the part, rad.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.occlusion import GripBounds
+    >>> bounds = GripBounds(offset_mm=0.2, rotation_rad=np.deg2rad(0.5))
+    >>> bounds.offset_mm, round(float(bounds.rotation_rad), 6)
+    (0.2, 0.008727)
+    """
 
     offset_mm: float
     rotation_rad: float
@@ -75,6 +91,38 @@ def grip_poses(bounds: GripBounds, scheme: str = "box") -> np.ndarray:
 
     ``paper``: the six one-at-a-time extremes of paper 001's Fig. 4; ``box``: the eight corners of
     the box, which bound the exact test (see the module docstring); ``nominal``: (0, 0, 0).
+
+    Parameters
+    ----------
+    bounds : GripBounds
+        The coarse grip's error bounds.
+    scheme : str, optional
+        ``box`` (default), ``paper`` or ``nominal``.
+
+    Returns
+    -------
+    ndarray (P, 3)
+        One pose (tx mm, tz mm, rho rad) per row: P = 8 (box), 6 (paper) or 1 (nominal).
+
+    Raises
+    ------
+    ValueError
+        If ``scheme`` is unknown.
+
+    Examples
+    --------
+    >>> from pipeline.occlusion import GripBounds, grip_poses
+    >>> bounds = GripBounds(0.2, 0.01)
+    >>> grip_poses(bounds).shape, grip_poses(bounds, "paper").shape
+    ((8, 3), (6, 3))
+    >>> grip_poses(bounds)[:3]
+    array([[ 0.2 ,  0.2 ,  0.01],
+           [ 0.2 ,  0.2 , -0.01],
+           [ 0.2 , -0.2 ,  0.01]])
+    >>> grip_poses(bounds, "corner")
+    Traceback (most recent call last):
+        ...
+    ValueError: unknown grip scheme 'corner' (choose paper, box or nominal)
     """
     e, r = bounds.offset_mm, bounds.rotation_rad
     if scheme == "nominal":
@@ -119,19 +167,48 @@ def tangent_occluded_arcs(
 
     Parameters
     ----------
-    layout_xz_mm : (N, 2) nominal pin centres (x, z), mm
-    diameters_mm : (N,) pin diameters, mm
-    camera_radius_mm : Lz, the optical centre's distance from the axis, mm
-    bounds : the coarse grip's error bounds
-    grip : ``box`` (exact over the whole box), ``paper`` (the paper's six extremes) or ``nominal``
+    layout_xz_mm : array_like (N, 2)
+        Nominal pin centres (x, z), mm.
+    diameters_mm : array_like (N,)
+        Pin diameters, mm.
+    camera_radius_mm : float
+        Lz, the optical centre's distance from the axis, mm.
+    bounds : GripBounds
+        The coarse grip's error bounds.
+    grip : str, optional
+        ``box`` (exact over the whole box; default), ``paper`` (the paper's six extremes) or
+        ``nominal``.
 
     Returns
     -------
-    (M, 2) arcs (start, end), rad, start in [0, 2 pi), end > start; two per pair and grip case.
+    ndarray (M, 2)
+        Arcs (start, end), rad, start in [0, 2 pi), end > start; two per pair and grip case
+        (``box`` unites its cases: two per pair).
 
     Raises
     ------
-    ValueError when the camera circle does not enclose the part over the grip bounds.
+    ValueError
+        When the camera circle does not enclose the part over the grip bounds.
+
+    Examples
+    --------
+    Two pins of 0.6 mm at (x, z) = (+-3, 0) mm and the camera 121 mm from the axis: they overlap
+    while the camera looks along the pair, within asin(0.6 / 6) = 5.74 deg of 90 and 270 deg.
+
+    >>> import numpy as np
+    >>> from pipeline.occlusion import GripBounds, tangent_occluded_arcs
+    >>> layout, diameters = np.array([[-3.0, 0.0], [3.0, 0.0]]), np.full(2, 0.6)
+    >>> arcs = tangent_occluded_arcs(layout, diameters, 121.0, GripBounds(0.0, 0.0), "nominal")
+    >>> np.round(np.rad2deg(arcs), 3)
+    array([[ 84.261,  95.739],
+           [264.261, 275.739]])
+
+    The grip box (0.2 mm, 0.5 deg) widens each arc:
+
+    >>> arcs = tangent_occluded_arcs(layout, diameters, 121.0, GripBounds(0.2, np.deg2rad(0.5)))
+    >>> np.round(np.rad2deg(arcs), 3)
+    array([[ 83.656,  96.344],
+           [263.656, 276.344]])
     """
     h, beta, alpha = _pair_wedges(layout_xz_mm, diameters_mm)
     if len(h) == 0:
@@ -178,6 +255,28 @@ def free_complement(arcs: np.ndarray) -> np.ndarray:
     """The intervals (K, 2) of the circle that no arc covers, sorted by start; rad.
 
     An interval through 0 is returned once, as (start, end) with end > 2 pi.
+
+    Parameters
+    ----------
+    arcs : array_like (M, 2)
+        Arcs (start, end), rad, end >= start (end may pass 2 pi).
+
+    Returns
+    -------
+    ndarray (K, 2)
+        The free intervals, rad, start in [0, 2 pi); the whole circle (0, 2 pi) when there is no
+        arc, none (shape (0, 2)) when the arcs cover the circle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.occlusion import free_complement
+    >>> occluded = np.deg2rad([[84.0, 96.0], [264.0, 276.0]])
+    >>> np.round(np.rad2deg(free_complement(occluded)), 6)
+    array([[ 96., 264.],
+           [276., 444.]])
+    >>> free_complement(np.zeros((0, 2))) / np.pi
+    array([[0., 2.]])
     """
     arcs = np.asarray(arcs, float).reshape(-1, 2)
     if len(arcs) == 0:
@@ -218,19 +317,44 @@ def silhouette_gap_px(
 
     Parameters
     ----------
-    layout_xz_mm, diameters_mm : (N, 2) nominal pin centres and (N,) diameters, mm
-    camera_radius_mm : Lz, mm
-    focal_length_px : f / pixel pitch
-    angles_rad : (M,) commanded shaft angles
-    poses : (P, 3) grip poses (tx mm, tz mm, rho rad), e.g. :func:`grip_poses`
+    layout_xz_mm, diameters_mm : array_like (N, 2), array_like (N,)
+        Nominal pin centres (x, z) and diameters, mm.
+    camera_radius_mm : float
+        Lz, mm.
+    focal_length_px : float
+        f / pixel pitch, px.
+    angles_rad : array_like (M,)
+        Commanded shaft angles, rad.
+    poses : array_like (P, 3)
+        Grip poses (tx mm, tz mm, rho rad), e.g. :func:`grip_poses`.
 
     Returns
     -------
-    (M, P) gap in px (+inf for a single pin)
+    ndarray (M, P)
+        Gap in px (+inf for a single pin).
 
     Raises
     ------
-    ValueError when a pin reaches the camera at some angle and pose.
+    ValueError
+        When a pin reaches the camera at some angle and pose.
+
+    Examples
+    --------
+    Two pins of 0.6 mm at (x, z) = (+-3, 0) mm and the camera 121 mm from the axis: they overlap
+    while the camera looks along the pair, within asin(0.6 / 6) = 5.74 deg of 90 and 270 deg.
+
+    >>> import numpy as np
+    >>> from pipeline.occlusion import grip_poses, GripBounds, silhouette_gap_px
+    >>> layout, diameters = np.array([[-3.0, 0.0], [3.0, 0.0]]), np.full(2, 0.6)
+    >>> poses = grip_poses(GripBounds(0.0, 0.0), "nominal")
+    >>> gap = silhouette_gap_px(layout, diameters, 121.0, 16.0 / 0.0048, np.deg2rad([0.0, 90.0]), poses)
+    >>> np.round(gap, 2)  # apart at 0 deg, overlapping at 90 deg
+    array([[148.76],
+           [-16.54]])
+    >>> silhouette_gap_px(layout, diameters, 2.0, 16.0 / 0.0048, [np.pi / 2], poses)
+    Traceback (most recent call last):
+        ...
+    ValueError: a pin reaches the camera (Lz = 2 mm does not enclose the part)
     """
     p = np.asarray(layout_xz_mm, float)
     radius = np.asarray(diameters_mm, float) / 2
@@ -270,6 +394,55 @@ def exact_free_intervals(
     table1-8pin over the grip box one free stretch of 0.03 deg is, far too short to shoot in;
     occluded arcs of the parts here are wider than 1 deg).  Returns (K, 2) intervals as
     :func:`free_complement` does; the whole circle is (0, 2 pi).
+
+    Parameters
+    ----------
+    layout_xz_mm, diameters_mm : array_like (N, 2), array_like (N,)
+        Nominal pin centres (x, z) and diameters, mm.
+    camera_radius_mm : float
+        Lz, mm.
+    focal_length_px : float
+        f / pixel pitch, px.
+    bounds : GripBounds
+        The coarse grip's error bounds.
+    margin_px : float, optional
+        Least gap between neighbouring silhouettes for an angle to be free, px.  Default 0.
+    grip : str, optional
+        Grip poses tested, as :func:`grip_poses` names them.  Default ``box``.
+    step_rad : float, optional
+        Sampling step of the circle, rad.  Default 0.05 deg.
+    tolerance_rad : float, optional
+        Bisection tolerance of each interval end, rad.  Default 1e-9.
+
+    Returns
+    -------
+    ndarray (K, 2)
+        Free intervals (start, end), rad, start in [0, 2 pi), end > start.
+
+    Raises
+    ------
+    ValueError
+        When a pin reaches the camera (see :func:`silhouette_gap_px`).
+
+    Examples
+    --------
+    Two pins of 0.6 mm at (x, z) = (+-3, 0) mm and the camera 121 mm from the axis: they overlap
+    while the camera looks along the pair, within asin(0.6 / 6) = 5.74 deg of 90 and 270 deg.
+
+    >>> import numpy as np
+    >>> from pipeline.occlusion import GripBounds, exact_free_intervals
+    >>> layout, diameters = np.array([[-3.0, 0.0], [3.0, 0.0]]), np.full(2, 0.6)
+    >>> free = exact_free_intervals(layout, diameters, 121.0, 16.0 / 0.0048, GripBounds(0.0, 0.0), grip="nominal")
+    >>> np.round(np.rad2deg(free), 3)
+    array([[ 95.739, 264.261],
+           [275.739, 444.261]])
+
+    Over the grip box, with 2 px of clearance between the silhouettes:
+
+    >>> free = exact_free_intervals(layout, diameters, 121.0, 16.0 / 0.0048, GripBounds(0.2, np.deg2rad(0.5)), 2.0)
+    >>> np.round(np.rad2deg(free), 2)
+    array([[ 97.04, 262.96],
+           [277.04, 442.96]])
     """
     poses = grip_poses(bounds, grip)
 
@@ -303,7 +476,32 @@ def exact_free_intervals(
 
 def shrink_intervals(intervals: np.ndarray, by_rad: float) -> np.ndarray:
     """Intervals narrowed by ``by_rad`` at each end (a commanded angle inside stays free when the
-    true angle differs by up to by_rad); those that vanish are dropped."""
+    true angle differs by up to by_rad); those that vanish are dropped.
+
+    Parameters
+    ----------
+    intervals : array_like (K, 2)
+        Free intervals (start, end), rad.
+    by_rad : float
+        The narrowing at each end, rad (the belt error of the commanded angle).
+
+    Returns
+    -------
+    ndarray (K', 2)
+        The narrowed intervals, rad, sorted by start, each start in [0, 2 pi); the whole circle
+        is returned as it is (it has no ends).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.occlusion import shrink_intervals
+    >>> free = np.deg2rad([[96.0, 264.0], [276.0, 444.0]])
+    >>> np.round(np.rad2deg(shrink_intervals(free, np.deg2rad(1.0))), 6)
+    array([[ 97., 263.],
+           [277., 443.]])
+    >>> np.round(np.rad2deg(shrink_intervals(free, np.deg2rad(90.0))), 6)  # both vanish
+    array([], shape=(0, 2), dtype=float64)
+    """
     iv = np.asarray(intervals, float).reshape(-1, 2)
     if len(iv) == 1 and iv[0, 1] - iv[0, 0] >= TWO_PI:
         return iv.copy()  # the whole circle has no ends
@@ -315,7 +513,28 @@ def shrink_intervals(intervals: np.ndarray, by_rad: float) -> np.ndarray:
 
 
 def in_intervals(angles_rad: np.ndarray, intervals: np.ndarray) -> np.ndarray:
-    """Boolean mask: which angles lie inside (closed) some interval."""
+    """Boolean mask: which angles lie inside (closed) some interval.
+
+    Parameters
+    ----------
+    angles_rad : array_like (...)
+        Angles, rad, any turn (taken modulo 2 pi).
+    intervals : array_like (K, 2)
+        Intervals (start, end), rad; an end past 2 pi wraps through 0.
+
+    Returns
+    -------
+    ndarray (...) of bool
+        Whether each angle lies in some interval, ends included (to 1e-12 rad).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.occlusion import in_intervals
+    >>> free = np.deg2rad([[96.0, 264.0], [276.0, 444.0]])
+    >>> in_intervals(np.deg2rad([0.0, 90.0, 100.0, 270.0, -60.0]), free)
+    array([ True, False,  True, False,  True])
+    """
     a = np.mod(np.asarray(angles_rad, float), TWO_PI)[..., None]
     iv = np.asarray(intervals, float).reshape(-1, 2)
     rel = np.mod(a - iv[:, 0] + 1e-12, TWO_PI) - 1e-12  # the same rounding margin at both ends
@@ -323,7 +542,31 @@ def in_intervals(angles_rad: np.ndarray, intervals: np.ndarray) -> np.ndarray:
 
 
 def distance_to_boundary(angles_rad: np.ndarray, intervals: np.ndarray) -> np.ndarray:
-    """Angular distance (rad) from each angle to the nearest interval end (inf if there is none)."""
+    """Angular distance (rad) from each angle to the nearest interval end (inf if there is none).
+
+    Parameters
+    ----------
+    angles_rad : array_like (...)
+        Angles, rad.
+    intervals : array_like (K, 2)
+        Intervals (start, end), rad.
+
+    Returns
+    -------
+    ndarray (...)
+        Circular distance to the nearest start or end, rad; inf for no interval or the whole
+        circle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.occlusion import distance_to_boundary
+    >>> free = np.deg2rad([[96.0, 264.0], [276.0, 444.0]])
+    >>> np.round(np.rad2deg(distance_to_boundary(np.deg2rad([0.0, 100.0, 180.0]), free)), 6)
+    array([84.,  4., 84.])
+    >>> distance_to_boundary([0.0, 1.0], np.array([[0.0, 2 * np.pi]]))  # the whole circle has no ends
+    array([inf, inf])
+    """
     iv = np.asarray(intervals, float).reshape(-1, 2)
     if len(iv) == 0 or (len(iv) == 1 and iv[0, 1] - iv[0, 0] >= TWO_PI):
         return np.full(np.shape(angles_rad), np.inf)
@@ -358,7 +601,32 @@ def _greedy(intervals: np.ndarray, first: float, separation: float, limit: int) 
 def max_count(intervals: np.ndarray, separation_rad: float, limit: int = 10_000) -> int:
     """Largest number of angles in the intervals that are pairwise at least separation_rad apart
     around the circle.  Rotating an optimal set until one angle meets an interval's start keeps
-    every gap, so a greedy placement from each start finds the optimum."""
+    every gap, so a greedy placement from each start finds the optimum.
+
+    Parameters
+    ----------
+    intervals : array_like (K, 2)
+        Free intervals (start, end), rad.
+    separation_rad : float
+        The least circular gap between two angles, rad.
+    limit : int, optional
+        Stop counting at this many angles.  Default 10 000.
+
+    Returns
+    -------
+    int
+        The largest number of angles (0 without an interval).
+
+    Examples
+    --------
+    Two free intervals of 168 deg each:
+
+    >>> import numpy as np
+    >>> from pipeline.occlusion import max_count
+    >>> free = np.deg2rad([[96.0, 264.0], [276.0, 444.0]])
+    >>> [max_count(free, np.deg2rad(sep)) for sep in (30.0, 90.0, 170.0)]
+    [12, 4, 2]
+    """
     iv = np.asarray(intervals, float).reshape(-1, 2)
     if len(iv) == 0:
         return 0
@@ -375,17 +643,37 @@ def choose_angles(intervals: np.ndarray, k: int, min_separation_rad: float) -> n
 
     Parameters
     ----------
-    intervals : (M, 2) free intervals, rad (already shrunk by the belt error)
-    k : number of angles
-    min_separation_rad : the least gap accepted between two angles
+    intervals : array_like (M, 2)
+        Free intervals, rad (already shrunk by the belt error).
+    k : int
+        Number of angles.
+    min_separation_rad : float
+        The least gap accepted between two angles, rad.
 
     Returns
     -------
-    (k,) angles in [0, 2 pi), ascending
+    ndarray (k,)
+        Angles in [0, 2 pi), rad, ascending.
 
     Raises
     ------
-    ValueError when fewer than k angles fit at min_separation_rad; the message gives how many fit.
+    ValueError
+        When k < 1, or when fewer than k angles fit at min_separation_rad; the message gives how
+        many fit.
+
+    Examples
+    --------
+    Four angles a quarter turn apart fit the two free intervals of 166 deg:
+
+    >>> import numpy as np
+    >>> from pipeline.occlusion import choose_angles
+    >>> free = np.deg2rad([[97.0, 263.0], [277.0, 443.0]])
+    >>> np.round(np.rad2deg(choose_angles(free, 4, np.deg2rad(30.0))), 6)
+    array([  7.,  97., 187., 277.])
+    >>> choose_angles(free, 13, np.deg2rad(30.0))
+    Traceback (most recent call last):
+        ...
+    ValueError: no 13 occlusion-free shooting angles at least 30 deg apart: the largest feasible K is 12
     """
     iv = np.asarray(intervals, float).reshape(-1, 2)
     if k < 1:
@@ -445,15 +733,39 @@ def refine_angles(
 
     Parameters
     ----------
-    angles_rad : (K,) feasible starting angles, rad
-    intervals : (M, 2) free intervals, rad (already shrunk by the belt error)
-    min_separation_rad : the least circular gap between two angles
-    objective : callable (K,) angles -> float, e.g. the worst pin's Cramer-Rao bound
-    step_rad : spacing of the candidate positions
+    angles_rad : array_like (K,)
+        Feasible starting angles, rad.
+    intervals : array_like (M, 2)
+        Free intervals, rad (already shrunk by the belt error).
+    min_separation_rad : float
+        The least circular gap between two angles, rad.
+    objective : callable
+        (K,) angles, rad -> float, e.g. the worst pin's Cramer-Rao bound.
+    step_rad : float, optional
+        Spacing of the candidate positions, rad.  Default 1 deg.
+    sweeps : int, optional
+        Coordinate-descent sweeps at most.  Default 3.
 
     Returns
     -------
-    (K,) angles in [0, 2 pi), ascending, with objective no larger than at the start
+    ndarray (K,)
+        Angles in [0, 2 pi), rad, ascending, with objective no larger than at the start.
+
+    Examples
+    --------
+    A toy objective that favours angles near 180 deg gathers the angles there, 30 deg apart:
+
+    >>> import numpy as np
+    >>> from pipeline.occlusion import choose_angles, refine_angles
+    >>> free = np.deg2rad([[97.0, 263.0], [277.0, 443.0]])
+    >>> start = choose_angles(free, 4, np.deg2rad(30.0))
+    >>> def objective(angles):
+    ...     return float(np.sum(np.cos(angles)))
+    >>> best = refine_angles(start, free, np.deg2rad(30.0), objective, step_rad=np.deg2rad(5.0))
+    >>> np.round(np.rad2deg(best), 6)
+    array([127., 157., 187., 217.])
+    >>> objective(best) < objective(start)
+    True
     """
     iv = np.asarray(intervals, float).reshape(-1, 2)
     points = np.sort(_wrap(angles_rad))

@@ -51,12 +51,28 @@ class PoseFit:
 
     Attributes
     ----------
-    tips_mm : (N, 3) pin tips in frame R at the first view's pose, mm.
-    view_angles_rad : (K,) shaft angle of each view from the first (the first is 0).
-    residuals_px : (K, N, 2) observed minus predicted (u, v); NaN where an observation was withheld.
-    converged : whether the stopping rule was met before the iteration limit.
-    iterations : iterations taken (outer iterations for the iterative fit).
-    method : estimator name.
+    tips_mm : ndarray (N, 3)
+        Pin tips in frame R at the first view's pose, mm.
+    view_angles_rad : ndarray (K,)
+        Shaft angle of each view from the first (the first is 0), rad.
+    residuals_px : ndarray (K, N, 2)
+        Observed minus predicted (u, v), px; NaN where an observation was withheld.
+    converged : bool
+        Whether the stopping rule was met before the iteration limit.
+    iterations : int
+        Iterations taken (outer iterations for the iterative fit).
+    method : str
+        Estimator name: ``noniterative``, ``iterative``, ``joint`` or ``map``.
+    rms_px : float
+        Root mean square of the residuals over the valid observations, px (a property).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.pose import PoseFit
+    >>> fit = PoseFit(np.zeros((1, 3)), np.zeros(2), np.array([[[0.3, -0.4]], [[np.nan, np.nan]]]), True, 1, "joint")
+    >>> round(fit.rms_px, 6)
+    0.353553
     """
 
     tips_mm: np.ndarray
@@ -68,6 +84,7 @@ class PoseFit:
 
     @property
     def rms_px(self) -> float:
+        """Root mean square of the residuals, px; withheld (NaN) ones are left out."""
         return float(np.sqrt(np.nanmean(self.residuals_px**2)))
 
 
@@ -75,13 +92,26 @@ class PoseFit:
 class IterativeOptions:
     """Options of the paper's iterative fit (Fig. 3).
 
-    outer_iterations : M; M = 1 is the non-iterative triangulation.
-    inner_iterations : Gauss-Newton steps per angle fit (the paper's 10).
-    weight_first_view, weight_other_views : omega_0 and omega_K of eq. 15, applied to the
-        residual rows of the first view and of the other views.
-    angle_tol_rad : stop when no view angle moves by more than this between outer iterations
-        (and the inner loop when its step is this small).
-    residual_tol_px2 : stop when the angle fit's sum of squared residuals is below this.
+    Parameters
+    ----------
+    outer_iterations : int, optional
+        M; M = 1 is the non-iterative triangulation.  Default 10.
+    inner_iterations : int, optional
+        Gauss-Newton steps per angle fit (the paper's 10).  Default 10.
+    weight_first_view, weight_other_views : float, optional
+        omega_0 and omega_K of eq. 15, applied to the residual rows of the first view and of the
+        other views.  Default 1.
+    angle_tol_rad : float, optional
+        Stop when no view angle moves by more than this between outer iterations (and the inner
+        loop when its step is this small), rad.  Default 1e-7 (2 nm at 20 mm radius).
+    residual_tol_px2 : float, optional
+        Stop when the angle fit's sum of squared residuals is below this, px^2.  Default 0.
+
+    Examples
+    --------
+    >>> from pipeline.pose import IterativeOptions
+    >>> IterativeOptions(outer_iterations=40).inner_iterations
+    10
     """
 
     outer_iterations: int = 10
@@ -96,13 +126,26 @@ class IterativeOptions:
 class JointOptions:
     """Options of the joint (and MAP) bundle adjustment: Gauss-Newton with step halving.
 
-    runout_sigma_mm, obs_sigma_px : when both are > 0, the radial runout of each view (a shift
-        (x, z) of the rotation centre, common to all pins of the view) is fitted as a nuisance with
-        a zero-mean Gaussian prior of runout_sigma_mm per coordinate, the image rows weighted by
-        obs_sigma_px (the image errors only, runout excluded).  Runout is noise correlated across
-        the pins of a view; modelling it makes the fit the weighted least squares that reaches the
-        Cramer-Rao bound (:mod:`pipeline.bounds`), where the unweighted fit loses up to ~10 % in std
-        on parts with many pins.  Default: not modelled.
+    Parameters
+    ----------
+    max_iterations : int, optional
+        Gauss-Newton iterations at most.  Default 30.
+    step_tol : float, optional
+        Stop when max |step| (mm or rad) is below this.  Default 1e-11.
+    runout_sigma_mm, obs_sigma_px : float, optional
+        When both are > 0, the radial runout of each view (a shift (x, z) of the rotation centre,
+        common to all pins of the view) is fitted as a nuisance with a zero-mean Gaussian prior of
+        runout_sigma_mm (mm) per coordinate, the image rows weighted by obs_sigma_px (px; the image
+        errors only, runout excluded).  Runout is noise correlated across the pins of a view;
+        modelling it makes the fit the weighted least squares that reaches the Cramer-Rao bound
+        (:mod:`pipeline.bounds`), where the unweighted fit loses up to ~10 % in std on parts with
+        many pins.  Default: 0, not modelled.
+
+    Examples
+    --------
+    >>> from pipeline.pose import JointOptions
+    >>> JointOptions(runout_sigma_mm=0.002, obs_sigma_px=0.1)
+    JointOptions(max_iterations=30, step_tol=1e-11, runout_sigma_mm=0.002, obs_sigma_px=0.1)
     """
 
     max_iterations: int = 30
@@ -115,9 +158,25 @@ class JointOptions:
 class AnglePrior:
     """Gaussian prior on each view angle, for :func:`fit_map`.
 
-    mean_offset_rad : (K,) expected true minus commanded angle of each view (from the first).
-    sigma_rad : (K,) standard deviation of each view's angle error; entry 0 is unused.
-    obs_sigma_px : standard deviation of one image coordinate, px (sets the prior's weight).
+    Parameters
+    ----------
+    mean_offset_rad : ndarray (K,)
+        Expected true minus commanded angle of each view (from the first), rad.
+    sigma_rad : ndarray (K,)
+        Standard deviation of each view's angle error, rad; entry 0 is unused, the others must
+        be positive.
+    obs_sigma_px : float
+        Standard deviation of one image coordinate, px (sets the prior's weight); positive.
+
+    Examples
+    --------
+    Eight views, each angle known to 0.5 deg, 0.1 px image noise:
+
+    >>> import numpy as np
+    >>> from pipeline.pose import AnglePrior
+    >>> prior = AnglePrior(np.zeros(8), np.full(8, np.deg2rad(0.5)), 0.1)
+    >>> round(float(prior.sigma_rad[1]), 6)
+    0.008727
     """
 
     mean_offset_rad: np.ndarray
@@ -211,15 +270,48 @@ def triangulate(
 ) -> np.ndarray:
     """Linear triangulation of each pin from its views at known angles (paper 000, eq. 4).
 
+    Each valid observation gives two rows, linear in the tip, of x_C - a z_C = 0 and
+    y_C - b z_C = 0 (a, b its normalised coordinates); the rows of all views are solved in least
+    squares per pin.
+
     Parameters
     ----------
-    observations_uv : (K, N, 2) px
-    view_angles_rad : (K,) shaft angle of each view from the first
-    valid : (K, N) bool, optional
+    calibration : Calibration
+        The calibrated camera and axis.
+    observations_uv : array_like (K, N, 2)
+        (u, v) of each pin in each view, px.
+    view_angles_rad : array_like (K,)
+        Shaft angle of each view from the first, rad.
+    valid : array_like (K, N) of bool, optional
+        Observations to use (withheld ones may hold NaN).  Default: all.
 
     Returns
     -------
-    (N, 3) tips in mm
+    ndarray (N, 3)
+        Tips in frame R at the first view's pose, mm.
+
+    Raises
+    ------
+    ValueError
+        If the views do not constrain every pin (the normal equations are singular).
+
+    Examples
+    --------
+    Three pins seen in eight views 45 deg apart, the true shaft angles off the commanded ones by
+    up to 0.4 deg, noise-free observations:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project, rotate_about_axis
+    >>> from pipeline.pose import triangulate
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (0.003, -0.002))
+    >>> tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.2, 8.0], [9.0, -4.8, 4.0]])
+    >>> commanded = np.deg2rad(np.arange(0.0, 360.0, 45.0))
+    >>> true = commanded + np.deg2rad([0.0, 0.3, -0.2, 0.1, 0.4, -0.3, 0.2, -0.1])
+    >>> observations = project(cal, rotate_about_axis(tips[None], true[:, None]))  # (K, N, 2) px
+    >>> np.round(triangulate(cal, observations, true), 9)
+    array([[ 6. , -5. ,  8. ],
+           [-4.5, -5.2,  8. ],
+           [ 9. , -4.8,  4. ]])
     """
     obs = np.asarray(observations_uv, dtype=float)
     mask = np.ones(obs.shape[:2], bool) if valid is None else np.asarray(valid, bool)
@@ -227,7 +319,52 @@ def triangulate(
 
 
 def fit_noniterative(calibration: Calibration, observations_uv, commanded_rad, valid=None) -> PoseFit:
-    """Triangulate every pin with the commanded shaft angles (paper 000, eq. 4)."""
+    """Triangulate every pin with the commanded shaft angles (paper 000, eq. 4).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    observations_uv : array_like (K, N, 2)
+        (u, v) of each pin in each view, px (withheld ones may hold NaN).
+    commanded_rad : array_like (K,)
+        Commanded shaft angle of each view, rad; taken relative to the first.
+    valid : array_like (K, N) of bool, optional
+        Observations to use.  Default: all.
+
+    Returns
+    -------
+    PoseFit
+        ``method`` ``noniterative``, the view angles the commanded ones, ``iterations`` 1.
+
+    Raises
+    ------
+    ValueError
+        If the inputs are malformed (shapes, NaN in a valid observation, fewer than 2 views of a
+        pin, too few equations), or the triangulation is degenerate.
+
+    Examples
+    --------
+    Three pins seen in eight views 45 deg apart, the true shaft angles off the commanded ones by
+    up to 0.4 deg, noise-free observations:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project, rotate_about_axis
+    >>> from pipeline.pose import fit_noniterative
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (0.003, -0.002))
+    >>> tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.2, 8.0], [9.0, -4.8, 4.0]])
+    >>> commanded = np.deg2rad(np.arange(0.0, 360.0, 45.0))
+    >>> true = commanded + np.deg2rad([0.0, 0.3, -0.2, 0.1, 0.4, -0.3, 0.2, -0.1])
+    >>> observations = project(cal, rotate_about_axis(tips[None], true[:, None]))  # (K, N, 2) px
+    >>> fit = fit_noniterative(cal, observations, commanded)
+    >>> fit.method, fit.converged, fit.iterations
+    ('noniterative', True, 1)
+    >>> round(float(np.abs(fit.tips_mm - tips).max()), 4)  # the angle errors move the tips, mm
+    0.0156
+    >>> exact = fit_noniterative(cal, observations, true)  # with the true angles it is exact
+    >>> np.allclose(exact.tips_mm, tips, atol=1e-9)
+    True
+    """
     obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 3, 2, angle_unknowns=False)
     tips = triangulate(calibration, obs, angles, mask)
     return _checked(PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), True, 1, "noniterative"))
@@ -244,13 +381,37 @@ def fit_shared_centre_circles(points_xz: np.ndarray, weights: np.ndarray):
 
     Parameters
     ----------
-    points_xz : (K, N, 2) position (x, z) of each pin in each view, mm
-    weights : (K, N) 1 for a position to use, 0 to ignore it
+    points_xz : ndarray (K, N, 2)
+        Position (x, z) of each pin in each view, mm.
+    weights : ndarray (K, N)
+        1 for a position to use, 0 to ignore it.
 
     Returns
     -------
-    centre_xz : (2,) mm
-    radii : (N,) mm
+    centre_xz : ndarray (2,)
+        The shared centre, mm.
+    radii : ndarray (N,)
+        Each pin's radius about it, mm.
+
+    Raises
+    ------
+    ValueError
+        If the positions do not span a circle (singular normal equations) or a fitted radius is
+        not positive.
+
+    Examples
+    --------
+    Three pins turned through eight views about a centre at (0.5, -0.2) mm:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import rotate_xz
+    >>> from pipeline.pose import fit_shared_centre_circles
+    >>> start = np.array([[6.0, 8.0], [-4.5, 8.0], [9.0, 4.0]])
+    >>> angles = np.deg2rad(np.arange(0.0, 360.0, 45.0))
+    >>> points = rotate_xz(start[None], angles[:, None]) + [0.5, -0.2]
+    >>> centre, radii = fit_shared_centre_circles(points, np.ones((8, 3)))
+    >>> np.round(centre, 9) + 0.0, np.round(radii, 6)
+    (array([ 0.5, -0.2]), array([10.      ,  9.17878 ,  9.848858]))
     """
     n_pins = points_xz.shape[1]
     w = weights[..., None]
@@ -286,6 +447,50 @@ def fit_iterative(
     the gauge), and a new triangulation with the fitted angles.  The x-model is eq. 7 generalised
     to the calibrated tilt and the fitted centre: the projection of (c_x + r sin, y, c_z + r cos).
     M = 1 is the non-iterative triangulation, as in the paper.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    observations_uv : array_like (K, N, 2)
+        (u, v) of each pin in each view, px (withheld ones may hold NaN).
+    commanded_rad : array_like (K,)
+        Commanded shaft angle of each view, rad; taken relative to the first.
+    valid : array_like (K, N) of bool, optional
+        Observations to use.  Default: all.
+    options : IterativeOptions, optional
+        Iteration counts, weights and stopping rules.
+
+    Returns
+    -------
+    PoseFit
+        ``method`` ``iterative``; ``iterations`` counts the outer iterations.
+
+    Raises
+    ------
+    ValueError
+        If the inputs are malformed (see :func:`fit_noniterative`; here every view k >= 2 also
+        needs a valid observation), ``options.outer_iterations`` is below 1, the circle or angle
+        fit is degenerate, or the fit diverges.
+
+    Examples
+    --------
+    Three pins seen in eight views 45 deg apart, the true shaft angles off the commanded ones by
+    up to 0.4 deg, noise-free observations:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project, rotate_about_axis
+    >>> from pipeline.pose import IterativeOptions, fit_iterative
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (0.003, -0.002))
+    >>> tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.2, 8.0], [9.0, -4.8, 4.0]])
+    >>> commanded = np.deg2rad(np.arange(0.0, 360.0, 45.0))
+    >>> true = commanded + np.deg2rad([0.0, 0.3, -0.2, 0.1, 0.4, -0.3, 0.2, -0.1])
+    >>> observations = project(cal, rotate_about_axis(tips[None], true[:, None]))  # (K, N, 2) px
+    >>> fit = fit_iterative(cal, observations, commanded, options=IterativeOptions(outer_iterations=40))
+    >>> fit.method, fit.converged
+    ('iterative', True)
+    >>> bool(np.abs(fit.tips_mm - tips).max() < 1e-6), bool(np.abs(fit.view_angles_rad - true).max() < 1e-6)
+    (True, True)
     """
     obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 2, 1, angle_unknowns=True)
     n_views, n_pins = mask.shape
@@ -479,6 +684,62 @@ def fit_joint(
     with an analytic Jacobian, starting from the non-iterative triangulation.  With
     ``options.runout_sigma_mm`` and ``options.obs_sigma_px`` set, the runout of every view is fitted
     as a nuisance with a Gaussian prior (see :class:`JointOptions`).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    observations_uv : array_like (K, N, 2)
+        (u, v) of each pin in each view, px (withheld ones may hold NaN).
+    commanded_rad : array_like (K,)
+        Commanded shaft angle of each view, rad; taken relative to the first, and the starting
+        point of the fitted angles.
+    valid : array_like (K, N) of bool, optional
+        Observations to use.  Default: all.
+    options : JointOptions, optional
+        Iteration limit, stopping rule and the runout model.
+
+    Returns
+    -------
+    PoseFit
+        ``method`` ``joint``, with the fitted view angles.
+
+    Raises
+    ------
+    ValueError
+        If the inputs are malformed (see :func:`fit_noniterative`; here every view k >= 2 also
+        needs a valid observation), the normal equations are singular, or the fit diverges.
+
+    Examples
+    --------
+    Three pins seen in eight views 45 deg apart, the true shaft angles off the commanded ones by
+    up to 0.4 deg, noise-free observations:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project, rotate_about_axis
+    >>> from pipeline.pose import fit_joint
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (0.003, -0.002))
+    >>> tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.2, 8.0], [9.0, -4.8, 4.0]])
+    >>> commanded = np.deg2rad(np.arange(0.0, 360.0, 45.0))
+    >>> true = commanded + np.deg2rad([0.0, 0.3, -0.2, 0.1, 0.4, -0.3, 0.2, -0.1])
+    >>> observations = project(cal, rotate_about_axis(tips[None], true[:, None]))  # (K, N, 2) px
+    >>> fit = fit_joint(cal, observations, commanded)
+    >>> fit.method, fit.converged
+    ('joint', True)
+    >>> np.allclose(fit.tips_mm, tips, atol=1e-9), np.allclose(fit.view_angles_rad, true, atol=1e-12)
+    (True, True)
+
+    An occluded observation is withheld with ``valid``; its NaN is then ignored:
+
+    >>> valid = np.ones((8, 3), bool)
+    >>> valid[3, 1] = False
+    >>> observations[3, 1] = np.nan
+    >>> np.allclose(fit_joint(cal, observations, commanded, valid).tips_mm, tips, atol=1e-9)
+    True
+    >>> fit_joint(cal, observations, commanded)
+    Traceback (most recent call last):
+        ...
+    ValueError: observation of pin 1 in view 3 is NaN or inf; withhold it with valid=False
     """
     obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 3, 2, angle_unknowns=True)
     return _bundle_adjust(calibration, obs, angles, mask, None, options, "joint")
@@ -496,6 +757,55 @@ def fit_map(
 
     Adds the rows obs_sigma_px / sigma_k * (commanded_k + mean_k - theta_k), so that the fit is the
     maximum a posteriori estimate under Gaussian image noise and Gaussian angle errors.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis.
+    observations_uv : array_like (K, N, 2)
+        (u, v) of each pin in each view, px (withheld ones may hold NaN).
+    commanded_rad : array_like (K,)
+        Commanded shaft angle of each view, rad; taken relative to the first.
+    prior : AnglePrior
+        The Gaussian prior on each view angle (shapes (K,)).
+    valid : array_like (K, N) of bool, optional
+        Observations to use.  Default: all.
+    options : JointOptions, optional
+        Iteration limit, stopping rule and the runout model.
+
+    Returns
+    -------
+    PoseFit
+        ``method`` ``map``, with the fitted view angles.
+
+    Raises
+    ------
+    ValueError
+        If the inputs are malformed (see :func:`fit_noniterative`), the prior's shapes are not
+        (K,) or its widths or ``obs_sigma_px`` are not positive, the normal equations are
+        singular, or the fit diverges.
+
+    Examples
+    --------
+    Three pins seen in eight views 45 deg apart, the true shaft angles off the commanded ones by
+    up to 0.4 deg, noise-free observations:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, project, rotate_about_axis
+    >>> from pipeline.pose import AnglePrior, fit_map
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (0.003, -0.002))
+    >>> tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.2, 8.0], [9.0, -4.8, 4.0]])
+    >>> commanded = np.deg2rad(np.arange(0.0, 360.0, 45.0))
+    >>> true = commanded + np.deg2rad([0.0, 0.3, -0.2, 0.1, 0.4, -0.3, 0.2, -0.1])
+    >>> observations = project(cal, rotate_about_axis(tips[None], true[:, None]))  # (K, N, 2) px
+    >>> prior = AnglePrior(np.zeros(8), np.full(8, np.deg2rad(0.5)), obs_sigma_px=0.1)
+    >>> fit = fit_map(cal, observations, commanded, prior)
+    >>> fit.method, fit.converged
+    ('map', True)
+    >>> bool(np.abs(fit.tips_mm - tips).max() < 1e-3)  # the prior holds the angles back a little
+    True
+    >>> np.allclose(fit_map(cal, observations, true, prior).tips_mm, tips, atol=1e-9)
+    True
     """
     obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 3, 2, angle_unknowns=False)
     return _bundle_adjust(calibration, obs, angles, mask, prior, options, "map")

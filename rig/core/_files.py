@@ -52,7 +52,26 @@ def _umask() -> int:
 
 
 def is_temporary(name: str) -> bool:
-    """Whether a file name is one of :func:`atomic_path`'s temporaries."""
+    """Whether a file name is one of :func:`atomic_path`'s temporaries.
+
+    Parameters
+    ----------
+    name : str
+        A file name without its folder (``.NAME.XXXXXXXX.tmpSUFFIX`` is a temporary).
+
+    Returns
+    -------
+    bool
+        True for a name of the temporaries' pattern; readers skip such files.
+
+    Examples
+    --------
+    >>> from rig.core import is_temporary
+    >>> is_temporary(".manifest.json.k2j4_x9a.tmp.json")
+    True
+    >>> is_temporary("manifest.json"), is_temporary(".hidden")
+    (False, False)
+    """
     return bool(_TEMPORARY.match(name))
 
 
@@ -61,9 +80,37 @@ def atomic_path(path: str | os.PathLike):
     """A temporary path beside ``path`` to write to; flushed and renamed onto ``path`` when the block
     succeeds, removed when it fails, so that ``path`` is never half-written.
 
+    A context manager.  The temporary (``.NAME.XXXXXXXX.tmpSUFFIX``, :func:`is_temporary`) is
+    created empty, with the mode ``open`` would give a new file under the current umask; the
+    parent folders of ``path`` are created.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write.
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary to write to (by name: a library that opens the file itself, say).
+
     Raises
     ------
-    DiskFullError : the disk filled up while writing (``path`` is left as it was)
+    DiskFullError
+        The disk (or the user's quota) filled up while writing; ``path`` is left as it was and the
+        temporary is removed.  Any other exception in the block propagates, also with the
+        temporary removed.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.core import atomic_path
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     with atomic_path(Path(folder) / "note.txt") as tmp:
+    ...         _ = tmp.write_text("done")
+    ...     print(sorted(p.name for p in Path(folder).iterdir()), (Path(folder) / "note.txt").read_text())
+    ['note.txt'] done
     """
     path = Path(path)
     try:
@@ -101,14 +148,71 @@ def _is_disk_full(exc: BaseException) -> bool:
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
-    """Write to a temporary file beside ``path`` and rename it into place."""
+    """Write to a temporary file beside ``path`` and rename it into place.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write (its folders are created); an existing file is replaced whole.
+    data : bytes
+        The file's new content.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    DiskFullError
+        No space left; the old file (if any) is intact (:func:`atomic_path`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.core import write_bytes_atomic
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = write_bytes_atomic(Path(folder) / "images" / "a.bin", b"data")
+    ...     print(path.relative_to(folder), path.read_bytes())
+    images/a.bin b'data'
+    """
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
 
 
 def write_json_atomic(path: str | os.PathLike, payload) -> Path:
-    """Write ``payload`` as the rig's JSON text (:func:`rig.core.json_text`), atomically."""
+    """Write ``payload`` as the rig's JSON text (:func:`rig.core.json_text`), atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write (its folders are created).
+    payload : JSON-able object
+        Dicts, lists, numbers, strings; numpy arrays and scalars are written as lists and numbers.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    DiskFullError
+        No space left; the old file (if any) is intact.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from rig.core import write_json_atomic
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = write_json_atomic(Path(folder) / "score.json", {"errors_mm": np.array([0.5, 0.25])})
+    ...     print(json.loads(path.read_text()))
+    {'errors_mm': [0.5, 0.25]}
+    """
     return write_bytes_atomic(path, json_text(payload).encode())
 
 
@@ -118,7 +222,28 @@ def remove_temporaries(folder: str | os.PathLike, recursive: bool = False) -> li
     Only names of :func:`atomic_path`'s pattern are touched.  Call it only while holding the
     folder's :func:`folder_lock`, so that no live writer's temporary is removed.
 
-    Returns the paths removed.
+    Parameters
+    ----------
+    folder : str or path-like
+        The folder to clean; one that does not exist has nothing to remove.
+    recursive : bool, optional
+        Also look in every folder below it (a dataset's ``images/trial_TTTT/``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files removed.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.core import remove_temporaries
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     _ = (Path(folder) / ".truth.json.ab12cd34.tmp.json").write_text("{")
+    ...     _ = (Path(folder) / "truth.json").write_text("{}")
+    ...     print([p.name for p in remove_temporaries(folder)], sorted(p.name for p in Path(folder).iterdir()))
+    ['.truth.json.ab12cd34.tmp.json'] ['truth.json']
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -138,9 +263,37 @@ def folder_lock(folder: str | os.PathLike, what: str):
     block: a second writer of the same folder is refused instead of interleaving with the first.
     The lock dies with its process, so a killed run never leaves the folder locked.
 
+    A context manager; the lock is released when the block ends.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        An existing folder.
+    what : str
+        The writer, for the other one's error message (``"rig render"``).
+
     Raises
     ------
-    FolderBusyError : another process holds the lock
+    FolderBusyError
+        Another process holds the lock (or another open of the folder in this process does).
+    FileNotFoundError
+        ``folder`` does not exist.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rig.core import FolderBusyError, folder_lock
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     with folder_lock(folder, "rig render"):
+    ...         try:
+    ...             with folder_lock(folder, "rig render"):
+    ...                 pass
+    ...         except FolderBusyError:
+    ...             print("busy")
+    ...     with folder_lock(folder, "rig render"):  # released: free again
+    ...         print("locked")
+    busy
+    locked
     """
     fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     try:

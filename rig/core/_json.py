@@ -20,17 +20,97 @@ def jsonable(obj):
 
 
 def json_text(payload, indent: int = 2) -> str:
-    """The text of a JSON file the rig writes: indented, ending in a newline."""
+    """The text of a JSON file the rig writes: indented, ending in a newline.
+
+    Parameters
+    ----------
+    payload : JSON-able object
+        Dicts, lists, numbers, strings, None; numpy arrays become lists and numpy scalars numbers.
+    indent : int, optional
+        Spaces per level (default 2).
+
+    Returns
+    -------
+    str
+        The JSON text, keys in the payload's order, with a final newline.
+
+    Raises
+    ------
+    TypeError
+        A value that is neither JSON nor numpy (a set, a Path, ...).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import json_text
+    >>> print(json_text({"tips_mm": np.array([[1.5, -5.0]]), "n": np.int64(2)}), end="")
+    {
+      "tips_mm": [
+        [
+          1.5,
+          -5.0
+        ]
+      ],
+      "n": 2
+    }
+    """
     return json.dumps(payload, indent=indent, default=jsonable) + "\n"
 
 
 def json_line(payload) -> str:
-    """The payload as one line of JSON, without a newline (a table cell, say)."""
+    """The payload as one line of JSON, without a newline (a table cell, say).
+
+    Parameters
+    ----------
+    payload : JSON-able object
+        As for :func:`json_text` (numpy arrays and scalars included).
+
+    Returns
+    -------
+    str
+        Compact JSON with ``", "`` and ``": "`` separators, keys in the payload's order.
+
+    Raises
+    ------
+    TypeError
+        A value that is neither JSON nor numpy.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import json_line
+    >>> json_line({"commanded_deg": np.array([0.0, 45.0]), "ok": True})
+    '{"commanded_deg": [0.0, 45.0], "ok": true}'
+    """
     return json.dumps(payload, default=jsonable)
 
 
 def round_trip(payload) -> object:
-    """The payload as it reads back from JSON (to compare with a stored file)."""
+    """The payload as it reads back from JSON (to compare with a stored file).
+
+    Parameters
+    ----------
+    payload : JSON-able object
+        As for :func:`json_text`.
+
+    Returns
+    -------
+    object
+        The payload encoded and decoded: arrays and tuples become lists, numpy scalars Python
+        numbers, dict keys strings.
+
+    Raises
+    ------
+    TypeError
+        A value that is neither JSON nor numpy.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import round_trip
+    >>> round_trip({"window_px": (0, 0, 4, 3), 1: np.float64(0.5)})
+    {'window_px': [0, 0, 4, 3], '1': 0.5}
+    """
     return json.loads(json_line(payload))
 
 
@@ -39,10 +119,29 @@ def json_digest(payload) -> str:
 
     What identifies a dataset in a baseline, a checkpoint's settings or a sweep's definition.
 
+    Parameters
+    ----------
+    payload : JSON-able object
+        As for :func:`json_text`; numpy arrays digest as the lists they are written as.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits; equal payloads (in any key order) give equal digests.
+
+    Raises
+    ------
+    TypeError
+        A value that is neither JSON nor numpy.
+
     Examples
     --------
+    >>> import numpy as np
+    >>> from rig.core import json_digest
     >>> json_digest({"b": 1, "a": [1.5]}) == json_digest({"a": [1.5], "b": 1})
     True
+    >>> json_digest({"a": np.array([1.5])}) == json_digest({"a": [1.5]}), len(json_digest({}))
+    (True, 64)
     """
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=jsonable)
     return hashlib.sha256(text.encode()).hexdigest()

@@ -49,11 +49,34 @@ def progress_bar(total: int, description: str, *, unit: str = "trial", initial: 
     """A progress bar of ``total`` units on stderr, ``initial`` of them done before it starts.
 
     Use it as a context manager (or close it): ``bar.update(n)`` counts n more units done.
+    On a terminal it is a live bar; otherwise one plain line every :data:`LOG_INTERVAL_S` s
+    (see the module notes).
+
+    Parameters
+    ----------
+    total : int
+        Units of work in all.
+    description : str
+        The label in front of the count (``"render dp15"``).
+    unit : str, optional
+        What is counted (default ``"trial"``).
+    initial : int, optional
+        Units already done (a resumed run).
+    enabled : bool, optional
+        ``False`` writes nothing at all.
+
+    Returns
+    -------
+    tqdm.tqdm
+        The bar (a context manager).
 
     Examples
     --------
+    >>> from rig.core import progress_bar
     >>> with progress_bar(3, "render dp15", unit="view", enabled=False) as bar:
     ...     bar.update(3)
+    >>> bar.total, bar.disable  # disabled: nothing was written
+    (3, True)
     """
     if sys.stderr.isatty():
         style = {"leave": False, "dynamic_ncols": True, "file": _StderrOfTheMoment()}

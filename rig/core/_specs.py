@@ -82,6 +82,39 @@ class _Model(BaseModel):
 
 
 class PinSpec(_Model):
+    """One pin of a component: where it stands, its size and its tip's shape (the component frame).
+
+    Parameters
+    ----------
+    name : str
+        Unique within the component (``P1``, ``P2``, ... when the TOML gives none).
+    x_mm, z_mm : float
+        The pin axis's position in the component frame (the gripper's axis at the origin), mm.
+    diameter_mm : float
+        In (0, 20] mm.
+    length_mm : float
+        From the tip (end-face centre) to the root at the body, in (0, 500] mm.
+    tip : {"flat", "chamfered", "rounded"}, optional
+        The end's shape (default ``flat``).
+    tip_size_mm : float, optional
+        Chamfer leg or fillet radius, mm: 0 for a flat tip, else in (0, radius) and shorter than
+        the pin.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of its range or of the wrong type, or a tip size that does not fit
+        (:func:`load_component` reports it as a :class:`SpecError`).
+
+    Examples
+    --------
+    >>> from rig.core import PinSpec, load_component
+    >>> load_component("table1-2pin").pins[0]
+    PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0)
+    >>> PinSpec(name="P9", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, tip="chamfered", tip_size_mm=0.1).tip
+    'chamfered'
+    """
+
     name: str
     x_mm: FiniteFloat
     z_mm: FiniteFloat
@@ -105,7 +138,30 @@ class PinSpec(_Model):
 
 
 class BodySpec(_Model):
-    """Box the pins stand out of; its bottom face is at the pins' root (tip + length)."""
+    """Box the pins stand out of; its bottom face is at the pins' root (tip + length).
+
+    Parameters
+    ----------
+    center_mm : (2,) tuple of float
+        (x, z) of the box's centre in the component frame, mm.
+    size_mm : (2,) tuple of float
+        (x, z) extent, mm, both positive.
+    height_mm : float
+        Extent along +Y above the pins' roots, mm, positive.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A size or height that is not positive, or a value that is not a finite number.
+
+    Examples
+    --------
+    >>> from rig.core import BodySpec, load_component
+    >>> load_component("table1-2pin").body
+    BodySpec(center_mm=(0.75, 8.0), size_mm=(13.5, 3.0), height_mm=5.0)
+    >>> BodySpec(center_mm=(0.0, 0.0), size_mm=(10.0, 4.0), height_mm=3.0).size_mm
+    (10.0, 4.0)
+    """
 
     center_mm: tuple[FiniteFloat, FiniteFloat]  # (x, z) in the component frame
     size_mm: tuple[PositiveFloat, PositiveFloat]  # (x, z) extent
@@ -113,7 +169,46 @@ class BodySpec(_Model):
 
 
 class ComponentSpec(_Model):
-    """A through-hole part: pins in the component frame (x, z; the gripper's axis at the origin)."""
+    """A through-hole part: pins in the component frame (x, z; the gripper's axis at the origin).
+
+    Read from ``scenes/components/NAME.toml`` by :func:`load_component`; a ``[pin_defaults]``
+    table there fills in what each ``[[pins]]`` entry leaves out.
+
+    Parameters
+    ----------
+    name : str
+        The part's name (the file's stem when the TOML gives none).
+    description : str, optional
+        Free text.
+    pins : list of PinSpec
+        At least one; names unique, no two overlapping.
+    body : BodySpec
+        The box on the pins' roots; a pin stands out of its bottom face or clear of it, never
+        across its edge.
+
+    Attributes
+    ----------
+    layout_xz_mm : (N, 2) ndarray
+        Nominal pin centres (x, z), mm.
+    diameters_mm : (N,) ndarray
+        Pin diameters, mm.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        No pins, a bad pin, two pins of one name, overlapping pins, or a pin across the body's
+        edge (:func:`load_component` reports it as a :class:`SpecError` naming ``pins[i]``).
+
+    Examples
+    --------
+    >>> from rig.core import load_component
+    >>> part = load_component("table1-2pin")
+    >>> part.name, [p.name for p in part.pins]
+    ('table1-2pin', ['P1', 'P2'])
+    >>> part.layout_xz_mm
+    array([[ 6. ,  8. ],
+           [-4.5,  8. ]])
+    """
 
     name: str
     description: str = ""
@@ -168,10 +263,17 @@ class ComponentSpec(_Model):
 
     @property
     def diameters_mm(self) -> np.ndarray:
+        """Pin diameters (N,), mm, in the pins' order."""
         return np.array([p.diameter_mm for p in self.pins])
 
 
 class CameraSpec(_Model):
+    """The rig's camera: lens, sensor and distance to the rotation axis (``[camera]``).
+
+    ``principal_point_px`` is in continuous pixel coordinates (pixel centres at i + 0.5; default
+    the sensor's centre); ``distance_to_axis_mm`` is Lz; ``f_number`` 0 is a pinhole.
+    """
+
     focal_length_mm: PositiveFloat
     pixel_pitch_um: Annotated[float, Field(ge=0.5, le=100, allow_inf_nan=False, strict=True)]
     resolution_px: tuple[PositiveInt, PositiveInt]
@@ -182,17 +284,65 @@ class CameraSpec(_Model):
 
     @property
     def principal_point(self) -> tuple[float, float]:
+        """(cx, cy) px: the spec's ``principal_point_px``, or the sensor's centre (W/2, H/2)."""
         if self.principal_point_px is not None:
             return self.principal_point_px
         return (self.resolution_px[0] / 2, self.resolution_px[1] / 2)
 
 
 class AxisSpec(_Model):
+    """The rotation axis's tilt from the camera's Y axis, true and as calibrated (``[axis]``).
+
+    Parameters
+    ----------
+    tilt_deg : (2,) tuple of float, optional
+        True (alpha about X, beta about Z), deg, each in [-45, 45]; the axis direction seen from
+        the camera is Rx(alpha) Rz(beta) (0, 1, 0).  Default (0, 0).
+    calibration_error_deg : (2,) tuple of float, optional
+        Calibrated minus true tilt, deg: what the pipeline is told is off by this much
+        (:func:`rig.sim.rig_calibration`).  Default (0, 0).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        An angle outside [-45, 45] deg or not a finite number.
+
+    Examples
+    --------
+    >>> from rig.core import AxisSpec, load_rig
+    >>> load_rig("default").axis
+    AxisSpec(tilt_deg=(0.0, 0.0), calibration_error_deg=(0.0, 0.0))
+    >>> AxisSpec(tilt_deg=(0.3, -0.2)).tilt_deg
+    (0.3, -0.2)
+    """
+
     tilt_deg: tuple[TiltDeg, TiltDeg] = (0.0, 0.0)  # true (alpha, beta)
     calibration_error_deg: tuple[TiltDeg, TiltDeg] = (0.0, 0.0)  # calibrated - true
 
 
 class ShootingSpec(_Model):
+    """The commanded shaft angles of a run's views (``[shooting]``).
+
+    Parameters
+    ----------
+    angles_deg : list of float
+        At least 2, deg, each in [-360, 720]; view k is shot with the shaft commanded to
+        ``angles_deg[k]`` (:func:`rig.sim.commanded_angles` resolves other plans).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        Fewer than 2 angles, or one out of range or not a finite number.
+
+    Examples
+    --------
+    >>> from rig.core import ShootingSpec, load_rig
+    >>> load_rig("default").shooting.angles_deg
+    [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0]
+    >>> ShootingSpec(angles_deg=[0.0, 120.0, 240.0]).angles_deg[-1]
+    240.0
+    """
+
     angles_deg: list[AngleDeg] = Field(min_length=2)
 
 
@@ -208,16 +358,93 @@ class BeltSpec(_Model):
 
 
 class ShaftSpec(_Model):
+    """The shaft's angle-error model (``[shaft]``, :func:`rig.sim.shaft_angle_errors`).
+
+    Parameters
+    ----------
+    model : {"uniform", "normal", "belt"}, optional
+        ``uniform``: each later view's error uniform on [-A, A]; ``normal``: A x N(0, 1/3);
+        ``belt``: wind-up, backlash, a tooth-periodic term and noise (``belt``).  Default
+        ``uniform``.
+    amplitude_deg : float, optional
+        A, deg, in [0, 90] (default 0.5).
+    belt : BeltSpec, optional
+        The belt model's terms, each a fraction of A (``[shaft.belt]``).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        An unknown model or an amplitude out of range.
+
+    Examples
+    --------
+    >>> from rig.core import ShaftSpec, load_rig
+    >>> shaft = load_rig("default").shaft
+    >>> shaft.model, shaft.amplitude_deg
+    ('uniform', 0.5)
+    >>> ShaftSpec(model="belt", amplitude_deg=0.2).belt.backlash
+    0.2
+    """
+
     model: Literal["uniform", "normal", "belt"] = "uniform"
     amplitude_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False, strict=True)] = 0.5
     belt: BeltSpec = BeltSpec()
 
 
 class RunoutSpec(_Model):
+    """Radial runout of the shaft (``[runout]``, :func:`rig.sim.draw_runout`).
+
+    Parameters
+    ----------
+    amplitude_um : float, optional
+        A, µm, non-negative (default 5): per view the rotation centre moves by a distance
+        U[0, A] in a uniformly random direction in the (x, z) plane.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A negative or non-finite amplitude.
+
+    Examples
+    --------
+    >>> from rig.core import RunoutSpec, load_rig
+    >>> load_rig("default").runout.amplitude_um
+    5.0
+    >>> RunoutSpec(amplitude_um=0.0)
+    RunoutSpec(amplitude_um=0.0)
+    """
+
     amplitude_um: NonNegFloat = 5.0  # per view the centre moves by U[0, A] in a random direction
 
 
 class GripSpec(_Model):
+    """How coarsely the gripper holds the part, and the pin tips' height (``[grip]``, :func:`rig.sim.draw_grip`).
+
+    Parameters
+    ----------
+    offset_mm : float, optional
+        Bound on the x and z offsets of the part from the axis, mm (default 1).
+    rotation_deg : float, optional
+        Bound on the part's rotation about the axis, deg, in [0, 180] (default 1).
+    model : {"normal", "uniform"}, optional
+        ``normal``: bound x N(0, 1/3) as in paper 000; ``uniform``: on [-bound, bound].
+    tip_y_mm : float, optional
+        Height of the pin tips relative to plane A along +Y, mm (default -5: below it).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A negative bound, a rotation beyond 180 deg or an unknown model.
+
+    Examples
+    --------
+    >>> from rig.core import GripSpec, load_rig
+    >>> load_rig("default").grip
+    GripSpec(offset_mm=1.0, rotation_deg=1.0, model='normal', tip_y_mm=-5.0)
+    >>> GripSpec(model="uniform").tip_y_mm
+    -5.0
+    """
+
     offset_mm: NonNegFloat = 1.0  # bound on the x and z offsets
     # bound on the rotation about the axis
     rotation_deg: Annotated[float, Field(ge=0, le=180, allow_inf_nan=False, strict=True)] = 1.0
@@ -226,6 +453,9 @@ class GripSpec(_Model):
 
 
 class ImageSpec(_Model):
+    """Analytic mode's image errors (``[image]``, :func:`rig.sim.image_errors`): noise in µm at the
+    sensor, edge quantisation in px."""
+
     noise_um: NonNegFloat = 1.2  # image noise amplitude at the sensor
     quantisation_px: NonNegFloat = 0.2  # edge-localisation resolution
     model: Literal["paper", "round"] = "paper"  # paper: amplitude x N(0, 1/3); round: to the grid
@@ -237,6 +467,44 @@ class SensorSpec(_Model):
     A pixel seeing the backlight collects ``exposure * full_well_e`` electrons on average; shot
     noise is Poisson in the electrons, read noise Gaussian; the gain maps full well to the top
     code of ``bit_depth`` bits.  Distortion is OpenCV's (k1, k2, p1, p2, k3) on the true camera.
+
+    Parameters
+    ----------
+    exposure : float, optional
+        The backlight's signal as a fraction of the full well, in (0, 1] (default 0.8).
+    full_well_e : float, optional
+        Electrons at saturation (default 10000; sets the shot noise).
+    read_noise_e : float, optional
+        Read noise, electrons rms (default 5).
+    black_level_dn : float, optional
+        Offset added before quantisation, DN (default 0).
+    bit_depth : {8, 12, 16}, optional
+        The camera's bits per pixel (default 12); the PNGs hold the DN as is.
+    shot_noise : bool, optional
+        Draw Poisson shot noise (default True).
+    distortion : (5,) tuple of float, optional
+        OpenCV (k1, k2, p1, p2, k3) of the true lens (default all 0).
+    calibration_includes_distortion : bool, optional
+        False: the pipeline is told the lens has none (default True).
+
+    Attributes
+    ----------
+    gain_dn_per_e : float
+        DN per electron, (2**bit_depth - 1) / full_well_e.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of its range, a bit depth other than 8, 12 or 16, or a non-boolean flag.
+
+    Examples
+    --------
+    >>> from rig.core import SensorSpec, load_rig
+    >>> sensor = load_rig("default").sensor
+    >>> sensor.bit_depth, round(sensor.gain_dn_per_e, 4)
+    (12, 0.4095)
+    >>> SensorSpec(bit_depth=16, full_well_e=65535.0).gain_dn_per_e
+    1.0
     """
 
     exposure: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 0.8  # background / full well
@@ -251,17 +519,80 @@ class SensorSpec(_Model):
 
     @property
     def gain_dn_per_e(self) -> float:
+        """DN per electron: full well maps to the top code, (2**bit_depth - 1) / full_well_e."""
         return (2**self.bit_depth - 1) / self.full_well_e
 
 
 class RenderSpec(_Model):
-    """How the rig's renders integrate a pixel (:class:`rig.render.RenderSettings`)."""
+    """How the rig's renders integrate a pixel (:class:`rig.render.RenderSettings`).
+
+    Parameters
+    ----------
+    spp : int, optional
+        Samples per pixel, positive (default 64; a square for ``multijitter`` and ``stratified``).
+    sampler : {"multijitter", "stratified", "independent"}, optional
+        Mitsuba's sampler (default ``multijitter``).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A count that is not a positive whole number, or an unknown sampler.
+
+    Examples
+    --------
+    >>> from rig.core import RenderSpec, load_rig
+    >>> load_rig("default").render
+    RenderSpec(spp=64, sampler='multijitter')
+    >>> RenderSpec(spp=16).sampler
+    'multijitter'
+    """
 
     spp: PositiveInt = 64
     sampler: Literal["multijitter", "stratified", "independent"] = "multijitter"
 
 
 class RigSpec(_Model):
+    """A whole rig: camera, axis, shooting angles, shaft, runout, grip, image errors, sensor and render.
+
+    Read from ``scenes/rigs/NAME.toml`` by :func:`load_rig`; every table but ``[camera]`` and
+    ``[shooting]`` has defaults.  Lengths in mm and angles in degrees, as the field names say.
+
+    Parameters
+    ----------
+    name : str
+        The rig's name (the file's stem when the TOML gives none).
+    description : str, optional
+        Free text.
+    camera : CameraSpec
+        ``focal_length_mm``, ``pixel_pitch_um``, ``resolution_px`` (width, height),
+        ``principal_point_px`` (default the centre), ``distance_to_axis_mm`` (Lz), ``f_number``
+        and ``focus_distance_mm`` (default Lz).
+    axis : AxisSpec, optional
+    shooting : ShootingSpec
+    shaft : ShaftSpec, optional
+    runout : RunoutSpec, optional
+    grip : GripSpec, optional
+    image : ImageSpec, optional
+        Analytic mode's ``noise_um``, ``quantisation_px`` and ``model`` (``paper`` or ``round``).
+    sensor : SensorSpec, optional
+    render : RenderSpec, optional
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A missing table or field, an unknown field, or a value out of its range
+        (:func:`load_rig` reports it as a :class:`SpecError`).
+
+    Examples
+    --------
+    >>> from rig.core import load_rig
+    >>> rig = load_rig("default")
+    >>> rig.name, rig.camera.resolution_px, rig.camera.distance_to_axis_mm
+    ('default', (1280, 960), 121.0)
+    >>> rig.model_copy(update={"name": "lab"}).name
+    'lab'
+    """
+
     name: str
     description: str = ""
     camera: CameraSpec
@@ -309,7 +640,35 @@ def _field_name(loc: tuple) -> str:
 
 
 def validation_reason(error: dict, model: type[BaseModel]) -> tuple[str, str]:
-    """(field, reason) for one pydantic error, in the user's terms."""
+    """(field, reason) for one pydantic error, in the user's terms.
+
+    A field given in the wrong unit (``pixel_pitch_mm`` for ``pixel_pitch_um``) is named as such;
+    a value out of its range gets the bound and, for a field with a unit, the unit.
+
+    Parameters
+    ----------
+    error : dict
+        One entry of ``pydantic.ValidationError.errors()``.
+    model : type of pydantic.BaseModel
+        The model that was validated (for the known fields of the table at fault).
+
+    Returns
+    -------
+    field : str
+        Dotted path of the field (``camera.pixel_pitch_um``, ``pins[1]``); ``""`` for the whole spec.
+    reason : str
+        What is wrong, in one line.
+
+    Examples
+    --------
+    >>> from pydantic import ValidationError
+    >>> from rig.core import PinSpec, validation_reason
+    >>> try:
+    ...     PinSpec(name="P1", x_mm=0.0, z_mm=0.0, diameter_mm=-0.6, length_mm=8.0)
+    ... except ValidationError as exc:
+    ...     print(validation_reason(exc.errors()[0], PinSpec))
+    ('diameter_mm', 'must be positive (got -0.6)')
+    """
     field = _field_name(error["loc"])
     kind = error["type"]
     if kind == "missing":
@@ -433,12 +792,78 @@ def _load(kind: str, model: type[BaseModel], name_or_path) -> BaseModel:
 
 
 def load_component(name_or_path) -> ComponentSpec:
-    """Load and validate a component spec (a name in scenes/components/ or a path)."""
+    """Load and validate a component spec (a name in scenes/components/ or a path).
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A name (``table1-2pin`` is ``SCENES_DIR/components/table1-2pin.toml``) or, with a path
+        separator or a ``.toml`` suffix, a file.  Lengths in mm in the file.
+
+    Returns
+    -------
+    ComponentSpec
+        The validated, frozen spec.
+
+    Raises
+    ------
+    SpecError
+        No such file or name (the known names are listed), a file over 1 MB, empty, binary, not
+        UTF-8 or not TOML, or a field that is missing, unknown (a wrong unit suffix is named as
+        such) or invalid; the message names the file and the field.
+
+    Examples
+    --------
+    >>> from rig.core import SpecError, load_component
+    >>> part = load_component("table1-2pin")
+    >>> part.name, len(part.pins), part.pins[0].diameter_mm
+    ('table1-2pin', 2, 0.6)
+    >>> try:
+    ...     load_component("no-such-part")
+    ... except SpecError as exc:
+    ...     print(exc.reason.split(" (")[0])
+    no component named 'no-such-part'
+    """
     return _load("components", ComponentSpec, name_or_path)
 
 
 def load_rig(name_or_path) -> RigSpec:
-    """Load and validate a rig spec (a name in scenes/rigs/ or a path)."""
+    r"""Load and validate a rig spec (a name in scenes/rigs/ or a path).
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A name (``default`` is ``SCENES_DIR/rigs/default.toml``) or, with a path separator or a
+        ``.toml`` suffix, a file.  Lengths in mm, angles in degrees in the file.
+
+    Returns
+    -------
+    RigSpec
+        The validated, frozen spec.
+
+    Raises
+    ------
+    SpecError
+        No such file or name, a file over 1 MB, empty, binary, not UTF-8 or not TOML, or a field
+        that is missing, unknown (a wrong unit suffix is named as such) or invalid; the message
+        names the file and the field.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.core import SpecError, load_rig
+    >>> load_rig("default").camera.focal_length_mm
+    16.0
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = Path(folder) / "lab.toml"
+    ...     _ = path.write_text("[camera]\nfocal_length_mm = 16.0\npixel_pitch_mm = 0.0048\n")
+    ...     try:
+    ...         load_rig(path)
+    ...     except SpecError as exc:
+    ...         print(exc.field, "|", exc.reason)
+    camera.pixel_pitch_mm | wrong unit: expected pixel_pitch_um (this field is in µm)
+    """
     return _load("rigs", RigSpec, name_or_path)
 
 
@@ -450,7 +875,35 @@ def spec_path(spec: BaseModel) -> str:
 def check_fits(component: ComponentSpec, rig: RigSpec) -> None:
     """Every nominal pin (its full width at the tip) stays inside the image at every shaft angle.
 
-    Raises SpecError naming the component file and the pin.
+    The nominal layout (no grip offset) is turned through a full revolution in 0.25 deg steps
+    and each pin's tip width projected with the rig's pinhole (no tilt).
+
+    Parameters
+    ----------
+    component : ComponentSpec
+    rig : RigSpec
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    SpecError
+        Naming the component file and ``pins[i]``: the pin reaches the camera, or leaves the
+        field of view at some shaft angle (the angle and the pixel coordinates are given).
+
+    Examples
+    --------
+    >>> from rig.core import SpecError, check_fits, load_component, load_rig
+    >>> part, rig = load_component("table1-2pin"), load_rig("default")
+    >>> check_fits(part, rig)
+    >>> tele = rig.model_copy(update={"camera": rig.camera.model_copy(update={"focal_length_mm": 50.0})})
+    >>> try:
+    ...     check_fits(part, tele)
+    ... except SpecError as exc:
+    ...     print(exc.field, "|", exc.reason.split(" (")[0])
+    pins[0] | pin P1 leaves the camera's field of view at shaft angle 12.25 deg
     """
     cam = rig.camera
     fx = cam.focal_length_mm / (cam.pixel_pitch_um * 1e-3)

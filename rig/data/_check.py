@@ -60,6 +60,9 @@ TRUTH_KEYS = frozenset(
         "tip_center_uv",
         "tip_bottom_uv",
         "edges_L_uv",
+        "tip_center_uv_distorted",
+        "tip_bottom_uv_distorted",
+        "edges_L_uv_distorted",
         "silhouette_lines_uv",
         "edges_L_free",
         "truth",
@@ -75,7 +78,42 @@ OWN_PATTERNS = ("estimates-*.json",)
 
 
 def read_json(path: str | os.PathLike) -> dict:
-    """A JSON object from a file, or a one-line DatasetError naming the file."""
+    """A JSON object from a file, or a one-line DatasetError naming the file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A JSON file the rig wrote (a manifest, truth.json, estimates), at most 256 MiB.
+
+    Returns
+    -------
+    dict
+        The file's top-level object.
+
+    Raises
+    ------
+    DatasetError
+        The file is missing (or a folder), too large, not UTF-8, not JSON (the line and column are
+        named), nested too deeply, or not a JSON object.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.core import DatasetError
+    >>> from rig.data import read_json
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = Path(folder) / "score.json"
+    ...     _ = path.write_text('{"methods": {}}')
+    ...     print(read_json(path))
+    ...     _ = path.write_text("[1, 2]")
+    ...     try:
+    ...         read_json(path)
+    ...     except DatasetError as exc:
+    ...         print(str(exc).split(": ", 1)[1])
+    {'methods': {}}
+    expected a JSON object, got list
+    """
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: not found" + (" (a folder)" if path.is_dir() else ""))
@@ -96,7 +134,33 @@ def read_json(path: str | os.PathLike) -> dict:
 
 
 def check_schema(path: Path, data: dict) -> None:
-    """Refuse a file without a schema_version this rig reads."""
+    """Refuse a file without a schema_version this rig reads.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file, for the message.
+    data : dict
+        Its content.
+
+    Raises
+    ------
+    DatasetError
+        ``schema_version`` is missing or not a whole number, newer than
+        :data:`rig.data.SCHEMA_VERSION`, or below 1.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from rig.core import DatasetError
+    >>> from rig.data import SCHEMA_VERSION, check_schema
+    >>> check_schema(Path("set/manifest.json"), {"schema_version": SCHEMA_VERSION})
+    >>> try:
+    ...     check_schema(Path("set/manifest.json"), {"schema_version": SCHEMA_VERSION + 1})
+    ... except DatasetError as exc:
+    ...     print("newer than this rig reads" in str(exc))
+    True
+    """
     version = data.get("schema_version")
     if isinstance(version, bool) or not isinstance(version, int):
         raise DatasetError(f"{path}: schema_version: missing or not a whole number (got {version!r})")
@@ -143,10 +207,45 @@ def _inside(folder: Path, name) -> bool:
 def check_manifest(folder: str | os.PathLike, manifest: dict | None = None) -> dict:
     """The manifest of a dataset folder, checked for what a pipeline run reads; images not opened.
 
+    Checked: the schema version, that no key of truth.json (:data:`rig.data.TRUTH_KEYS`) appears
+    anywhere in it, the tables and lists it must hold, ``complete``, the component and rig specs
+    in ``settings``, the calibration's numbers, at least 2 finite commanded angles, the image
+    window, bit depth and levels, one pin name per pin, and per trial one image path inside the
+    folder per commanded angle, each trial once, as many trials as ``settings.trials`` says.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        The dataset folder (it must hold ``manifest.json``).
+    manifest : dict, optional
+        The manifest already read (default: read ``folder/manifest.json``).
+
+    Returns
+    -------
+    dict
+        The manifest.
+
     Raises
     ------
-    DatasetError : not a dataset folder, malformed or incomplete manifest, a newer schema, ground
-        truth in the manifest, or views that disagree with the commanded angles.
+    DatasetError
+        Not a dataset folder, malformed or incomplete manifest, a newer schema, ground truth in
+        the manifest, or views that disagree with the commanded angles; the message names
+        ``manifest.json`` and the field (``views[0]``, ``calibration.focal_length_mm``, ...).
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from rig.core import DatasetError
+    >>> from rig.data import check_manifest
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     leaky = {"schema_version": 1, "views": [{"trial": 0, "files": [], "tips_mm": [[0.0, -5.0, 8.0]]}]}
+    ...     _ = (Path(folder) / "manifest.json").write_text(json.dumps(leaky))
+    ...     try:
+    ...         check_manifest(folder)
+    ...     except DatasetError as exc:
+    ...         print(str(exc).split("; ")[0].split("manifest.json: ")[1])
+    carries ground truth (views[0].tips_mm)
     """
 
     folder = Path(folder)
@@ -254,7 +353,25 @@ def check_manifest(folder: str | os.PathLike, manifest: dict | None = None) -> d
 
 
 def check_image(path: Path, digest: str | None, window, bit_depth: int) -> None:
-    """One image against the manifest: listed, present, SHA-256, shape, 16-bit grey, values."""
+    """One image against the manifest: listed, present, SHA-256, shape, 16-bit grey, values.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The image file.
+    digest : str or None
+        Its SHA-256 in the manifest's ``checksums`` (None: not listed).
+    window : sequence of int
+        The manifest's ``image.window_px`` (x0, y0, w, h); the image must be h x w.
+    bit_depth : int
+        The camera's bits: no value may exceed 2**bit_depth - 1.
+
+    Raises
+    ------
+    DatasetError
+        No checksum, missing, checksum mismatch, not a readable PNG, not one channel, another
+        size than the window, not 16-bit, or values beyond the bit depth.
+    """
 
     if digest is None:
         raise DatasetError(f"{path}: has no checksum in the manifest; it cannot be verified")
@@ -286,7 +403,55 @@ def check_image(path: Path, digest: str | None, window, bit_depth: int) -> None:
 def check_dataset(folder: str | os.PathLike) -> dict:
     """The manifest of a dataset whose every image has been verified, ready for the pipeline.
 
-    Returns the manifest (as read).  Raises DatasetError (one line: the file and the problem).
+    :func:`check_manifest`, then every image the views list: listed in ``checksums``, present,
+    matching its SHA-256, a 16-bit single-channel PNG of the window's size with no value above
+    the bit depth's top code.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        The dataset folder.
+
+    Returns
+    -------
+    dict
+        The manifest (as read).
+
+    Raises
+    ------
+    DatasetError
+        One line: the file and the problem (any of :func:`check_manifest`'s, or an image's).
+
+    Examples
+    --------
+    A one-trial dataset of two 4 x 3 px views, written by hand:
+
+    >>> import tempfile
+    >>> from dataclasses import asdict
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from rig.core import DatasetError, load_component, load_rig, round_trip, write_bytes_atomic, write_json_atomic
+    >>> from rig.data import check_dataset, image_path, png_bytes, sha256_file
+    >>> from rig.sim import rig_calibration
+    >>> part, rig = load_component("table1-2pin"), load_rig("default")
+    >>> image = png_bytes(np.full((3, 4), 3276, np.uint16))
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     files = [image_path(0, k) for k in range(2)]
+    ...     sums = {n: sha256_file(write_bytes_atomic(Path(folder) / n, image)) for n in files}
+    ...     _ = write_json_atomic(Path(folder) / "manifest.json", {
+    ...         "schema_version": 1, "complete": True, "pins": ["P1", "P2"], "commanded_deg": [0.0, 90.0],
+    ...         "settings": {"component": part.model_dump(mode="json"), "rig": rig.model_dump(mode="json")},
+    ...         "calibration": round_trip(asdict(rig_calibration(rig))), "views": [{"trial": 0, "files": files}],
+    ...         "image": {"window_px": [0, 0, 4, 3], "bit_depth": 12, "black_level_dn": 0.0, "background_dn": 3276.0},
+    ...         "checksums": sums})
+    ...     print(check_dataset(folder)["pins"])
+    ...     _ = (Path(folder) / files[1]).write_bytes(image[:-4])  # truncated
+    ...     try:
+    ...         check_dataset(folder)
+    ...     except DatasetError as exc:
+    ...         print(str(exc).split(": ")[1])
+    ['P1', 'P2']
+    does not match its SHA-256 in the manifest (truncated or modified)
     """
     folder = Path(folder)
     m = check_manifest(folder)
@@ -298,7 +463,44 @@ def check_dataset(folder: str | os.PathLike) -> dict:
 
 
 def check_truth(folder: str | os.PathLike, manifest: dict | None = None) -> dict:
-    """truth.json of a dataset, checked against its manifest (when given) for what scoring reads."""
+    """truth.json of a dataset, checked against its manifest (when given) for what scoring reads.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        The dataset folder (it must hold ``truth.json``).
+    manifest : dict, optional
+        The checked manifest beside it: the truth must hold the same trials and pin names.
+
+    Returns
+    -------
+    dict
+        The truth, as read.
+
+    Raises
+    ------
+    DatasetError
+        No truth.json, not a JSON object, a schema this rig does not read, no trials, a trial
+        without its index or its (N, 3) finite ``tips_mm``, or (with ``manifest``) other trials
+        or pins than the manifest's.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> from rig.core import DatasetError, load_component, load_rig, write_json_atomic
+    >>> from rig.data import check_truth, truth_payload
+    >>> truth = truth_payload(load_component("table1-2pin"), load_rig("default"), np.deg2rad([0.0, 90.0]), 0, 1)
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     _ = write_json_atomic(f"{folder}/truth.json", truth)
+    ...     print(len(check_truth(folder)["trials"][0]["tips_mm"]))
+    ...     try:
+    ...         check_truth(folder, {"pins": ["P1", "P2"], "views": [{"trial": 0}, {"trial": 1}]})
+    ...     except DatasetError as exc:
+    ...         print(str(exc).split(": ")[1])
+    2
+    does not belong to the manifest beside it (trials or pins differ)
+    """
     path = Path(folder) / "truth.json"
     if not path.is_file():
         raise DatasetError(f"{path}: not found: nothing to score against")
@@ -328,7 +530,43 @@ def check_truth(folder: str | os.PathLike, manifest: dict | None = None) -> dict
 
 
 def check_estimates(path: str | os.PathLike, truth: dict) -> dict:
-    """An estimates-METHOD.json, checked for what scoring reads: its trials are the truth's."""
+    """An estimates-METHOD.json, checked for what scoring reads: its trials are the truth's.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The estimates file (written by ``rig estimate``).
+    truth : dict
+        The checked truth (:func:`check_truth`).
+
+    Returns
+    -------
+    dict
+        The estimates, as read.
+
+    Raises
+    ------
+    DatasetError
+        Not a JSON object with ``method`` and ``trials``, or a trial that truth.json does not
+        hold.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rig.core import DatasetError, write_json_atomic
+    >>> from rig.data import check_estimates
+    >>> truth = {"trials": [{"trial": 0}, {"trial": 1}]}
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = write_json_atomic(f"{folder}/estimates-joint.json", {"method": "joint", "trials": [{"trial": 1}]})
+    ...     print(check_estimates(path, truth)["method"])
+    ...     _ = write_json_atomic(path, {"method": "joint", "trials": [{"trial": 5}]})
+    ...     try:
+    ...         check_estimates(path, truth)
+    ...     except DatasetError as exc:
+    ...         print(str(exc).split(": ", 1)[1])
+    joint
+    trials[0]: not a trial of truth.json
+    """
     path = Path(path)
     est = read_json(path)
     if not isinstance(est.get("trials"), list) or not isinstance(est.get("method"), str):
@@ -343,9 +581,29 @@ def check_estimates(path: str | os.PathLike, truth: dict) -> dict:
 def refuse_dataset_file(target: str | os.PathLike | None, folder: str | os.PathLike) -> None:
     """Refuse an output path that is one of a dataset's own files (its manifest, truth or an image).
 
+    Parameters
+    ----------
+    target : str or path-like or None
+        The output path asked for (None: nothing to check).
+    folder : str or path-like
+        The dataset folder.
+
     Raises
     ------
-    DatasetError : ``target`` is the dataset's manifest.json or truth.json, or inside its images.
+    DatasetError
+        ``target`` is the dataset's manifest.json or truth.json, or inside its images.
+
+    Examples
+    --------
+    >>> from rig.core import DatasetError
+    >>> from rig.data import refuse_dataset_file
+    >>> refuse_dataset_file("set/estimates-joint.json", "set")  # beside the dataset: fine
+    >>> refuse_dataset_file(None, "set")
+    >>> try:
+    ...     refuse_dataset_file("set/truth.json", "set")
+    ... except DatasetError as exc:
+    ...     print(str(exc).split("truth.json ", 1)[1])
+    would overwrite the dataset's truth.json; choose another output path
     """
     if target is None:
         return
@@ -373,13 +631,37 @@ def clear_dataset(folder: str | os.PathLike) -> tuple[list[str], list[str]]:
     manifest lists (then the image folders left empty), the estimate runs' checkpoints
     (``.NAME-KEY.partial/``) and the temporaries a killed writer left.  Anything else stays.
 
+    Parameters
+    ----------
+    folder : str or path-like
+        The dataset folder (one without a manifest loses only the rig's fixed names).
+
     Returns
     -------
-    removed, kept : relative paths (sorted)
+    removed, kept : list of str
+        Relative paths (sorted) of the files removed and of the files left in the folder.
 
     Raises
     ------
-    DatasetError : the old manifest cannot be read, so which files are ours is unknown.
+    DatasetError
+        The old manifest cannot be read, so which files are ours is unknown.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from rig.data import clear_dataset, image_path
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     d = Path(folder)
+    ...     (d / image_path(0, 0)).parent.mkdir(parents=True)
+    ...     _ = (d / image_path(0, 0)).write_bytes(b"png")
+    ...     _ = (d / "notes.txt").write_text("mine")
+    ...     manifest = {"schema_version": 1, "views": [{"trial": 0, "files": [image_path(0, 0)]}], "checksums": {}}
+    ...     _ = (d / "manifest.json").write_text(json.dumps(manifest))
+    ...     _ = (d / "estimates-joint.json").write_text("{}")
+    ...     removed, kept = clear_dataset(d)
+    ...     print(removed, kept, (d / "images").exists())
+    ['estimates-joint.json', 'images/trial_0000/view_00.png', 'manifest.json'] ['notes.txt'] False
     """
     folder = Path(folder)
     path = folder / "manifest.json"

@@ -41,7 +41,22 @@ _TRIAL = re.compile(r"^trial_(\d{4,})\.json$")
 @lru_cache(maxsize=1)
 def code_digest() -> str:
     """SHA-256 over the sources of the packages ``rig`` and ``pipeline`` (a checkpoint is only
-    reused by the code that wrote it)."""
+    reused by the code that wrote it).
+
+    Every ``*.py`` file's path and bytes, in sorted order; computed once per process.  Any edit
+    of the sources (a docstring too) changes it.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+
+    Examples
+    --------
+    >>> from rig.data import code_digest
+    >>> len(code_digest()), code_digest() == code_digest()
+    (64, True)
+    """
     h = hashlib.sha256()
     root = Path(__file__).resolve().parents[2]
     for package in ("pipeline", "rig"):
@@ -72,11 +87,49 @@ def remove_checkpoints(folder: str | Path) -> list[Path]:
 class Checkpoint:
     """The checkpoint of one run on a dataset folder.
 
+    Its records live in ``folder/.NAME-KEY.partial/``; KEY digests the manifest's SHA-256, the
+    name, the settings and :func:`code_digest`, so another dataset, other settings or other code
+    is another checkpoint (see the module notes).
+
     Parameters
     ----------
-    folder : dataset folder (its ``manifest.json`` must exist)
-    name : the run, as the result file is named (``estimates-joint``)
-    settings : JSON-able settings the records depend on (method options, ...)
+    folder : str or path-like
+        Dataset folder (its ``manifest.json`` must exist).
+    name : str
+        The run, as the result file is named (``estimates-joint``).
+    settings : dict
+        JSON-able settings the records depend on (method options, ...).
+
+    Attributes
+    ----------
+    key : dict
+        What the records depend on (kept in ``key.json``).
+    path : pathlib.Path
+        The checkpoint's folder.
+    enabled : bool
+        False for a read-only dataset folder: nothing is read or written.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``folder`` has no ``manifest.json``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.data import Checkpoint
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     _ = (Path(folder) / "manifest.json").write_text("{}")
+    ...     run = Checkpoint(folder, "estimates-joint", {"outer": 3})
+    ...     _ = run.save(0, {"tips_mm": [[1.0, -5.0, 8.0]]})
+    ...     print(Checkpoint(folder, "estimates-joint", {"outer": 3}).load())  # a rerun reads it back
+    ...     print(Checkpoint(folder, "estimates-joint", {"outer": 4}).load())  # other settings: not
+    ...     run.clear()
+    ...     print(run.path.exists())
+    {0: {'trial': 0, 'tips_mm': [[1.0, -5.0, 8.0]]}}
+    {}
+    False
     """
 
     def __init__(self, folder: str | Path, name: str, settings: dict):
@@ -93,7 +146,12 @@ class Checkpoint:
         self.enabled = os.access(self.folder, os.W_OK)
 
     def load(self) -> dict[int, dict]:
-        """The records of the trials a previous run of the same key finished: {trial: record}."""
+        """The records of the trials a previous run of the same key finished: {trial: record}.
+
+        Empty when disabled, when there is no checkpoint or when its ``key.json`` differs from
+        this run's key; a temporary left by a kill and an unreadable record are skipped (those
+        trials are computed again).
+        """
         key_path = self.path / "key.json"
         if not self.enabled or not key_path.is_file() or json.loads(key_path.read_text()) != self.key:
             return {}

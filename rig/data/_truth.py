@@ -15,7 +15,48 @@ __all__ = ["truth_payload"]
 
 
 def truth_payload(component: ComponentSpec, rig: RigSpec, commanded_rad: np.ndarray, seed: int, trials: int) -> dict:
-    """Everything the pipeline must not see, for every trial and view."""
+    """Everything the pipeline must not see, for every trial and view.
+
+    Trial t draws its grip, angle errors and runout from ``trial_rng(seed, t)`` through
+    :func:`rig.sim.draw_trial` (so it is analytic mode's trial t of the same seed), and each view's
+    image truth is :func:`rig.sim.view_truth` at the view's absolute true shaft angle and runout.
+    With lens distortion, ``*_distorted`` copies of the image points are added beside the ideal
+    ones.  The format is docs/dataset-format.md.
+
+    Parameters
+    ----------
+    component : ComponentSpec
+    rig : RigSpec
+        Its camera, sensor distortion and motion models.
+    commanded_rad : (K,) array_like
+        Commanded shaft angles, rad.
+    seed : int
+        The run's seed.
+    trials : int
+        Number of trials.
+
+    Returns
+    -------
+    dict
+        ``schema_version``, ``frame``, ``pins`` (names) and ``trials``: per trial ``trial``,
+        ``grip``, ``true_angles_rad`` (K,), ``shaft_angles_rad`` (K,), ``runout_mm`` (K, 2),
+        ``tips_mm`` (N, 3) in frame R at the first view's true pose, ``axes`` (N, 3) and ``views``
+        (per view its angles, runout and per-pin image truth).  Holds numpy arrays: write it
+        with :func:`rig.core.write_json_atomic`, compare it after :func:`rig.core.round_trip`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.data import truth_payload
+    >>> from rig.sim import draw_trial, trial_rng
+    >>> part, rig, commanded = load_component("table1-2pin"), load_rig("default"), np.deg2rad([0.0, 90.0])
+    >>> truth = truth_payload(part, rig, commanded, seed=7, trials=2)
+    >>> truth["pins"], [t["trial"] for t in truth["trials"]], len(truth["trials"][1]["views"])
+    (['P1', 'P2'], [0, 1], 2)
+    >>> np.array_equal(truth["trials"][1]["tips_mm"], draw_trial(part, rig, commanded, trial_rng(7, 1)).tips_mm)
+    True
+    """
     camera = Camera.from_spec(rig)
     distorted = has_distortion(rig.sensor)
     out = []

@@ -62,6 +62,32 @@ def correction_at_shaft_zero(corr: Correction | None, first_commanded_rad: float
 
     The first view shows the grip turned by its commanded angle c0: Rot(c0) (Rot(g) p + o) =
     Rot(c0 + g) p + Rot(c0) o, so g = rotation - c0 and o = Rot(-c0) offset.
+
+    Parameters
+    ----------
+    corr : pipeline.envelope.Correction or None
+        The correction found in frame R at the first view's pose: offset (x, z), mm, and rotation, rad.
+    first_commanded_rad : float
+        The first view's commanded shaft angle c0, rad.
+
+    Returns
+    -------
+    dict or None
+        ``x_mm``, ``z_mm`` (the grip's offset at shaft angle 0, mm), ``theta_deg`` (its rotation,
+        deg, in [-180, 180)) and ``pins`` (the indices it was computed from); None for None.
+
+    Examples
+    --------
+    A correction seen at a first view of 45 deg: the grip turned by 1 deg, offset along the
+    first view's x:
+
+    >>> import numpy as np
+    >>> from pipeline.envelope import Correction
+    >>> from rig.evaluate import correction_at_shaft_zero
+    >>> correction_at_shaft_zero(Correction(0.1, 0.0, np.deg2rad(46.0), (0, 1)), np.deg2rad(45.0))
+    {'x_mm': 0.0707, 'z_mm': 0.0707, 'theta_deg': 1.0, 'pins': [0, 1]}
+    >>> print(correction_at_shaft_zero(None, 0.0))
+    None
     """
     if corr is None:
         return None
@@ -90,23 +116,54 @@ def estimate_envelope_dataset(
 
     Parameters
     ----------
-    folder : dataset folder (manifest.json and images; truth.json is not read)
-    envelope : ``exact`` or ``raster``
-    angles : ``commanded`` or ``fitted`` (the joint fit's view angles; a trial whose fit fails is a failure)
-    resolution_mm : raster cell, mm (``raster`` only)
+    folder : str or os.PathLike
+        Dataset folder (manifest.json and images; truth.json is not read).
+    envelope : str, optional
+        ``exact`` (polygons, default) or ``raster`` (the paper's virtual imaging plane).
+    angles : str, optional
+        ``commanded`` (default) or ``fitted`` (the joint fit's view angles; a trial whose fit fails
+        is a failure).
+    resolution_mm : float, optional
+        Raster cell, mm (``raster`` only).
+    options : pipeline.features.FeatureOptions, optional
+        The feature extraction's options (edge operator, ...).
+    out : str or os.PathLike, optional
+        Write the payload here (atomically) before removing the checkpoint.
 
     Returns
     -------
-    dict (the JSON of ``rig estimate --method envelope``): the settings, and per trial
-    ``centres_xz_mm`` (N, 2) in frame R at the first view's pose (NaN for a pin not ``ok``) or null
-    with ``error`` (the inscribed circles' centres; ``fit_centres_xz_mm`` those of the robust circle
-    fit to the same rays), ``radii_mm``, ``status`` (N,), ``views_used`` (K,), ``view_angles_deg`` (from the
-    first view), ``correction`` (``eq18``, ``rigid``: x_mm, z_mm, theta_deg of the grip at shaft
-    angle 0, or null), and times in ms excluding image reading: ``edges_ms_per_image`` (normalising
-    and line-L edges; with fitted angles the whole feature extraction, tips included),
-    ``fit_ms`` (the joint fit, fitted angles only), ``envelope_ms`` and ``total_ms``; a trial without
-    centres has ``reason`` (:data:`rig.evaluate.REASONS`), and with fitted angles ``notes`` (what the
-    joint fit left out).
+    dict
+        The JSON of ``rig estimate --method envelope``: the settings, and per trial
+        ``centres_xz_mm`` (N, 2) in frame R at the first view's pose, mm (NaN for a pin not ``ok``)
+        or null with ``error`` (the inscribed circles' centres; ``fit_centres_xz_mm`` those of the
+        robust circle fit to the same rays), ``radii_mm``, ``status`` (N,), ``views_used`` (K,),
+        ``view_angles_deg`` (from the first view), ``correction`` (``eq18``, ``rigid``: x_mm, z_mm,
+        theta_deg of the grip at shaft angle 0, or null), and times in ms excluding image reading:
+        ``edges_ms_per_image`` (normalising and line-L edges; with fitted angles the whole feature
+        extraction, tips included), ``fit_ms`` (the joint fit, fitted angles only), ``envelope_ms``
+        and ``total_ms``; a trial without centres has ``reason`` (:data:`rig.evaluate.REASONS`), and
+        with fitted angles ``notes`` (what the joint fit left out).
+
+    Raises
+    ------
+    rig.core.EstimateError
+        An unknown envelope or angle source, lens distortion in the calibration, or a manifest
+        without specs.
+    rig.core.DatasetError
+        The manifest or an image cannot be used (:func:`rig.evaluate.load_manifest`).
+    rig.core.FolderBusyError
+        Another process is estimating the same dataset with the same settings.
+
+    Examples
+    --------
+    Needs a rendered dataset (``rig render``); ``rig estimate DIR --method envelope --angles fitted``
+    runs it and writes ``DIR/estimates-envelope.json``::
+
+        from rig.evaluate import estimate_envelope_dataset, estimates_path
+
+        folder = "outputs/demo-dp15"
+        payload = estimate_envelope_dataset(folder, "exact", "fitted", out=estimates_path(folder, "envelope"))
+        payload["median_envelope_ms"], payload["trials"][0]["centres_xz_mm"]  # (N, 2) mm
     """
     if envelope not in ENVELOPES:
         raise EstimateError(f"unknown envelope '{envelope}' (choose from {', '.join(ENVELOPES)})")
@@ -173,11 +230,50 @@ def envelope_trial(
 
     Parameters
     ----------
-    images : the trial's K images as stored (digital numbers), in view order
-    manifest : the dataset's manifest (or one built in memory with the same ``image`` and
-        ``commanded_deg`` entries)
-    scenario : :meth:`rig.sim.Scenario.from_specs` of the manifest's specs
-    layout : :func:`rig.evaluate.layout_of` of the manifest's component
+    images : list of ndarray, each shape (h, w)
+        The trial's K images as stored (digital numbers), in view order.
+    manifest : dict
+        The dataset's manifest (or one built in memory with the same ``image`` and
+        ``commanded_deg`` entries).
+    calibration : pipeline.camera.Calibration
+        :func:`rig.evaluate.manifest_calibration`.
+    model : pipeline.features.PartModel
+        The nominal part (:func:`rig.evaluate.part_model`; for the joint fit of ``fitted`` angles).
+    scenario : rig.sim.Scenario
+        :meth:`rig.sim.Scenario.from_specs` of the manifest's specs.
+    layout : pipeline.envelope.Layout
+        :func:`rig.evaluate.layout_of` of the manifest's component.
+    envelope : str, optional
+        ``exact`` (default) or ``raster``.
+    angles : str, optional
+        ``commanded`` (default) or ``fitted``.
+    resolution_mm : float, optional
+        Raster cell, mm (``raster`` only).
+    options : pipeline.features.FeatureOptions, optional
+        The feature extraction's options.
+
+    Returns
+    -------
+    dict
+        ``centres_xz_mm`` (N, 2), mm, or None with ``error`` and ``reason``; ``radii_mm``, ``status``,
+        ``fit_centres_xz_mm``, ``correction``, ``views_used``, ``view_angles_deg`` and the times,
+        ms (``edges_ms_per_image``, ``fit_ms``, ``envelope_ms``, ``total_ms``), as in
+        :func:`estimate_envelope_dataset`.
+
+    Examples
+    --------
+    Needs a rendered dataset's images (``rig render``); ``rig estimate DIR --method envelope`` runs
+    it on every trial::
+
+        from rig.data import read_png
+        from rig.evaluate import envelope_trial, layout_of, open_dataset
+        from rig.sim import Scenario
+
+        manifest, calibration, component, rig, model = open_dataset("outputs/demo-dp15")
+        images = [read_png(f"outputs/demo-dp15/{name}") for name in manifest["views"][0]["files"]]
+        scenario = Scenario.from_specs(component, rig)
+        record = envelope_trial(images, manifest, calibration, model, scenario, layout_of(component))
+        record["centres_xz_mm"], record["envelope_ms"]
     """
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
     commanded = np.deg2rad(commanded_deg)
@@ -252,7 +348,27 @@ def envelope_trial(
 
 def row_pitch_mm(layout_xz_mm: np.ndarray) -> float | None:
     """The layout's pitch: the smallest distance between two pins of a row (same nominal z), mm;
-    None when no two pins share a row."""
+    None when no two pins share a row.
+
+    Parameters
+    ----------
+    layout_xz_mm : array_like, shape (N, 2)
+        Nominal pin centres (x, z), mm.
+
+    Returns
+    -------
+    float or None
+        The pitch, mm.
+
+    Examples
+    --------
+    >>> from rig.core import load_component
+    >>> from rig.evaluate import layout_of, row_pitch_mm
+    >>> row_pitch_mm(layout_of(load_component("dp15")).centres_xz)  # paper 001's DP15
+    2.77
+    >>> print(row_pitch_mm([[0.0, 0.0], [1.0, 1.0]]))  # no two pins in a row
+    None
+    """
     p = np.asarray(layout_xz_mm, float)
     same = np.isclose(p[:, None, 1], p[None, :, 1]) & ~np.eye(len(p), dtype=bool)
     if not same.any():
@@ -274,18 +390,46 @@ def score_envelope(estimates: dict, truth: dict, layout: Layout) -> dict:
 
     Parameters
     ----------
-    layout : the nominal layout (:func:`rig.evaluate.layout_of` of the manifest's component)
+    estimates : dict
+        An envelope estimates payload (:func:`estimate_envelope_dataset`): ``pins`` and ``trials``
+        (``trial``, ``centres_xz_mm`` (N, 2), mm, or None, ``correction``, optional
+        ``fit_centres_xz_mm``).
+    truth : dict
+        The dataset's truth.json: per trial ``tips_mm`` (N, 3), mm, and ``grip`` (``offset_x_mm``,
+        ``offset_z_mm``, mm; ``rotation_rad``, rad).
+    layout : pipeline.envelope.Layout
+        The nominal layout (:func:`rig.evaluate.layout_of` of the manifest's component).
 
     Returns
     -------
-    dict with ``pitch_mm`` (the layout's, :func:`row_pitch_mm`), ``pitch_error_mm`` (signed e = k -
-    pitch: mean, std, max, min, n over all trials' adjacent pairs; ``circle_fit`` the same for the
-    circle-fit centres), ``correction_error`` (eq. 18)
-    and ``correction_error_rigid`` (estimated minus true grip: x_mm, z_mm, theta_deg, each with
-    mean, std, max, min and max_abs over trials), ``centre_error_mm`` per trial (N, 2) (x, z), and
-    with at least 2 trials ``per_pin`` (mean_mm, std_mm, bound_mm = |mean| + 3 std over trials,
-    per x and z) and ``max_error_mm`` (the largest bound); pins without a centre are left out of
-    their pin's statistic; failures as for the pose methods.
+    dict
+        ``pitch_mm`` (the layout's, :func:`row_pitch_mm`), ``pitch_error_mm`` (signed e = k -
+        pitch: mean, std, max, min, n over all trials' adjacent pairs; ``circle_fit`` the same for
+        the circle-fit centres), ``correction_error`` (eq. 18) and ``correction_error_rigid``
+        (estimated minus true grip: x_mm, z_mm, theta_deg, each with mean, std, max, min and
+        max_abs over trials), ``centre_error_mm`` per trial (N, 2) (x, z), and with at least 2
+        trials ``per_pin`` (mean_mm, std_mm, bound_mm = |mean| + 3 std over trials, per x and z) and
+        ``max_error_mm`` (the largest bound); pins without a centre are left out of their pin's
+        statistic; failures as for the pose methods.
+
+    Examples
+    --------
+    Two trials of the 2-pin part (one row, 10.5 mm apart), pin P1's centre 10 um off either way:
+
+    >>> from rig.core import load_component
+    >>> from rig.evaluate import layout_of, score_envelope
+    >>> grip = {"offset_x_mm": 0.0, "offset_z_mm": 0.0, "rotation_rad": 0.0}
+    >>> truth = {"trials": [{"trial": t, "tips_mm": [[6.0, -5.0, 8.0], [-4.5, -5.0, 8.0]], "grip": grip}
+    ...                     for t in range(2)]}
+    >>> correction = {"eq18": None, "rigid": {"x_mm": 0.002, "z_mm": 0.0, "theta_deg": 0.01}}
+    >>> estimates = {"pins": ["P1", "P2"], "trials": [
+    ...     {"trial": 0, "centres_xz_mm": [[6.01, 8.0], [-4.5, 8.0]], "correction": correction},
+    ...     {"trial": 1, "centres_xz_mm": [[5.99, 8.0], [-4.5, 8.0]], "correction": correction}]}
+    >>> score = score_envelope(estimates, truth, layout_of(load_component("table1-2pin")))
+    >>> score["pitch_mm"], score["pitch_error_mm"]["n"], score["pitch_error_mm"]["max"]
+    (10.5, 2, 0.01)
+    >>> score["correction_error_rigid"]["x_mm"]["max_abs"], score["max_error_mm"]
+    (0.002, 0.0424)
     """
     pitch = row_pitch_mm(layout.centres_xz)
     by_trial = {t["trial"]: t for t in truth["trials"]}

@@ -52,13 +52,80 @@ __all__ = [
 def load_manifest(folder: str | Path, verify_images: bool = True) -> dict:
     """The manifest, checked by :func:`rig.data.check_dataset` (every image verified against it) or,
     with ``verify_images`` false, :func:`rig.data.check_manifest`; a :class:`rig.core.DatasetError`
-    (one line: the file and the problem) when it cannot be used."""
+    (one line: the file and the problem) when it cannot be used.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Dataset folder (``manifest.json`` and ``images/``; docs/dataset-format.md).
+    verify_images : bool, optional
+        Open every image listed and check it against its SHA-256, window and bit depth (default);
+        false: the manifest alone, images not opened.
+
+    Returns
+    -------
+    dict
+        The manifest as read: ``settings`` (``component``, ``rig``, ``seed``, ...), ``calibration``,
+        ``commanded_deg`` (K,), deg, ``image`` (``window_px``, ``bit_depth``, ``black_level_dn``,
+        ``background_dn``), ``pins``, ``views`` (per trial its image ``files``) and ``checksums``.
+
+    Raises
+    ------
+    rig.core.DatasetError
+        Not a dataset folder, a malformed or incomplete manifest, a newer schema, ground truth in the
+        manifest, or (``verify_images``) an image that is missing or fails its checksum.
+
+    Examples
+    --------
+    Needs a rendered dataset (``rig render`` or ``rig validate``); ``rig estimate DIR`` and
+    ``rig score DIR`` read it this way::
+
+        from rig.evaluate import load_manifest
+
+        manifest = load_manifest("outputs/demo-dp15")  # every image verified
+        manifest["commanded_deg"], len(manifest["views"])  # the angles, deg; the trials
+    """
 
     return check_dataset(folder) if verify_images else check_manifest(folder)
 
 
 def manifest_calibration(manifest: dict) -> Calibration:
-    """The calibration the pipeline may use; refuses lens distortion, which the features do not model."""
+    """The calibration the pipeline may use; refuses lens distortion, which the features do not model.
+
+    Parameters
+    ----------
+    manifest : dict
+        A dataset's manifest (:func:`load_manifest`): its ``calibration`` entry (focal length and pixel
+        pitch, mm; principal point, px; axis distance, mm; axis tilt, rad; optional ``distortion``).
+
+    Returns
+    -------
+    pipeline.camera.Calibration
+        What the pipeline may know of the camera and axis.
+
+    Raises
+    ------
+    rig.core.EstimateError
+        The calibration has non-zero lens distortion coefficients.
+
+    Examples
+    --------
+    A manifest's calibration is :func:`rig.sim.rig_calibration` of its rig, written as JSON:
+
+    >>> from dataclasses import asdict
+    >>> from rig.core import load_rig
+    >>> from rig.evaluate import manifest_calibration
+    >>> from rig.sim import rig_calibration
+    >>> written = {**asdict(rig_calibration(load_rig("default"))), "distortion": [0.0] * 5}
+    >>> manifest_calibration({"calibration": written})
+    Calibration(focal_length_mm=16.0, pixel_pitch_mm=0.0048, principal_point_px=(640.0, 480.0),
+                axis_distance_mm=121.0, axis_tilt_rad=(0.0, 0.0))
+    >>> manifest_calibration({"calibration": {**written, "distortion": [-0.01, 0.0, 0.0, 0.0, 0.0]}})
+    ... # doctest: +IGNORE_EXCEPTION_DETAIL
+    Traceback (most recent call last):
+    ...
+    rig.core.EstimateError: the manifest's calibration has lens distortion, which rig estimate does not undistort yet
+    """
     cal = dict(manifest["calibration"])
     distortion = cal.pop("distortion", [0.0] * 5)
     if any(abs(float(k)) > 0 for k in distortion):
@@ -73,7 +140,37 @@ def manifest_calibration(manifest: dict) -> Calibration:
 
 
 def manifest_specs(manifest: dict) -> tuple[ComponentSpec, RigSpec]:
-    """The component and rig a dataset was rendered with (its manifest's ``settings``)."""
+    """The component and rig a dataset was rendered with (its manifest's ``settings``).
+
+    Parameters
+    ----------
+    manifest : dict
+        A dataset's manifest (:func:`load_manifest`): ``settings.component`` and ``settings.rig``, the
+        specs as JSON.
+
+    Returns
+    -------
+    component : rig.core.ComponentSpec
+    rig : rig.core.RigSpec
+
+    Raises
+    ------
+    rig.core.EstimateError
+        The manifest has no ``settings.component`` or ``settings.rig`` (no part model to fit).
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.evaluate import manifest_specs
+    >>> component, rig = load_component("table1-2pin"), load_rig("default")
+    >>> settings = {"component": component.model_dump(mode="json"), "rig": rig.model_dump(mode="json")}
+    >>> manifest_specs({"settings": settings}) == (component, rig)
+    True
+    >>> manifest_specs({"settings": {}})  # doctest: +IGNORE_EXCEPTION_DETAIL
+    Traceback (most recent call last):
+    ...
+    rig.core.EstimateError: manifest.json has no settings.component / settings.rig (the part model)
+    """
     settings = manifest.get("settings", {})
     if "component" not in settings or "rig" not in settings:
         raise EstimateError("manifest.json has no settings.component / settings.rig (the part model)")
@@ -81,7 +178,40 @@ def manifest_specs(manifest: dict) -> tuple[ComponentSpec, RigSpec]:
 
 
 def open_dataset(folder: str | Path):
-    """What a pipeline run may know of a dataset: (manifest, calibration, component, rig, part model)."""
+    """What a pipeline run may know of a dataset: (manifest, calibration, component, rig, part model).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Dataset folder; ``truth.json`` is not read.
+
+    Returns
+    -------
+    manifest : dict
+        :func:`load_manifest`, every image verified.
+    calibration : pipeline.camera.Calibration
+        :func:`manifest_calibration`.
+    component : rig.core.ComponentSpec
+    rig : rig.core.RigSpec
+        :func:`manifest_specs`.
+    model : pipeline.features.PartModel
+        :func:`rig.evaluate.part_model` of the component on the rig.
+
+    Raises
+    ------
+    rig.core.DatasetError
+        The manifest or an image cannot be used (:func:`load_manifest`).
+    rig.core.EstimateError
+        Lens distortion in the calibration, or no specs in the manifest.
+
+    Examples
+    --------
+    Needs a rendered dataset (``rig render``); ``rig estimate DIR`` starts with it::
+
+        from rig.evaluate import open_dataset
+
+        manifest, calibration, component, rig, model = open_dataset("outputs/demo-dp15")
+    """
     manifest = load_manifest(folder)
     component, rig = manifest_specs(manifest)
     return manifest, manifest_calibration(manifest), component, rig, part_model(component, rig)
@@ -97,7 +227,40 @@ def view_features(
     """Features of every view of one trial: list of :class:`pipeline.features.ViewFeatures`.
 
     The nominal part is predicted at each view's commanded shaft angle itself (the layout is the
-    gripped part at shaft angle 0), not at its angle from the first view.
+    gripped part at shaft angle 0), not at its angle from the first view.  Each image is normalised
+    by the manifest's black and background levels, over the rows the features read only.
+
+    Parameters
+    ----------
+    images : list of ndarray, each shape (h, w)
+        The trial's K images as stored (digital numbers, the manifest's ``window_px``), in view order.
+    manifest : dict
+        The dataset's manifest: ``image`` (``window_px``, ``black_level_dn``, ``background_dn``) and
+        ``commanded_deg`` (K,), deg.
+    calibration : pipeline.camera.Calibration
+        :func:`manifest_calibration`.
+    model : pipeline.features.PartModel
+        The nominal part (:func:`rig.evaluate.part_model`).
+    options : pipeline.features.FeatureOptions, optional
+        The feature extraction's options (edge operator, band rows, ...).
+
+    Returns
+    -------
+    list of pipeline.features.ViewFeatures
+        Per view ``tips_uv`` (N, 2), px (NaN where not measured), ``valid``, ``hidden``, ``merged``
+        (N,), and the line-L edges ``edges_L_uv`` (2, n), px, with their ``edges_L_polarity`` (n,).
+
+    Examples
+    --------
+    Needs a rendered dataset's images (``rig render``); ``rig estimate DIR`` extracts them for
+    every trial::
+
+        from rig.data import read_png
+        from rig.evaluate import open_dataset, view_features
+
+        manifest, calibration, component, rig, model = open_dataset("outputs/demo-dp15")
+        images = [read_png(f"outputs/demo-dp15/{name}") for name in manifest["views"][0]["files"]]
+        features = view_features(images, manifest, calibration, model)  # K ViewFeatures
     """
     image = manifest["image"]
     x0, y0, w, h = image["window_px"]
@@ -131,7 +294,27 @@ _ARRAY_FIELDS = ("valid", "hidden", "merged", "tips_uv", "tips_mm", "views_used"
 
 def without_timings(payload: dict) -> dict:
     """An estimates payload without its :data:`TIMING_FIELDS` (top level and per trial): what two
-    runs of the same method and options on the same dataset agree on exactly."""
+    runs of the same method and options on the same dataset agree on exactly.
+
+    Parameters
+    ----------
+    payload : dict
+        An estimates payload (:func:`estimate_dataset` or
+        :func:`rig.evaluate.estimate_envelope_dataset`), with ``trials``.
+
+    Returns
+    -------
+    dict
+        A copy without the timing fields; ``payload`` is not changed.
+
+    Examples
+    --------
+    >>> from rig.evaluate import without_timings
+    >>> payload = {"method": "map", "median_ms_per_part": 3.1,
+    ...            "trials": [{"trial": 0, "tips_mm": None, "features_ms": 2.0, "fit_ms": 1.1}]}
+    >>> without_timings(payload)
+    {'method': 'map', 'trials': [{'trial': 0, 'tips_mm': None}]}
+    """
     out = {k: v for k, v in payload.items() if k not in TIMING_FIELDS}
     out["trials"] = [{k: v for k, v in t.items() if k not in TIMING_FIELDS} for t in payload["trials"]]
     return out
@@ -166,17 +349,48 @@ def estimate_dataset(
 
     Parameters
     ----------
-    folder : dataset folder (manifest.json and images; truth.json is not read)
-    method : one of :data:`rig.evaluate.ESTIMATORS`
-    out : write the payload here (atomically) before removing the checkpoint
+    folder : str or os.PathLike
+        Dataset folder (manifest.json and images; truth.json is not read).
+    method : str
+        One of :data:`rig.evaluate.ESTIMATORS`.
+    options : pipeline.features.FeatureOptions, optional
+        The feature extraction's options (part of the checkpoint's key).
+    outer_iterations : int, optional
+        Outer iterations M of the ``iterative`` fit (default 10).
+    out : str or os.PathLike, optional
+        Write the payload here (atomically) before removing the checkpoint.
 
     Returns
     -------
-    dict (the JSON of ``rig estimate``): per trial ``tips_mm`` (N, 3) or null with ``error`` and
-    ``reason`` (a code of :data:`rig.evaluate.REASONS`) when there is no estimate,
-    ``valid``/``hidden``/``merged`` (K, N), ``notes`` (what was left out: per view or pin, its reason and message),
-    ``converged``, ``rms_px``, ``features_ms`` and ``fit_ms`` (excluding image reading); the
-    observations ``tips_uv`` (K, N, 2) and line-L edges.
+    dict
+        The JSON of ``rig estimate``: ``dataset``, ``method``, ``pins``, ``commanded_deg`` (K,), deg,
+        ``feature_options``, ``failures`` (count), ``median_ms_per_part`` and ``trials``: per trial
+        ``tips_mm`` (N, 3) in frame R at the first view's pose, mm, or null with ``error`` and
+        ``reason`` (a code of :data:`rig.evaluate.REASONS`) when there is no estimate,
+        ``valid``/``hidden``/``merged`` (K, N), ``notes`` (what was left out: per view or pin, its
+        reason and message), ``converged``, ``rms_px``, ``view_angles_rad`` (K,), ``features_ms`` and
+        ``fit_ms`` (excluding image reading); the observations ``tips_uv`` (K, N, 2), px, and line-L
+        edges ``edges_L_uv``.
+
+    Raises
+    ------
+    rig.core.EstimateError
+        An unknown method, lens distortion in the calibration, or a manifest without specs.
+    rig.core.DatasetError
+        The manifest or an image cannot be used (:func:`load_manifest`).
+    rig.core.FolderBusyError
+        Another process is estimating the same dataset with the same settings.
+
+    Examples
+    --------
+    Needs a rendered dataset (``rig render``) and takes a while; ``rig estimate DIR --method map``
+    runs it and writes ``DIR/estimates-map.json``::
+
+        from rig.evaluate import estimate_dataset, estimates_path
+
+        folder = "outputs/demo-dp15"
+        payload = estimate_dataset(folder, "map", out=estimates_path(folder, "map"))
+        payload["failures"], payload["trials"][0]["tips_mm"]  # (N, 3) mm, or None with its reason
     """
 
     if method not in ESTIMATORS:
@@ -234,10 +448,51 @@ def estimate_trial(
 
     Parameters
     ----------
-    images : the trial's K images as stored (digital numbers), in view order
-    manifest : the dataset's manifest (or one built in memory with the same ``image`` and
-        ``commanded_deg`` entries)
-    scenario : :meth:`rig.sim.Scenario.from_specs` of the manifest's specs (the MAP prior)
+    images : list of ndarray, each shape (h, w)
+        The trial's K images as stored (digital numbers), in view order.
+    method : str
+        One of :data:`rig.evaluate.ESTIMATORS`.
+    manifest : dict
+        The dataset's manifest (or one built in memory with the same ``image`` and
+        ``commanded_deg`` entries).
+    calibration : pipeline.camera.Calibration
+        :func:`manifest_calibration`.
+    model : pipeline.features.PartModel
+        The nominal part (:func:`rig.evaluate.part_model`).
+    scenario : rig.sim.Scenario
+        :meth:`rig.sim.Scenario.from_specs` of the manifest's specs (the MAP prior).
+    options : pipeline.features.FeatureOptions, optional
+        The feature extraction's options.
+    outer_iterations : int, optional
+        Outer iterations M of the ``iterative`` fit (default 10).
+
+    Returns
+    -------
+    dict
+        ``valid``, ``hidden``, ``merged`` (K, N) bool; ``tips_uv`` (K, N, 2), px; ``edges_L_uv``
+        (per view (2, n), px); ``features_ms``; then :func:`fit_trial`'s fields and
+        :func:`assess_fit`'s (``reason``, ``notes``, ``check_ms``; ``tips_mm`` None on rejection).
+
+    Raises
+    ------
+    rig.core.UsageError
+        An unknown method (:func:`rig.evaluate.run_estimator`); a fit that fails is a trial without
+        an estimate, not an error.
+
+    Examples
+    --------
+    Needs a rendered dataset's images (``rig render``); ``rig estimate DIR --method map`` runs it
+    on every trial (and rendered sweeps on images held in memory)::
+
+        from rig.data import read_png
+        from rig.evaluate import estimate_trial, open_dataset
+        from rig.sim import Scenario
+
+        manifest, calibration, component, rig, model = open_dataset("outputs/demo-dp15")
+        images = [read_png(f"outputs/demo-dp15/{name}") for name in manifest["views"][0]["files"]]
+        scenario = Scenario.from_specs(component, rig)
+        record = estimate_trial(images, "map", manifest, calibration, model, scenario)
+        record["tips_mm"], record["reason"]
     """
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
     start = time.perf_counter()
@@ -276,10 +531,52 @@ def assess_fit(
     fit takes the commanded angles as true, and a failed fit has none, so those trials' angles are
     checked with a joint fit to the same observations.
 
+    Parameters
+    ----------
+    record : dict
+        The trial so far: ``valid``, ``hidden``, ``merged`` (K, N) bool and :func:`fit_trial`'s
+        ``tips_mm`` (or None with ``error``), ``views_used`` and ``view_angles_rad``.
+    method : str
+        The estimator that made ``record`` (:data:`rig.evaluate.ESTIMATORS`).
+    scenario : rig.sim.Scenario
+        The component on the rig: its shaft's angle-error model and grip bounds.
+    obs : ndarray, shape (K, N, 2)
+        The tip observations, px (for the joint fit that checks the angles).
+    commanded_deg : ndarray, shape (K,)
+        Commanded shaft angles, deg.
+    calibration : pipeline.camera.Calibration
+    model : pipeline.features.PartModel
+        The nominal part.
+
     Returns
     -------
-    dict with ``reason`` (None or a code), ``notes`` (list), ``check_ms``; on rejection also
-    ``tips_mm`` (None), ``error`` (the message) and ``rejected_tips_mm``
+    dict
+        ``reason`` (None or a code of :data:`rig.evaluate.REASONS`), ``notes`` (list of per-view or
+        per-pin records with ``reason`` and ``message``), ``check_ms``; on rejection also
+        ``tips_mm`` (None), ``error`` (the message) and ``rejected_tips_mm`` (N, 3), mm.
+
+    Examples
+    --------
+    A simulated trial fitted by :func:`fit_trial` passes; the same tips moved 5 mm are rejected:
+
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.evaluate import assess_fit, fit_trial, part_model
+    >>> from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
+    >>> component, rig = load_component("table1-2pin"), load_rig("default")
+    >>> scenario, model = Scenario.from_specs(component, rig), part_model(component, rig)
+    >>> calibration = rig_calibration(rig)
+    >>> trial = simulate_trial(scenario, trial_rng(0, 0))
+    >>> commanded, valid = np.asarray(scenario.commanded_deg), np.ones((8, 2), bool)
+    >>> record = fit_trial("joint", scenario, trial.observations_uv, valid, commanded, calibration, model)
+    >>> record.update(valid=valid, hidden=~valid, merged=~valid)
+    >>> checked = assess_fit(record, "joint", scenario, trial.observations_uv, commanded, calibration, model)
+    >>> checked["reason"], checked["notes"]
+    (None, [])
+    >>> record["tips_mm"] = record["tips_mm"] + [5.0, 0.0, 0.0]
+    >>> checked = assess_fit(record, "joint", scenario, trial.observations_uv, commanded, calibration, model)
+    >>> checked["reason"], checked["tips_mm"], checked["rejected_tips_mm"].shape
+    ('outside_calibrated_volume', None, (2, 3))
     """
     start = time.perf_counter()
     valid, hidden, merged = record["valid"], record["hidden"], record["merged"]
@@ -315,16 +612,61 @@ def fit_trial(
 ) -> dict:
     """One pose estimator on one trial's tip observations.
 
+    A later view in which no pin is measurable is left out of the fit; a fit that raises
+    ``ValueError`` (too few observations) is recorded as a trial without an estimate, not raised.
+
     Parameters
     ----------
-    obs : (K, N, 2) tip features, px; valid : (K, N) observations that may enter the fit
-    commanded_deg : (K,) commanded shaft angles, deg
+    method : str
+        One of :data:`rig.evaluate.ESTIMATORS`.
+    scenario : rig.sim.Scenario
+        The component on the rig (the MAP prior).
+    obs : ndarray, shape (K, N, 2)
+        Tip features, px.
+    valid : ndarray of bool, shape (K, N)
+        Observations that may enter the fit.
+    commanded_deg : ndarray, shape (K,)
+        Commanded shaft angles, deg.
+    calibration : pipeline.camera.Calibration
+    model : pipeline.features.PartModel
+        The nominal part (its pin names, for messages).
+    outer_iterations : int, optional
+        Outer iterations M of the ``iterative`` fit (default 10).
 
     Returns
     -------
-    dict with ``views_used`` (K,), ``tips_mm`` (N, 3) or None with ``error``, and on success
-    ``converged``, ``rms_px`` and ``view_angles_rad`` (K,) from the first view (NaN for left-out
-    views); ``fit_ms`` the fit's time, ms
+    dict
+        ``views_used`` (K,) bool, ``tips_mm`` (N, 3) in frame R at the first view's pose, mm, or
+        None with ``error`` (the message), and on success ``converged``, ``rms_px`` and
+        ``view_angles_rad`` (K,) from the first view, rad (NaN for left-out views); ``fit_ms`` the
+        fit's time, ms.
+
+    Raises
+    ------
+    rig.core.UsageError
+        An unknown method (:func:`rig.evaluate.run_estimator`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.evaluate import fit_trial, part_model
+    >>> from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
+    >>> component, rig = load_component("table1-2pin"), load_rig("default")
+    >>> scenario, model = Scenario.from_specs(component, rig), part_model(component, rig)
+    >>> calibration = rig_calibration(rig)
+    >>> trial = simulate_trial(scenario, trial_rng(0, 0))
+    >>> commanded, valid = np.asarray(scenario.commanded_deg), np.ones((8, 2), bool)
+    >>> record = fit_trial("map", scenario, trial.observations_uv, valid, commanded, calibration, model)
+    >>> record["tips_mm"].shape, record["view_angles_rad"].shape, record["error"]
+    ((2, 3), (8,), None)
+
+    A pin measured in one view only cannot be located:
+
+    >>> valid[1:, 1] = False
+    >>> record = fit_trial("map", scenario, trial.observations_uv, valid, commanded, calibration, model)
+    >>> record["tips_mm"], record["error"]
+    (None, 'pin 1 is observed in 1 view(s); need at least 2')
     """
     commanded = np.deg2rad(commanded_deg)
     unseen = [model.names[p] for p in range(model.n_pins) if not valid[:, p].any()]
@@ -366,12 +708,38 @@ def score_estimates(estimates: dict, truth: dict) -> dict:
     A trial without an estimate is a failure, listed with its reason and left out of the
     statistic, which is then exactly the statistic of the other trials alone.
 
+    Parameters
+    ----------
+    estimates : dict
+        An estimates payload of a pose method (:func:`estimate_dataset`): ``method``, ``pins`` and
+        ``trials`` (``trial``, ``tips_mm`` (N, 3), mm, or None with ``reason`` and ``error``).
+    truth : dict
+        The dataset's truth.json: ``trials`` with ``trial`` and ``tips_mm`` (N, 3), mm.
+
     Returns
     -------
-    dict with method, trials, failures, failed (trial, reason, message, error), failure_reasons
-    ({reason: count}), degraded (trial, view or pin, reason, message: what was left out of trials
-    that kept their estimate), degraded_reasons, max_error_mm, max_error_y_mm, per_pin, errors_mm
-    (per trial (N, 3) or null)
+    dict
+        method, trials, failures, failed (trial, reason, message, error), failure_reasons
+        ({reason: count}), degraded (trial, view or pin, reason, message: what was left out of
+        trials that kept their estimate), degraded_reasons, max_error_mm, max_error_y_mm, per_pin
+        (:func:`rig.evaluate.max_error_statistic`; None with fewer than 2 estimated trials), errors_mm
+        (per trial (N, 3), mm, or None).
+
+    Examples
+    --------
+    Three trials of two pins, one of which failed:
+
+    >>> from rig.evaluate import score_estimates
+    >>> truth = {"trials": [{"trial": t, "tips_mm": [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]} for t in range(3)]}
+    >>> estimates = {"method": "map", "pins": ["P1", "P2"], "trials": [
+    ...     {"trial": 0, "tips_mm": [[0.01, 0.0, 0.0], [1.0, 0.0, 0.0]]},
+    ...     {"trial": 1, "tips_mm": [[-0.01, 0.0, 0.0], [1.0, 0.0, 0.0]]},
+    ...     {"trial": 2, "tips_mm": None, "reason": "pin_not_seen", "error": "pin P2 measured in 1 of 8 views"}]}
+    >>> score = score_estimates(estimates, truth)
+    >>> score["failures"], score["failure_reasons"]
+    (1, {'pin_not_seen': 1})
+    >>> score["max_error_mm"]  # P1's x: |0| + 3 std of (0.01, -0.01)
+    0.0424
     """
     by_trial = {t["trial"]: t for t in truth["trials"]}
     errors, per_trial = [], []
@@ -421,5 +789,23 @@ def failure_records(estimates: dict, has_estimate: str = "tips_mm") -> tuple[lis
 
 
 def estimates_path(folder: str | Path, method: str) -> Path:
-    """Where a method's estimates sit beside a dataset: ``DIR/estimates-METHOD.json``."""
+    """Where a method's estimates sit beside a dataset: ``DIR/estimates-METHOD.json``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Dataset folder.
+    method : str
+        A pose method of :data:`rig.evaluate.ESTIMATORS` or ``envelope``.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Examples
+    --------
+    >>> from rig.evaluate import estimates_path
+    >>> estimates_path("outputs/demo-dp15", "envelope").as_posix()
+    'outputs/demo-dp15/estimates-envelope.json'
+    """
     return Path(folder) / f"estimates-{method}.json"

@@ -26,6 +26,69 @@ def run_estimator(
     ``model_runout``: the joint and MAP fits estimate each view's runout as a nuisance with the
     rig's runout spread (:class:`pipeline.pose.JointOptions`), weighting the image rows by the image
     errors alone; otherwise the runout is taken as independent image noise.
+
+    Parameters
+    ----------
+    name : str
+        The estimator, one of :data:`ESTIMATORS`: ``noniterative``, ``iterative`` (paper 000),
+        ``joint`` or ``map`` (ours).
+    scenario : rig.sim.Scenario
+        The component on the rig (:meth:`rig.sim.Scenario.from_specs`): the MAP prior's angle-error
+        model and, with ``model_runout``, the runout spread (mm) and image noise (px).
+    observations_uv : array_like, shape (K, N, 2)
+        Tip image coordinates (u, v) of N pins in K views, px.
+    commanded_rad : array_like, shape (K,)
+        Commanded shaft angle of each view, rad.
+    calibration : pipeline.camera.Calibration
+        What the machine knows of its camera and axis (:func:`rig.sim.rig_calibration`).
+    outer_iterations : int, optional
+        Outer iterations M of the ``iterative`` fit (default 10; the other estimators ignore it).
+    valid : array_like of bool, shape (K, N), optional
+        Observations that may enter the fit (default: all).
+    model_runout : bool, optional
+        ``joint`` and ``map`` only: estimate each view's runout as a nuisance (see above).
+
+    Returns
+    -------
+    pipeline.pose.PoseFit
+        ``tips_mm`` (N, 3): the pin tips in frame R at the first view's pose, mm;
+        ``view_angles_rad`` (K,): each view's shaft angle from the first, rad; ``residuals_px``
+        (K, N, 2); ``converged``, ``iterations`` and ``method``.
+
+    Raises
+    ------
+    rig.core.UsageError
+        ``name`` is not one of :data:`ESTIMATORS`.
+    ValueError
+        The observations cannot be fitted (a pin seen in fewer than 2 views, too few equations,
+        non-finite values where ``valid`` is true; :mod:`pipeline.pose`).
+
+    Examples
+    --------
+    One simulated trial of the 2-pin part on the default rig, fitted with the MAP estimator:
+
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.evaluate import run_estimator
+    >>> from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
+    >>> scenario = Scenario.from_specs(load_component("table1-2pin"), load_rig("default"))
+    >>> trial = simulate_trial(scenario, trial_rng(0, 0))
+    >>> trial.observations_uv.shape  # 8 views of 2 pins
+    (8, 2, 2)
+    >>> fit = run_estimator("map", scenario, trial.observations_uv, trial.commanded_rad,
+    ...                     rig_calibration(scenario.rig))
+    >>> fit.tips_mm.shape
+    (2, 3)
+    >>> bool(np.abs(fit.tips_mm - trial.tips_mm).max() < 0.05)  # within 50 um of the truth
+    True
+
+    An unknown name is refused:
+
+    >>> run_estimator("lsq", scenario, trial.observations_uv, trial.commanded_rad,
+    ...               rig_calibration(scenario.rig))  # doctest: +IGNORE_EXCEPTION_DETAIL
+    Traceback (most recent call last):
+    ...
+    rig.core.UsageError: unknown estimator 'lsq' (choose from noniterative, iterative, joint, map)
     """
     if name == "noniterative":
         return fit_noniterative(calibration, observations_uv, commanded_rad, valid)

@@ -140,7 +140,44 @@ def notes(valid: np.ndarray, hidden: np.ndarray, merged: np.ndarray, views_used:
 
 def angle_check(view_angles_rad: np.ndarray, commanded_deg: np.ndarray, rig: RigSpec) -> tuple[str, str] | None:
     """``angle_beyond_model`` when a fitted view angle (from the first view; NaN for views left out)
-    is further from its commanded angle than the rig's shaft model allows, else None."""
+    is further from its commanded angle than the rig's shaft model allows, else None.
+
+    A view's limit is :data:`ANGLE_LIMIT_SIGMAS` standard deviations of the rig's angle-error
+    model (:func:`rig.sim.angle_error_prior`) plus :data:`ANGLE_MARGIN_DEG`, about the model's mean;
+    the first view, which fixes the frame, is not checked.
+
+    Parameters
+    ----------
+    view_angles_rad : array_like, shape (K,)
+        Fitted shaft angle of each view from the first view, rad; NaN for views left out of the fit.
+    commanded_deg : array_like, shape (K,)
+        Commanded shaft angle of each view, deg.
+    rig : rig.core.RigSpec
+        The rig whose ``shaft`` model bounds the angle errors.
+
+    Returns
+    -------
+    tuple of (str, str) or None
+        (``"angle_beyond_model"``, a one-line message naming the view, its deviation and the limit,
+        deg) for the view furthest beyond its limit; None when every view is within.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_rig
+    >>> from rig.evaluate import angle_check
+    >>> rig = load_rig("default")
+    >>> commanded = np.arange(8) * 45.0
+    >>> print(angle_check(np.deg2rad(commanded), commanded, rig))  # as commanded
+    None
+    >>> fitted = np.deg2rad(commanded + [0, 0, 0, 5.0, 0, 0, 0, 0])  # view 3 slipped by 5 deg
+    >>> code, message = angle_check(fitted, commanded, rig)
+    >>> code
+    'angle_beyond_model'
+    >>> print(message)
+    view 3's fitted angle is +5.00 deg from its commanded angle; the rig's uniform model
+    (amplitude 0.5 deg) allows 1.49 deg
+    """
     commanded = np.deg2rad(np.asarray(commanded_deg, float))
     mean, sigma = angle_error_prior(rig.shaft, commanded)
     fitted = np.asarray(view_angles_rad, float)
@@ -169,7 +206,45 @@ def volume_check(
     tips_mm: np.ndarray, model: PartModel, commanded_deg: np.ndarray, rig: RigSpec
 ) -> tuple[str, str] | None:
     """``outside_calibrated_volume`` when an estimated tip (frame R at the first view's pose) lies
-    further from its nominal place than the grip allows, or off the tip height, else None."""
+    further from its nominal place than the grip allows, or off the tip height, else None.
+
+    A tip may lie :func:`volume_limits_mm` from its nominal place in (x, z) and
+    :data:`DEPTH_LIMIT_MM` from it along the axis (y).
+
+    Parameters
+    ----------
+    tips_mm : array_like, shape (N, 3)
+        Estimated tips (x, y, z) in frame R at the first view's pose, mm.
+    model : pipeline.features.PartModel
+        The nominal part (:func:`rig.evaluate.part_model`).
+    commanded_deg : array_like, shape (K,)
+        Commanded shaft angle of each view, deg (the first places the nominal tips).
+    rig : rig.core.RigSpec
+        The rig whose grip bounds (offset, mm; rotation, deg) and runout set the volume.
+
+    Returns
+    -------
+    tuple of (str, str) or None
+        (``"outside_calibrated_volume"``, a one-line message naming the pin, its distances and the
+        limits, mm) for the pin furthest outside; None when every tip is inside.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.evaluate import part_model, volume_check
+    >>> rig = load_rig("default")
+    >>> model = part_model(load_component("table1-2pin"), rig)
+    >>> commanded = np.arange(8) * 45.0
+    >>> print(volume_check(model.nominal_tips_mm(), model, commanded, rig))  # the nominal part
+    None
+    >>> code, message = volume_check(model.nominal_tips_mm() + [5.0, 0.0, 0.0], model, commanded, rig)
+    >>> code
+    'outside_calibrated_volume'
+    >>> print(message)
+    pin P2's tip is 5.00 mm across and 0.00 mm along the axis from its nominal place; the rig's
+    grip (offset 1 mm, rotation 1 deg) allows 3.20 mm and 0.5 mm
+    """
     nominal = rotate_about_axis(model.nominal_tips_mm(), np.deg2rad(float(commanded_deg[0])))
     tips = np.asarray(tips_mm, float)
     off_xz = np.hypot(tips[:, 0] - nominal[:, 0], tips[:, 2] - nominal[:, 2])

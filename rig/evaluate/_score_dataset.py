@@ -20,11 +20,39 @@ def score_dataset(folder: str | Path, methods=None) -> dict:
     the pose methods' by :func:`rig.evaluate.score_estimates`, the envelope's by
     :func:`rig.evaluate.score_envelope`.
 
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Dataset folder: ``truth.json``, ``estimates-METHOD.json`` and (for the envelope's layout)
+        ``manifest.json``; images are not read.
+    methods : iterable of str, optional
+        The methods to score (pose methods of :data:`rig.evaluate.ESTIMATORS` or ``envelope``);
+        default every one with an estimates file.
+
+    Returns
+    -------
+    dict
+        The JSON of ``rig score`` (``DIR/score.json``): ``dataset`` and ``methods``, method ->
+        :func:`rig.evaluate.score_estimates` or :func:`rig.evaluate.score_envelope` (``max_error_mm``,
+        ``failures``, ``failed``, ``per_pin``, ...).
+
     Raises
     ------
-    DatasetError : the manifest, truth.json or an estimates file cannot be used (one line: the file
-        and the problem).
-    EstimateError : no estimates to score.
+    rig.core.DatasetError
+        The manifest, truth.json or an estimates file cannot be used (one line: the file and the
+        problem).
+    rig.core.EstimateError
+        No estimates to score, or a method asked for has no estimates file.
+
+    Examples
+    --------
+    Needs a dataset with estimates (``rig validate``, or ``rig render`` then ``rig estimate``);
+    ``rig score DIR`` runs it and writes ``DIR/score.json``::
+
+        from rig.evaluate import score_dataset
+
+        scores = score_dataset("outputs/demo-dp15")
+        {m: s["max_error_mm"] for m, s in scores["methods"].items()}  # mm per method
     """
 
     folder = Path(folder)

@@ -86,6 +86,46 @@ def run_bench(
     """The Table-2 grid for every estimator, then one Monte-Carlo cell (8 pins, 8 views) per estimator.
 
     ``progress``: a bar on stderr over the measurements, naming the one under way.
+
+    Parameters
+    ----------
+    trials : int, optional
+        Solves timed per grid cell (pins x views of :data:`rig.core.TABLE2_PINS` and
+        :data:`rig.core.TABLE2_VIEWS`), at least 1.
+    cell_trials : int, optional
+        Trials of the Monte-Carlo cell (the 8-pin part, the rig's views).
+    seed : int, optional
+        Seed of the simulated trials.
+    rig_name : str, optional
+        A rig name in scenes/rigs or a path.
+    progress : bool, optional
+        Show the progress bar.
+
+    Returns
+    -------
+    dict
+        The JSON of ``rig bench``: ``trials_per_grid_cell``, ``seed``, ``rig``, ``solve_ms``
+        (estimator -> ``"PxV"`` -> median, mean, p10, p90, iqr and n of the solve times, ms),
+        ``monte_carlo_cell`` (component, views, angle_error_deg, trials and per estimator
+        ``cell_s``, the cell's wall time, s, and ``solve_ms``), ``paper_table2_ms`` (``"PxV"`` -> the
+        paper's ms) and ``machine`` (before and after).
+
+    Raises
+    ------
+    rig.core.SpecError
+        A rig that cannot be loaded.
+
+    Examples
+    --------
+    ``rig bench --json outputs/bench.json`` runs it with 200 solves per cell and a 2000-trial cell;
+    one solve each here (the times themselves vary from run to run):
+
+    >>> from rig.experiments import run_bench
+    >>> bench = run_bench(trials=1, cell_trials=2)
+    >>> sorted(bench["solve_ms"]), len(bench["solve_ms"]["map"])  # 4 pin counts x 5 view counts
+    (['iterative', 'joint', 'map', 'noniterative'], 20)
+    >>> sorted(bench["solve_ms"]["map"]["8x8"])
+    ['iqr', 'mean', 'median', 'n', 'p10', 'p90']
     """
     machine_before = machine_info()
     solve_ms = {name: {} for name in ESTIMATORS}

@@ -122,7 +122,36 @@ DEFAULT_CELL = CellSpec()
 
 @dataclass(frozen=True)
 class Plan:
-    """What one run of the experiment computes."""
+    """What one run of the experiment computes.
+
+    Parameters
+    ----------
+    trials : int, optional
+        Monte-Carlo trials per cell (default 2000, as the paper).
+    seed : int, optional
+        The run's seed, shared by every cell.
+    timing_trials : int, optional
+        Solves timed per Table-2 cell.
+    rig : str, optional
+        A rig name in scenes/rigs or a path.
+    fig4_angle_errors : tuple of float, optional
+        Angle error amplitudes A of Fig. 4, deg.
+    angle_errors : tuple of float, optional
+        Angle error amplitudes A of Figs. 5-8, deg.
+    levels : dict, optional
+        Figure name -> the levels of its parameter (noise in um, quantisation in px, pins, views).
+    table2_pins, table2_views : tuple of int, optional
+        The pin and view counts of Table 2.
+
+    Examples
+    --------
+    >>> from rig.experiments import FIGURES, Plan
+    >>> plan = Plan()
+    >>> plan.trials, len(plan.cells())  # distinct cells over Figs. 4-8
+    (2000, 70)
+    >>> [level for level, angle, cell in plan.figure_cells(FIGURES[3]) if angle == 0.5]  # Fig. 7: pins
+    [2, 3, 4, 5, 6, 7, 8]
+    """
 
     trials: int = 2000
     seed: int = 0
@@ -157,7 +186,32 @@ class Plan:
 
 
 def reduced_plan(trials: int = 20, seed: int = 0, timing_trials: int = 5) -> Plan:
-    """A smoke run: every figure at its default level only and two angle errors (two cells)."""
+    """A smoke run: every figure at its default level only and two angle errors (two cells).
+
+    Parameters
+    ----------
+    trials : int, optional
+        Monte-Carlo trials per cell.
+    seed : int, optional
+        The run's seed.
+    timing_trials : int, optional
+        Solves timed per Table-2 cell (2 and 8 pins, 3 and 8 views).
+
+    Returns
+    -------
+    Plan
+
+    Examples
+    --------
+    ``rig experiment paper-000 --out DIR --reduced`` runs this plan:
+
+    >>> from rig.experiments import reduced_plan
+    >>> plan = reduced_plan(trials=20)
+    >>> [cell.key for cell in plan.cells()]
+    ['4pin-8view-noise1.2-q0.2-A0.05', '4pin-8view-noise1.2-q0.2-A0.5']
+    >>> plan.table2_pins, plan.table2_views
+    ((2, 8), (3, 8))
+    """
     levels = {f.name: (None,) if f.parameter is None else (getattr(DEFAULT_CELL, f.parameter),) for f in FIGURES}
     return Plan(
         trials=trials,
@@ -275,13 +329,37 @@ def run_plan(plan: Plan, workers: int | None = None, progress: bool = False) -> 
 
     Parameters
     ----------
-    workers : processes (default: every core); 1 runs in this process
-    progress : show a progress bar of the trials on stderr (when it is a terminal)
+    plan : Plan
+        What to compute.
+    workers : int, optional
+        Processes (default: every core); 1 runs in this process.
+    progress : bool, optional
+        Show a progress bar of the trials on stderr (when it is a terminal).
 
     Returns
     -------
-    dict with ``cells`` (key -> :func:`run_study_cell` result), ``table2`` ("PxV" -> estimator ->
-    solve-time spread, ms) and ``wall_s``
+    dict
+        ``cells`` (key -> :func:`run_study_cell` result: ``estimators``, label -> error statistics,
+        mm; ``bounds``, name -> per-pin sigma, mm), ``table2`` ("PxV" -> estimator -> solve-time
+        spread, ms), ``wall_s`` and ``workers``.
+
+    Raises
+    ------
+    rig.core.SpecError
+        The plan's rig cannot be loaded.
+
+    Examples
+    --------
+    :func:`run_paper000` (``rig experiment paper-000``) computes its plan this way; a tiny one, in
+    this process:
+
+    >>> from rig.experiments import reduced_plan, run_plan
+    >>> run = run_plan(reduced_plan(trials=2, timing_trials=1), workers=1)
+    >>> sorted(run["cells"]), sorted(run["table2"])
+    (['4pin-8view-noise1.2-q0.2-A0.05', '4pin-8view-noise1.2-q0.2-A0.5'], ['2x3', '2x8', '8x3', '8x8'])
+    >>> cell = run["cells"]["4pin-8view-noise1.2-q0.2-A0.5"]
+    >>> sorted(cell["bounds"]), len(cell["estimators"])
+    (['crb-joint', 'crb-known', 'crb-map'], 7)
     """
     workers = workers or os.cpu_count() or 1
     tasks = [

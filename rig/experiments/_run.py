@@ -17,6 +17,45 @@ def run_paper000(out_dir: Path, plan, workers: int | None, command: str, progres
     """Compute the study of ``plan`` and write every output file into ``out_dir``.
 
     Returns the payload of ``out_dir/experiment.json``.  ``progress``: a bar of the trials on stderr.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        Folder to write into (created if missing): Figs. 4-8 and Table 2 as PNG, CSV and JSON,
+        ``summary.md`` (every claim of the paper checked) and ``experiment.json``.
+    plan : Plan
+        What to compute (:class:`Plan`, or :func:`reduced_plan` for a smoke run).
+    workers : int or None
+        Parallel processes (None: every core; 1 runs in this process).
+    command : str
+        The command line, recorded in ``experiment.json`` and ``summary.md``.
+    progress : bool, optional
+        Show the progress bar.
+
+    Returns
+    -------
+    dict
+        ``experiment``, ``command``, ``trials``, ``seed``, ``workers``, ``cells`` (count), ``wall_s``,
+        ``targets`` (target, measured, verdict), ``claims`` (the paper's claims with their
+        verdicts), ``pin_count_mechanism``, ``machine``, ``software`` and ``files`` (every file
+        written).
+
+    Raises
+    ------
+    rig.core.DiskFullError
+        No space left while writing the outputs.
+
+    Examples
+    --------
+    Runs the whole study (hours at 2000 trials, a minute with ``--reduced``);
+    ``rig experiment paper-000 --out outputs/paper-000 --reduced`` runs it::
+
+        from pathlib import Path
+
+        from rig.experiments import reduced_plan, run_paper000
+
+        payload = run_paper000(Path("outputs/paper-000"), reduced_plan(), None, "rig experiment paper-000 --reduced")
+        [(t["target"], t["verdict"]) for t in payload["targets"]]
     """
 
     machine = machine_info()

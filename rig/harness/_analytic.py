@@ -36,11 +36,50 @@ def run_cell(
 ) -> CellResult:
     """Monte-Carlo cell: ``trials`` independent trials, the estimator timed on each.
 
-    ``progress`` is called with the number of trials completed since its last call.
+    ``progress`` is called with the number of trials completed since its last call.  Trial t is
+    :func:`rig.sim.simulate_trial` of ``trial_rng(seed, t)``, so a cell's errors do not depend on
+    the process or the order it runs in; the estimator runs once on trial 0 before the timed runs,
+    to warm its caches.
+
+    Parameters
+    ----------
+    scenario : rig.sim.Scenario
+        The component on the rig with the study's overrides (:meth:`rig.sim.Scenario.from_specs`).
+    estimator : str
+        One of :data:`rig.evaluate.ESTIMATORS`.
+    trials : int
+        Number of trials T, at least 2.
+    seed : int
+        The run's seed.
+    outer_iterations : int, optional
+        Outer iterations M of the ``iterative`` fit (default 10).
+    progress : callable, optional
+        ``progress(n)``, called with the number of trials finished since its last call (every 50
+        trials and at the end).
+
+    Returns
+    -------
+    CellResult
+        ``errors_mm`` (T, N, 3): estimated minus true tips, mm; ``solve_ms`` (T,): each solve's
+        wall time, ms; ``converged`` (T,) bool.  ``summary(pin_names)`` gives the papers' statistic
+        (:func:`rig.evaluate.max_error_statistic`), ``ms_per_solve`` and ``converged_fraction``.
 
     Raises
     ------
-    UsageError : fewer than 2 trials (the statistic needs a spread).
+    rig.core.UsageError
+        Fewer than 2 trials (the statistic needs a spread), or an unknown estimator.
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.harness import run_cell
+    >>> from rig.sim import Scenario
+    >>> scenario = Scenario.from_specs(load_component("table1-2pin"), load_rig("default"))
+    >>> cell = run_cell(scenario, "noniterative", trials=3, seed=0)
+    >>> cell.errors_mm.shape, cell.converged.tolist()
+    ((3, 2, 3), [True, True, True])
+    >>> sorted(cell.summary(["P1", "P2"]))
+    ['converged_fraction', 'max_error_mm', 'max_error_y_mm', 'ms_per_solve', 'per_pin']
     """
     if trials < 2:
         raise UsageError(f"trials must be at least 2, got {trials}")
@@ -89,11 +128,58 @@ def simulate_payload(
 ) -> dict:
     """Run one analytic Monte-Carlo cell and return the JSON payload of ``rig simulate``.
 
+    Parameters
+    ----------
+    component_name : str
+        A component name in scenes/components (``table1-4pin``) or a path to its TOML.
+    rig_name : str
+        A rig name in scenes/rigs (``default``) or a path.
+    estimator : str
+        One of :data:`rig.evaluate.ESTIMATORS`.
+    trials : int
+        Monte-Carlo trials, at least 2.
+    seed : int
+        The run's seed.
+    angle_error_deg : float, optional
+        Shaft angle error amplitude A, deg (default: the rig's).
+    outer_iterations : int, optional
+        Outer iterations M of the ``iterative`` fit (default 10).
+    views : int, optional
+        K views spread evenly over 360 deg (default: the rig's commanded angles).
+    noise_um : float, optional
+        Image noise amplitude at the sensor, um (default: the rig's).
+    resolution_px : float, optional
+        Edge quantisation, px (default: the rig's).
+    progress : bool, optional
+        Show a progress bar of the trials on stderr (default true).
+
+    Returns
+    -------
+    dict
+        The scenario (``component``, ``rig``, ``estimator``, ``outer_iterations`` (iterative only),
+        ``trials``, ``seed``, ``angle_error_deg``, ``angle_error_model``, ``views``,
+        ``commanded_deg``, ``noise_um``, ``resolution_px``), the statistic (``max_error_mm``,
+        ``max_error_y_mm``, ``per_pin``; mm), ``ms_per_solve`` (median, ms), ``converged_fraction``
+        and ``software``.
+
     Raises
     ------
-    SpecError : a spec that cannot be loaded.
-    UsageError : an unknown estimator, fewer than 1 outer iteration or 2 trials, or a scenario
-        override out of range (:meth:`rig.sim.Scenario.from_specs`).
+    rig.core.SpecError
+        A spec that cannot be loaded.
+    rig.core.UsageError
+        An unknown estimator, fewer than 1 outer iteration or 2 trials, or a scenario override out
+        of range (:meth:`rig.sim.Scenario.from_specs`).
+
+    Examples
+    --------
+    ``rig simulate --component table1-2pin --estimator map --trials 2000`` runs it; a few trials:
+
+    >>> from rig.harness import simulate_payload
+    >>> payload = simulate_payload("table1-2pin", "default", "map", trials=3, seed=0, progress=False)
+    >>> payload["views"], payload["angle_error_deg"], payload["noise_um"], payload["resolution_px"]
+    (8, 0.5, 1.2, 0.2)
+    >>> bool(payload["max_error_mm"] < 0.1)
+    True
     """
 
     if estimator not in ESTIMATORS:

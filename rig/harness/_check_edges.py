@@ -84,11 +84,46 @@ def check_edges(
 ) -> dict:
     """Bias and spread of every operator per (spp, noise, bit depth); see the module notes.
 
+    Parameters
+    ----------
+    rig : rig.core.RigSpec
+        The rig (its camera, sensor and render settings); the check tilts its axis by (0.3, -0.2)
+        deg, so edges are slanted, and removes its runout.
+    spps : tuple of int, optional
+        Samples per pixel of the renders (square numbers).
+    bit_depths : tuple of int, optional
+        Bit depths of the sensor model, besides the noise-free linear image.
+    rows : int, optional
+        Image rows around line L rendered and measured per view, px.
+    variant : str, optional
+        Mitsuba variant (default: automatic choice).
+    seed : int, optional
+        Seed of the sensor noise.
+
     Returns
     -------
-    dict with ``operator`` (the default picked), its ``max_abs_bias_px`` and ``std_px`` (noise-free
-    renders at the rig's spp for the bias, the rig's sensor for the spread), ``operators`` (per
-    operator the same two figures and ``ms_per_image``) and ``settings`` (every measurement).
+    dict
+        ``operator`` (the default picked), its ``max_abs_bias_px`` and ``std_px`` (noise-free
+        renders at the rig's spp for the bias, the rig's sensor for the spread), ``reference_spp``,
+        ``rows``, ``operators`` (per operator the same two figures, ``noise_free_std_px`` and
+        ``ms_per_image``) and ``settings`` (every measurement: operator, spp, noise, bit_depth,
+        mean_px, max_abs_bias_px, std_px, max_abs_px, samples, ms_per_image, image_px).
+
+    Raises
+    ------
+    ValueError
+        No usable Mitsuba variant, or render settings that :meth:`rig.render.RenderSettings.check`
+        refuses (an spp that is not a square).
+
+    Examples
+    --------
+    Needs Mitsuba and renders (about a minute); ``rig check-edges --json PATH`` runs it::
+
+        from rig.core import load_rig
+        from rig.harness import check_edges
+
+        study = check_edges(load_rig("default"))
+        study["operator"], study["max_abs_bias_px"], study["std_px"]  # px
     """
     rig = check_rig(rig)
     rng = np.random.default_rng(seed)

@@ -78,7 +78,35 @@ def area_sum_edge(row: np.ndarray, x0: int, u_guess: float, background_left: boo
     """Sub-pixel u of one edge in a row of a linear image (background 1, pin 0).
 
     ``row[i]`` is pixel x0 + i; the window is ``HALF_WINDOW_PX`` pixels either side of the
-    guess and must hold exactly one edge.
+    guess and must hold exactly one edge.  The light in the window, summed, is the width of its
+    background part: exact for a box-filtered straight edge.
+
+    Parameters
+    ----------
+    row : ndarray, shape (w,)
+        One row of a linear image, background 1 and pin 0 (values clipped to [0, 1]).
+    x0 : int
+        Sensor column of ``row[0]``, px.
+    u_guess : float
+        Where the edge is expected, px (continuous: pixel i covers [i, i + 1)).
+    background_left : bool
+        The background is left of the edge (a pin's left edge), else right of it.
+
+    Returns
+    -------
+    float
+        The edge's u, px.
+
+    Examples
+    --------
+    Background up to u = 110.3, then the pin: pixel 110 is 30 % light:
+
+    >>> import numpy as np
+    >>> from rig.harness import area_sum_edge
+    >>> row = np.zeros(20)
+    >>> row[:10], row[10] = 1.0, 0.3  # row[i] is pixel 100 + i
+    >>> round(area_sum_edge(row, 100, 110.0, background_left=True), 9)
+    110.3
     """
     lo = int(math.floor(u_guess)) - HALF_WINDOW_PX
     hi = lo + 2 * HALF_WINDOW_PX + 1
@@ -95,7 +123,48 @@ def measure(
     variant: str | None = None,
     seed: int = 0,
 ) -> dict:
-    """Edge residuals (measured - analytic, px) of one setting; see the module notes."""
+    """Edge residuals (measured - analytic, px) of one setting; see the module notes.
+
+    Parameters
+    ----------
+    rig : rig.core.RigSpec
+        The rig; the check tilts its axis by (0.3, -0.2) deg and removes its runout
+        (:func:`check_rig`).
+    settings : rig.render.RenderSettings
+        How pixels are integrated.
+    rows : int, optional
+        Image rows around line L rendered and measured per view, px.
+    angles_deg : sequence of float, optional
+        Shaft angles of the views, deg (default :data:`CHECK_ANGLES_DEG`).
+    variant : str, optional
+        Mitsuba variant (default: automatic choice).
+    seed : int, optional
+        Render seed of the first view (view a renders with ``seed + a``).
+
+    Returns
+    -------
+    dict
+        ``setting`` (the settings as a dict), ``variant``, ``bias_px`` (mean residual of left and
+        right edges), ``max_abs_bias_px``, ``mean_px``, ``std_px``, ``max_abs_edge_bias_px``,
+        ``max_abs_px`` (px), ``edges``, ``samples`` and ``render_s`` (the renders' time, s).
+
+    Raises
+    ------
+    ValueError
+        Settings that :meth:`rig.render.RenderSettings.check` refuses, or no usable Mitsuba variant.
+
+    Examples
+    --------
+    Needs Mitsuba and renders (seconds); ``rig check-render`` measures each of
+    :data:`DEFAULT_SETTINGS` this way::
+
+        from rig.core import load_rig
+        from rig.harness import measure
+        from rig.render import RenderSettings
+
+        result = measure(load_rig("default"), RenderSettings(64, "multijitter"))
+        result["bias_px"], result["std_px"]  # px
+    """
     rig = check_rig(rig)
     component = check_component()
     camera = Camera.from_spec(rig)
@@ -158,7 +227,46 @@ def check_render(
     progress=None,
 ) -> dict:
     """Measure every setting; pick as recommended the cheapest crop-invariant (``ray``) one whose
-    bias is within 0.005 px and single-row spread within 0.01 px."""
+    bias is within 0.005 px and single-row spread within 0.01 px.
+
+    Parameters
+    ----------
+    rig : rig.core.RigSpec
+        The rig; its ``[render]`` spp and sampler are the default setting reported first.
+    settings : sequence of rig.render.RenderSettings, optional
+        The settings to measure (default :data:`DEFAULT_SETTINGS`).
+    rows : int, optional
+        Image rows around line L measured per view, px.
+    angles_deg : sequence of float, optional
+        Shaft angles of the views, deg.
+    variant : str, optional
+        Mitsuba variant (default: automatic choice).
+    progress : callable, optional
+        Called with each setting's :func:`measure` result as it finishes.
+
+    Returns
+    -------
+    dict
+        ``default`` (the rig's setting), its ``max_abs_bias_px`` and ``std_px`` (None when it was not
+        measured), ``recommended`` (a setting or None), ``rows``, ``angles_deg``, ``pins`` (the check
+        part's (x_mm, z_mm, diameter_mm)) and ``settings`` (every :func:`measure` result).
+
+    Raises
+    ------
+    ValueError
+        A setting that :meth:`rig.render.RenderSettings.check` refuses, or no usable Mitsuba variant.
+
+    Examples
+    --------
+    Needs Mitsuba and renders (minutes); ``rig check-render --json outputs/check_render.json`` runs
+    it::
+
+        from rig.core import load_rig
+        from rig.harness import check_render
+
+        payload = check_render(load_rig("default"))
+        payload["recommended"], payload["max_abs_bias_px"]
+    """
     results = []
     for s in settings:
         results.append(measure(rig, s, rows=rows, angles_deg=angles_deg, variant=variant))

@@ -38,7 +38,35 @@ def line_edges_from_truth(camera: Camera, component: ComponentSpec, tips_at_view
 
     Parameters
     ----------
-    tips_at_views_mm : (K, N, 3) pin positions at each view, frame R
+    camera : rig.sim.Camera
+        The rig's camera (:meth:`rig.sim.Camera.from_spec`).
+    component : rig.core.ComponentSpec
+        The part: its pins' diameters, mm.
+    tips_at_views_mm : ndarray, shape (K, N, 3)
+        Pin positions at each view, frame R, mm (only x and z are used: the cross-section in
+        plane A).
+
+    Returns
+    -------
+    list of pipeline.envelope.LineEdges
+        Per view the edge points on L, ``points_uv`` (2, n), px, sorted by u, and their
+        ``polarity`` (n,): -1 entering a silhouette, +1 leaving it.
+
+    Examples
+    --------
+    Two views of the 2-pin part: its pins apart, then one behind the other from the camera:
+
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.harness import line_edges_from_truth
+    >>> from rig.sim import Camera
+    >>> camera = Camera.from_spec(load_rig("default"))
+    >>> tips = np.array([[[6.0, -5.0, 8.0], [-4.5, -5.0, 8.0]], [[6.0, -5.0, 8.0], [5.4, -5.0, -4.5]]])
+    >>> apart, behind = line_edges_from_truth(camera, load_component("table1-2pin"), tips)
+    >>> apart.polarity, behind.polarity  # two silhouettes, then one
+    (array([-1,  1, -1,  1]), array([-1,  1]))
+    >>> apart.points_uv[1]  # all on line L, the principal point's row
+    array([480., 480., 480., 480.])
     """
     out = []
     for at_view in tips_at_views_mm:
@@ -74,18 +102,57 @@ def run_study(
 ) -> dict:
     """Monte-Carlo of the envelope on a component at the occlusion-free shooting angles.
 
+    Parameters
+    ----------
+    component : rig.core.ComponentSpec
+        The part (paper 001's DP15: ``load_component("dp15")``).
+    rig : rig.core.RigSpec
+        The rig: camera, grip bounds, runout and image noise.
+    trials : int, optional
+        Monte-Carlo trials (default 30, as the paper).
+    seed : int, optional
+        The run's seed; trial t draws from ``trial_rng(seed, t)``.
+    angle_error_deg : float, optional
+        Shaft angle error amplitude A, deg.
+    angles : str, optional
+        The view angles the envelope is given: ``commanded`` (default) or ``true``.
+    method : str, optional
+        ``exact`` (polygons, default) or ``raster``.
+    resolution_mm : float, optional
+        Raster cell, mm (``raster`` only).
+    k : int, optional
+        Number of shooting angles, planned by :func:`rig.sim.plan_angles`.
+    pitch_mm : float, optional
+        The row pitch of the pitch error e = k - pitch, mm (DP15's 2.77).
+
     Returns
     -------
-    dict with the settings, ``pitch_error_mm`` (signed e) and ``abs_pitch_error_mm`` (|e|, the
-    reading of the paper's Table 2, whose minimum is positive), ``correction_error`` (rigid fit
-    and eq. 18: estimated minus true grip, x_mm, z_mm, theta_deg, each as |error| statistics),
-    ``centre_error_mm`` (distance of every pin's centre from its true (x, z)), the same three
-    for the robust known-radius circle fit under ``fit``, pins not ``ok``,
-    and ``time_ms`` per part (the envelope call).
+    dict
+        The settings (``component``, ``rig``, ``trials``, ``seed``, ``angle_error_deg``,
+        ``angles``, ``method``, ``resolution_mm``, ``commanded_deg``), ``pitch_error_mm`` (signed
+        e) and ``abs_pitch_error_mm`` (|e|, the reading of the paper's Table 2, whose minimum is
+        positive), ``correction_error`` (rigid fit and eq. 18: estimated minus true grip, x_mm,
+        z_mm, theta_deg, each as |error| statistics), ``centre_error_mm`` (distance of every pin's
+        centre from its true (x, z)), the same three for the robust known-radius circle fit under
+        ``fit``, ``pins_not_ok``, and ``time_ms`` per part (the envelope call: mean, median, max).
+        Statistics are :func:`rig.evaluate.abs_stats` (mean, std, max, min, n), mm or deg.
 
     Raises
     ------
-    UsageError : the part's occlusion leaves no ``k`` shooting angles (:func:`rig.sim.plan_angles`).
+    rig.core.UsageError
+        The part's occlusion leaves no ``k`` shooting angles (:func:`rig.sim.plan_angles`).
+
+    Examples
+    --------
+    ``rig envelope-study --trials 30`` runs it for each angle source and envelope; two trials:
+
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.harness import run_study
+    >>> study = run_study(load_component("dp15"), load_rig("default"), trials=2)
+    >>> len(study["commanded_deg"]), study["pitch_error_mm"]["n"], study["pins_not_ok"]  # 13 pairs a trial
+    (8, 26, 0)
+    >>> bool(study["abs_pitch_error_mm"]["max"] < 0.05)  # mm
+    True
     """
     try:
         commanded_deg = plan_angles(component, rig, k)

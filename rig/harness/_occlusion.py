@@ -46,10 +46,55 @@ def occlusion_payload(
 ) -> tuple[dict, OcclusionPlan]:
     """The JSON of ``rig occlusion`` without the check, and the plan it came from.
 
+    Parameters
+    ----------
+    component : rig.core.ComponentSpec
+        The part.
+    rig : rig.core.RigSpec
+        The rig: camera distance, grip bounds and belt error.
+    k : int
+        Number of shooting angles to choose, at least 1.
+    method : str
+        ``exact`` or ``tangent`` (the paper's construction; :data:`rig.sim.METHODS`).
+    grip : str
+        Grip poses considered: ``box``, ``paper`` or ``nominal`` (:data:`rig.sim.GRIP_SCHEMES`).
+    margin_px : float
+        Least gap between two silhouettes, px.
+    min_separation_deg : float
+        Least gap between two chosen angles, deg, positive.
+    selection : str, optional
+        ``even`` (spread as evenly as the intervals allow, default) or ``crb`` (then moved inside
+        the intervals to lower the worst pin's Cramer-Rao bound).
+
+    Returns
+    -------
+    payload : dict
+        The settings, ``free_intervals_deg`` (usable: shrunk by the belt error) and
+        ``free_intervals_unshrunk_deg`` (lists of [start, end], deg), ``constructions`` (the paper's
+        own beside the chosen method), ``chosen_angles_deg`` (k,), deg (empty with ``problem`` when
+        none fit), ``predicted_error_um`` (the worst pin's CRB, 1 sigma, um, per selection),
+        ``largest_feasible_k``, ``problem`` (None or why no angles) and ``elapsed_ms``.
+    plan : rig.sim.OcclusionPlan
+        The plan: ``free_deg`` and ``usable_deg`` (M, 2) intervals, deg.
+
     Raises
     ------
-    UsageError : fewer than 1 angle, a separation that is not positive, or a method, grip scheme
-        or margin that :func:`rig.sim.free_intervals` refuses.
+    rig.core.UsageError
+        Fewer than 1 angle, a separation that is not positive, or a method, grip scheme or margin
+        that :func:`rig.sim.free_intervals` refuses.
+
+    Examples
+    --------
+    ``rig occlusion --component dp15 --json outputs/occ/dp15.json`` writes this payload:
+
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.harness import occlusion_payload
+    >>> payload, plan = occlusion_payload(load_component("dp15"), load_rig("default"), k=8, method="exact",
+    ...                                   grip="box", margin_px=1.0, min_separation_deg=5.0)
+    >>> len(payload["chosen_angles_deg"]), payload["largest_feasible_k"], payload["problem"]
+    (8, 12, None)
+    >>> round(payload["chosen_angles_deg"][0], 1)  # deg
+    8.2
     """
     if k < 1:
         raise UsageError(f"the number of shooting angles must be at least 1, got {k}")
@@ -105,7 +150,38 @@ def occlusion_payload(
 
 def polar_plot_png(component: ComponentSpec, plan: OcclusionPlan, chosen_deg, title: str) -> bytes:
     """Polar plot: commanded angle around (drawn where the camera sits relative to the part),
-    occluded / free / usable arcs on the camera circle, the layout inside, the chosen angles."""
+    occluded / free / usable arcs on the camera circle, the layout inside, the chosen angles.
+
+    Parameters
+    ----------
+    component : rig.core.ComponentSpec
+        The part, drawn to scale inside the ring.
+    plan : rig.sim.OcclusionPlan
+        The plan (:func:`occlusion_payload`): its free and usable intervals, deg.
+    chosen_deg : sequence of float
+        The chosen shooting angles, deg.
+    title : str
+        The plot's title.
+
+    Returns
+    -------
+    bytes
+        The PNG (:data:`FIGURE_DPI` dots per inch).
+
+    Examples
+    --------
+    Draws with matplotlib (about a second); ``rig occlusion --component dp15 --json
+    outputs/occ/dp15.json --plot outputs/occ/dp15.png`` writes it::
+
+        from rig.core import load_component, load_rig
+        from rig.harness import occlusion_payload, polar_plot_png
+
+        component, rig = load_component("dp15"), load_rig("default")
+        payload, plan = occlusion_payload(
+            component, rig, k=8, method="exact", grip="box", margin_px=1.0, min_separation_deg=5.0
+        )
+        png = polar_plot_png(component, plan, payload["chosen_angles_deg"], "dp15 on default")
+    """
     fig = pyplot().figure(figsize=(6.4, 6.8))
     ax = fig.add_subplot(projection="polar")
     # commanded angle theta puts the camera at (Lz sin t, -Lz cos t) of the part: 0 at the bottom
@@ -180,9 +256,62 @@ def render_check(
     """Render the part (nominal grip) every ``step_deg``, detect touching silhouettes in each image
     alone, and compare with the exact prediction for that same pose (no grip error, margin 0).
 
+    Writes every render to ``out_dir/renders/view_AAA.AAA.png`` (16-bit) and a contact sheet of
+    at most :data:`SHEET_TILES` of them, disagreements first, to ``out_dir/contact_sheet.png``.
+
+    Parameters
+    ----------
+    component : rig.core.ComponentSpec
+        The part.
+    rig : rig.core.RigSpec
+        The rig.
+    out_dir : pathlib.Path
+        Folder for the renders and the contact sheet (created).
+    step_deg : float
+        Angle step of the sweep from 0 to 360 deg, deg, in (0, 90].
+    spp : int
+        Samples per pixel of the renders (a square: 4, 16, 64, ...).
+    usable_deg : ndarray, shape (M, 2)
+        The plan's usable intervals, deg (:attr:`rig.sim.OcclusionPlan.usable_deg`), to count the
+        planned views that were observed touching.
+
+    Returns
+    -------
+    dict
+        The ``check`` entry of ``rig occlusion``'s JSON: ``dir``, ``step_deg``, ``spp``, ``views``,
+        ``predicted_free_intervals_deg``, ``agreement`` (agree, disagree, disagree_far: farther than
+        :data:`FAR_DEG` from a predicted boundary), ``confusion`` (predicted free/touch against
+        observed), ``disagreements`` (angle_deg, predicted, observed, distance_to_boundary_deg),
+        ``planned_views_swept``, ``planned_views_observed_touching``, ``contact_sheet`` (its path),
+        ``contact_sheet_angles_deg`` and ``render_s``.
+
     Raises
     ------
-    UsageError : a step outside (0, 90] deg.
+    rig.core.UsageError
+        A step outside (0, 90] deg.
+    rig.core.DiskFullError
+        No space left while writing the renders.
+    ValueError
+        No usable Mitsuba variant, or an spp the sampler refuses.
+
+    Examples
+    --------
+    Needs Mitsuba and renders (minutes at 1 deg); ``rig occlusion --component dp15 --json
+    outputs/occ/dp15.json --check outputs/occ/dp15-check --step-deg 5`` runs it::
+
+        from pathlib import Path
+
+        from rig.core import load_component, load_rig
+        from rig.harness import occlusion_payload, render_check
+
+        component, rig = load_component("dp15"), load_rig("default")
+        payload, plan = occlusion_payload(
+            component, rig, k=8, method="exact", grip="box", margin_px=1.0, min_separation_deg=5.0
+        )
+        check = render_check(
+            component, rig, Path("outputs/occ/dp15-check"), step_deg=5.0, spp=16, usable_deg=plan.usable_deg
+        )
+        check["agreement"]
     """
 
     if not 0 < step_deg <= 90:

@@ -83,13 +83,38 @@ class Tolerance:
 
     A figure in mm regresses when it grows by more than ``max(relative * |baseline|, absolute_mm)``;
     a failure count regresses when it grows at all.
+
+    Parameters
+    ----------
+    relative : float, optional
+        Growth allowed as a fraction of the baseline's figure (default 0.05: 5 %).
+    absolute_mm : float, optional
+        Growth always allowed, mm (default 0.0001).
+
+    Examples
+    --------
+    >>> from rig.harness import Tolerance
+    >>> Tolerance().allowed_mm(0.01)  # 5 % of 0.01 mm
+    0.0005
+    >>> Tolerance().allowed_mm(0.001)  # the absolute floor
+    0.0001
+    >>> Tolerance(relative=-0.1).check()  # doctest: +IGNORE_EXCEPTION_DETAIL
+    Traceback (most recent call last):
+    ...
+    rig.core.UsageError: tolerance relative must be a finite number >= 0, got -0.1
     """
 
     relative: float = 0.05
     absolute_mm: float = 0.0001
 
     def check(self) -> None:
-        """Refuse a tolerance that is negative or not finite (:class:`rig.core.UsageError`)."""
+        """Refuse a tolerance that is negative or not finite (:class:`rig.core.UsageError`).
+
+        Raises
+        ------
+        rig.core.UsageError
+            ``relative`` or ``absolute_mm`` is negative, NaN or infinite.
+        """
         for name, value in (("relative", self.relative), ("absolute_mm", self.absolute_mm)):
             if not math.isfinite(value) or value < 0:
                 raise UsageError(f"tolerance {name} must be a finite number >= 0, got {value}")
@@ -260,18 +285,78 @@ def run_pipeline(folder: str | Path, methods=METHODS, envelope: dict = HEADLINE_
 def make_baseline(folder: str | Path, *, software: dict | None = None, methods=METHODS) -> dict:
     """A baseline of the current pipeline on a dataset.
 
+    The dataset is only read (through :func:`read_only_view`).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        A complete dataset folder: manifest.json, truth.json and every image.
+    software : dict, optional
+        Software versions to record (:func:`rig.core.software_versions`).
+    methods : iterable of str, optional
+        The methods to run (default :data:`METHODS`: every pose estimator and ``envelope``).
+
     Returns
     -------
-    dict (the JSON of ``--write-baseline``): ``schema_version``, ``kind``, ``dataset``
-    (:func:`dataset_identity`), ``software``, ``pipeline`` (:func:`pipeline_settings`) and
-    ``methods`` (:func:`method_statistics` per method).
+    dict
+        The JSON of ``--write-baseline``: ``schema_version``, ``kind``, ``dataset``
+        (:func:`dataset_identity`), ``software``, ``pipeline`` (:func:`pipeline_settings`) and
+        ``methods`` (:func:`method_statistics` per method: ``failures``, ``max_error_mm``,
+        ``max_error_y_mm``, ``per_pin``, mm, ...).
+
+    Raises
+    ------
+    rig.core.DatasetError
+        Not a complete dataset, truth.json missing, or an image that is missing or fails its
+        checksum.
+    rig.core.EstimateError
+        A dataset the pipeline cannot estimate (lens distortion, no specs in the manifest).
+    rig.core.BaselineError
+        An unknown method.
+
+    Examples
+    --------
+    Runs every method on a rendered dataset (seconds to minutes);
+    ``rig regress DIR --write-baseline PATH`` (or ``rig render ... --baseline PATH``) writes it::
+
+        from rig.core import software_versions, write_json_atomic
+        from rig.harness import make_baseline
+
+        baseline = make_baseline("tests/data/regress-4pin", software=software_versions())
+        write_json_atomic("outputs/regress-4pin-baseline.json", baseline)
     """
     identity = dataset_identity(folder)
     return baseline_payload(identity, run_pipeline(folder, methods), software)
 
 
 def baseline_payload(identity: dict, methods: dict, software: dict | None = None) -> dict:
-    """A baseline from a dataset's identity and the statistics of the current pipeline on it."""
+    """A baseline from a dataset's identity and the statistics of the current pipeline on it.
+
+    Parameters
+    ----------
+    identity : dict
+        The dataset's identity (:func:`dataset_identity`).
+    methods : dict
+        Method -> its statistics (:func:`method_statistics`; :func:`run_pipeline`).
+    software : dict, optional
+        Software versions to record.
+
+    Returns
+    -------
+    dict
+        ``schema_version``, ``kind``, ``dataset``, ``software``, ``pipeline`` (the settings the
+        pipeline runs with now, :func:`pipeline_settings`) and ``methods``: what
+        :func:`load_baseline` reads back.
+
+    Examples
+    --------
+    >>> from rig.harness import baseline_payload
+    >>> stats = {"failures": 0, "max_error_mm": 0.012, "max_error_y_mm": 0.02,
+    ...          "per_pin": [{"pin": "P1", "bound_mm": [0.012, 0.02, 0.01]}], "median_ms_per_part": 4.2}
+    >>> baseline = baseline_payload({"component": "table1-2pin"}, {"map": stats})
+    >>> baseline["kind"], baseline["schema_version"], sorted(baseline["pipeline"])
+    ('rig regress baseline', 1, ['envelope', 'feature_options', 'outer_iterations'])
+    """
     return {
         "schema_version": SCHEMA_VERSION,
         "kind": KIND,
@@ -283,7 +368,42 @@ def baseline_payload(identity: dict, methods: dict, software: dict | None = None
 
 
 def load_baseline(path: str | Path) -> dict:
-    """Read a baseline, refusing anything else (:class:`BaselineError`)."""
+    """Read a baseline, refusing anything else (:class:`BaselineError`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A baseline JSON (``rig regress --write-baseline``; docs/dataset-format.md).
+
+    Returns
+    -------
+    dict
+        The baseline as read (:func:`baseline_payload`'s keys).
+
+    Raises
+    ------
+    rig.core.BaselineError
+        The file is missing or not JSON, not a rig regress baseline, of another schema version,
+        without methods or dataset, with an unknown method or statistics :func:`metrics` cannot
+        read, or made with other envelope settings than :data:`rig.evaluate.HEADLINE_ENVELOPE`.
+
+    Examples
+    --------
+    >>> import json
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.harness import baseline_payload, load_baseline
+    >>> stats = {"failures": 0, "max_error_mm": 0.012, "max_error_y_mm": 0.02, "per_pin": None}
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = Path(folder) / "baseline.json"
+    ...     _ = path.write_text(json.dumps(baseline_payload({"component": "table1-2pin"}, {"map": stats})))
+    ...     print(list(load_baseline(path)["methods"]))
+    ['map']
+    >>> load_baseline("no-such-folder/baseline.json")  # doctest: +IGNORE_EXCEPTION_DETAIL
+    Traceback (most recent call last):
+    ...
+    rig.core.BaselineError: no-such-folder/baseline.json: not found
+    """
     path = Path(path)
     if not path.is_file():
         raise BaselineError(f"{path}: not found")
@@ -316,7 +436,35 @@ def load_baseline(path: str | Path) -> dict:
 def metrics(stats: dict) -> dict:
     """One method's statistics as flat figures: name -> (value, unit), unit ``mm`` or ``count``.
 
-    Headline figures first, then each pin's bound per coordinate (``PIN bound_x_mm``)."""
+    Headline figures first, then each pin's bound per coordinate (``PIN bound_x_mm``).
+
+    Parameters
+    ----------
+    stats : dict
+        One method's statistics (:func:`method_statistics`): ``failures``, ``max_error_mm``,
+        ``per_pin`` (pin, ``bound_mm``) or None, and ``max_error_y_mm`` (pose methods) or
+        ``pitch_error_mm`` (the envelope: ``abs_mean``, ``std``, ``max_abs``).
+
+    Returns
+    -------
+    dict
+        Name -> (value or None, ``"mm"`` or ``"count"``); a pose method's pins have x, y and z
+        bounds, the envelope's x and z.
+
+    Raises
+    ------
+    KeyError, TypeError
+        ``stats`` lacks a figure (:func:`load_baseline` turns these into a BaselineError).
+
+    Examples
+    --------
+    >>> from rig.harness import metrics
+    >>> stats = {"failures": 0, "max_error_mm": 0.012, "max_error_y_mm": 0.02,
+    ...          "per_pin": [{"pin": "P1", "bound_mm": [0.012, 0.02, 0.01]}]}
+    >>> metrics(stats)
+    {'failures': (0, 'count'), 'max_error_mm': (0.012, 'mm'), 'max_error_y_mm': (0.02, 'mm'),
+     'P1 bound_x_mm': (0.012, 'mm'), 'P1 bound_y_mm': (0.02, 'mm'), 'P1 bound_z_mm': (0.01, 'mm')}
+    """
     out = {"failures": (stats["failures"], "count"), "max_error_mm": (stats["max_error_mm"], "mm")}
     if "pitch_error_mm" in stats:
         p = stats["pitch_error_mm"]
@@ -388,16 +536,50 @@ def regress(
 ) -> dict:
     """The current pipeline on a dataset against a baseline.
 
+    The dataset is only read; every method of the baseline runs again on it.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        A complete dataset folder: manifest.json, truth.json and every image.
+    baseline : dict
+        The baseline (:func:`load_baseline`).
+    tolerance : Tolerance, optional
+        How much worse a figure may get before it regresses.
+    baseline_name : str, optional
+        The baseline in messages (its path).
+    software : dict, optional
+        Software versions now, recorded beside the baseline's.
+
     Returns
     -------
-    dict (the JSON of ``rig regress``): ``dataset``, ``identity``, ``tolerance``, ``rows``
-    (:func:`compare`), ``counts`` per verdict, ``regressions`` (the rows that regressed),
-    ``methods`` (the statistics now), ``timing_ms`` (method -> baseline and now median ms per part),
-    ``software`` and ``pipeline`` (baseline and now).
+    dict
+        The JSON of ``rig regress``: ``dataset``, ``identity``, ``tolerance``, ``rows``
+        (:func:`compare`: method, metric, unit, baseline, now, change, allowed, per_pin, verdict),
+        ``counts`` per verdict (same, better, worse, REGRESSION), ``regressions`` (the rows that
+        regressed), ``methods`` (the statistics now), ``timing_ms`` (method -> baseline and now
+        median ms per part), ``software`` and ``pipeline`` (baseline and now).
 
     Raises
     ------
-    BaselineError : the baseline belongs to another dataset.
+    rig.core.BaselineError
+        The baseline belongs to another dataset.
+    rig.core.UsageError
+        A tolerance that is negative or not finite.
+    rig.core.DatasetError
+        Not a complete dataset, truth.json missing, or an image that fails its checksum.
+
+    Examples
+    --------
+    Runs every method of the baseline on the dataset (seconds to minutes);
+    ``rig regress tests/data/regress-4pin --baseline tests/data/regress-4pin/baseline.json`` runs
+    it and exits 1 on a regression::
+
+        from rig.harness import Tolerance, load_baseline, regress
+
+        baseline = load_baseline("tests/data/regress-4pin/baseline.json")
+        payload = regress("tests/data/regress-4pin", baseline, Tolerance(relative=0.05))
+        payload["counts"], [(r["method"], r["metric"]) for r in payload["regressions"]]
     """
     tolerance.check()
     identity = dataset_identity(folder)

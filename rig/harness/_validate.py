@@ -111,20 +111,58 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
 
     Parameters
     ----------
-    angles : the commanded angles: ``paper``, ``auto``, ``auto-crb`` or a comma list, deg, or None
-        for the rig's ``[shooting] angles_deg`` (:func:`rig.sim.commanded_angles`)
+    component_name : str
+        A component name in scenes/components (``table1-4pin``, ``dp15``) or a path to its TOML.
+    rig_name : str
+        A rig name in scenes/rigs (``default``) or a path.
+    trials : int
+        Trials to render and estimate, at least 2.
+    out : str or os.PathLike
+        The dataset folder (new, or one holding the same dataset, which is resumed).
+    seed : int, optional
+        The run's seed (the analytic figures use the same trials).
+    spp : int, optional
+        Samples per pixel (default: the rig's ``[render]`` spp).
+    angles : str, optional
+        The commanded angles: ``paper``, ``auto``, ``auto-crb`` or a comma list, deg, or None
+        for the rig's ``[shooting] angles_deg`` (:func:`rig.sim.commanded_angles`).
+    progress : bool, optional
+        Show the render's progress bar on stderr (default true).
 
     Returns
     -------
-    dict (the JSON of ``rig validate``): ``methods`` per pose method (max_error_mm, max_error_y_mm,
-    failures, failed, per_pin) and ``envelope`` / ``envelope_commanded`` (those, plus settings,
-    pitch_mm, pitch_error_mm and abs_pitch_error_mm, correction_error and correction_error_rigid,
-    stage_ms), ``analytic`` and ``analytic_rig_noise`` for the pose methods, ``ms_per_part`` (median).
+    dict
+        The JSON of ``rig validate``: the run (``component``, ``rig``, ``trials``, ``seed``,
+        ``dataset``, ``commanded_deg``, ``angle_error_deg``), ``feature_noise_px`` (u, v) and
+        ``matched_noise_um``, ``methods`` per pose method (max_error_mm, max_error_y_mm, failures,
+        failed, per_pin; mm) and ``envelope`` / ``envelope_commanded`` (those, plus settings,
+        pitch_mm, pitch_error_mm and abs_pitch_error_mm, correction_error and
+        correction_error_rigid, stage_ms), ``analytic`` and ``analytic_rig_noise`` for the pose
+        methods, ``ms_per_part`` (median) and ``software``.
 
     Raises
     ------
-    UsageError : fewer than 2 trials, or angles :func:`rig.sim.commanded_angles` refuses.
-    SpecError, DatasetError : a spec that cannot be used, or a folder that holds something else.
+    rig.core.UsageError
+        Fewer than 2 trials, or angles :func:`rig.sim.commanded_angles` refuses.
+    rig.core.SpecError
+        A spec that cannot be loaded, or a part that does not fit the image.
+    rig.core.DatasetError
+        A folder that holds something else (:class:`rig.core.FolderOccupiedError`), or a stored
+        image that fails its checksum.
+    ValueError
+        No usable Mitsuba variant.
+
+    Examples
+    --------
+    Renders with Mitsuba and runs every method (minutes);
+    ``rig validate --component table1-4pin --trials 30 --out outputs/demo-4pin --json outputs/demo.json``
+    runs it and prints :func:`format_tables`::
+
+        from rig.harness import format_tables, validate_payload
+
+        payload = validate_payload("table1-4pin", "default", 30, "outputs/demo-4pin")
+        {m: s["max_error_mm"] for m, s in payload["methods"].items()}  # mm
+        print(format_tables(payload["methods"]))
     """
 
     if trials < 2:
@@ -220,7 +258,42 @@ def _cell(v, fmt: str, width: int) -> str:
 
 
 def format_tables(methods: dict) -> str:
-    """Paper 001's Table 2 (pitch error, mm) and Table 3 (time per stage, ms) beside the envelope runs'."""
+    """Paper 001's Table 2 (pitch error, mm) and Table 3 (time per stage, ms) beside the envelope runs'.
+
+    Parameters
+    ----------
+    methods : dict
+        :func:`validate_payload`'s ``methods``: the envelope runs of :data:`ENVELOPE_RUNS` are read
+        (``settings``, ``pitch_mm``, ``pitch_error_mm``, ``abs_pitch_error_mm``, ``stage_ms``,
+        ``correction_error``); the pose methods are ignored.
+
+    Returns
+    -------
+    str
+        The tables, one line each, indented by two spaces.
+
+    Examples
+    --------
+    >>> from rig.harness import format_tables
+    >>> run = {"settings": {"envelope": "exact", "angles": "fitted"}, "pitch_mm": 2.77,
+    ...        "pitch_error_mm": {"mean": 0.0004, "std": 0.003, "max": 0.008, "min": -0.007, "n": 390},
+    ...        "abs_pitch_error_mm": {"mean": 0.0025, "std": 0.002, "max": 0.008, "min": 0.0001, "n": 390},
+    ...        "stage_ms": {"edges_ms_per_image": 1.2, "fit_ms": 3.4, "envelope_ms": 9.1, "total_ms": 22.0},
+    ...        "correction_error": {"x_mm": {"n": 0}, "z_mm": {"n": 0}, "theta_deg": {"n": 0}}}
+    >>> print(format_tables({"envelope": run}))
+      Table 2, pitch error e = k - 2.77 mm over adjacent pins in a row, mm (390 pairs; the paper's sign
+      convention is not stated, so ours is shown signed and as |e|)
+                                               mean      std      max      min
+      paper 001: DP15, hardware              0.0091   0.0053   0.0152   0.0015
+      exact, fitted angles: e               +0.0004   0.0030  +0.0080  -0.0070
+      exact, fitted angles: |e|              0.0025   0.0020   0.0080   0.0001
+      Table 3, time per part, ms (means over trials; ours: Python on this machine, image reading excluded;
+      our envelope includes the pin centres; with fitted angles edges/img is the whole feature
+      extraction, tips included)
+                                           edges/img  envelope   centres       fit     total
+      paper 001: DP15, C++, i5-5200U           6.834    83.235     5.284         -   143.191
+      exact, fitted angles                     1.200     9.100     incl.     3.400    22.000
+    """
     runs = [(key, methods[key]) for key, *_ in ENVELOPE_RUNS if key in methods]
     pitch = next((s["pitch_mm"] for _, s in runs if s["pitch_mm"] is not None), None)
     lines = []

@@ -116,25 +116,67 @@ def render_dataset(
 
     Parameters
     ----------
-    component, rig : specs
-    out : folder (created; an existing dataset there is resumed when its settings match)
-    trials : number of trials
-    commanded_deg : commanded shaft angles, deg
-    seed : run seed
-    spp : samples per pixel (default: the rig's ``[render]`` table)
-    crop : render and store only :func:`rig.sim.crop_window` (its origin is in the manifest)
-    exr : also store the linear image as EXR
-    variant : Mitsuba variant (default automatic)
-    renderer_factory : callable(scene, settings, variant) -> renderer (tests inject failures)
-    force : replace a different dataset in ``out``, removing only the rig's own files there
+    component : rig.core.ComponentSpec
+        The part.
+    rig : rig.core.RigSpec
+        The rig: camera, sensor, grip, shaft and runout models, ``[render]`` settings.
+    out : str or os.PathLike
+        Folder (created; an existing dataset there is resumed when its settings match).
+    trials : int
+        Number of trials, at least 1.
+    commanded_deg : sequence of float, shape (K,)
+        Commanded shaft angles, deg.
+    seed : int, optional
+        Run seed (trial t draws from ``trial_rng(seed, t)``).
+    spp : int, optional
+        Samples per pixel (default: the rig's ``[render]`` table).
+    crop : bool, optional
+        Render and store only :func:`rig.sim.crop_window` (its origin is in the manifest).
+    exr : bool, optional
+        Also store the linear image as EXR.
+    variant : str, optional
+        Mitsuba variant (default automatic).
+    progress : bool, optional
+        Show a progress bar of the views on stderr (default true).
+    software : dict, optional
+        Software versions for the manifest (:func:`rig.core.software_versions`).
+    renderer_factory : callable, optional
+        ``renderer_factory(scene, settings, variant)`` -> a renderer with ``set_pose`` and
+        ``render`` (default :class:`MitsubaRenderer`; tests inject failures).
+    force : bool, optional
+        Replace a different dataset in ``out``, removing only the rig's own files there.
 
     Returns
     -------
-    Path of the manifest.
+    pathlib.Path
+        The manifest's path, ``out/manifest.json``.
 
     Raises
     ------
-    DatasetError : the folder holds something else (unless ``force``), or a stored image fails its checksum.
+    rig.core.DatasetError
+        Fewer than 1 trial, render settings the renderer refuses, a view that keeps failing to
+        render, or a stored image that fails its checksum.
+    rig.core.FolderOccupiedError
+        The folder holds something else (unless ``force``).
+    rig.core.FolderBusyError
+        Another process is rendering into the same folder.
+    rig.core.DiskFullError
+        No space left on the device; a rerun with space resumes.
+    ValueError
+        No usable Mitsuba variant (or the requested one does not start).
+
+    Examples
+    --------
+    Renders with Mitsuba (seconds per view);
+    ``rig render --component dp15 --trials 30 --angles paper --out outputs/dp15-set`` runs it::
+
+        from rig.core import load_component, load_rig
+        from rig.render import render_dataset
+
+        manifest = render_dataset(
+            load_component("dp15"), load_rig("default"), "outputs/dp15-set",
+            trials=30, commanded_deg=[45.0 * k for k in range(8)],
+        )
     """
 
     out = Path(out)
@@ -306,7 +348,62 @@ def render_view(
 
     ``truth_trial`` is the trial's entry of :func:`truth_payload` (as read back from JSON); the
     render and the sensor noise draw from the streams of (seed, trial, view) only, so a view comes
-    out the same whichever process renders it and in whatever order."""
+    out the same whichever process renders it and in whatever order.  A render that raises or
+    gives non-finite pixels is retried :data:`RENDER_RETRIES` times.
+
+    Parameters
+    ----------
+    renderer : MitsubaRenderer or similar
+        Has ``set_pose(part_to_axis_4x4)`` and ``render(window, seed)`` -> linear (h, w) image.
+    rig : rig.core.RigSpec
+        The rig: its sensor (distortion, noise, bit depth).
+    camera : rig.sim.Camera
+        The rig's camera (:meth:`rig.sim.Camera.from_spec`; for the lens distortion).
+    truth_trial : dict
+        The trial's truth: ``grip``, ``shaft_angles_rad`` (K,), rad, and ``runout_mm`` (K, 2), mm.
+    window : tuple of int
+        (x0, y0, w, h) of the image, px.
+    seed : int
+        The run's seed.
+    trial, view : int
+        The trial and the view, for the random streams and messages.
+
+    Returns
+    -------
+    dn : ndarray of uint16, shape (h, w)
+        Digital numbers as the camera delivers them (not shifted: a 12-bit camera gives 0..4095).
+    linear : ndarray of float32, shape (h, w)
+        The linear render (after distortion, before noise): background 1, pin 0.
+
+    Raises
+    ------
+    rig.core.DatasetError
+        The view failed to render, or rendered non-finite pixels, on every attempt.
+
+    Examples
+    --------
+    ``rig render`` calls it per view with a :class:`MitsubaRenderer`; a stand-in renderer that
+    sees only the backlight shows the sensor model:
+
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig, round_trip
+    >>> from rig.data import truth_payload
+    >>> from rig.render import render_view
+    >>> from rig.sim import Camera, background_dn, crop_window
+    >>> class Backlight:  # a render of the backlight alone
+    ...     def set_pose(self, part_to_axis_m):
+    ...         pass
+    ...     def render(self, window, seed):
+    ...         return np.ones((window[3], window[2]), np.float32)
+    >>> component, rig = load_component("table1-2pin"), load_rig("default")
+    >>> truth = round_trip(truth_payload(component, rig, np.deg2rad([0.0, 45.0]), 0, 1))
+    >>> window = crop_window(component, rig)
+    >>> dn, linear = render_view(Backlight(), rig, Camera.from_spec(rig), truth["trials"][0], window, 0, 0, 1)
+    >>> dn.dtype, dn.shape == (window[3], window[2]), linear.dtype
+    (dtype('uint16'), True, dtype('float32'))
+    >>> bool(abs(dn.mean() - background_dn(rig.sensor)) < 1)  # the background level, with noise
+    True
+    """
     grip = GripPose(**truth_trial["grip"])
     pose = part_to_axis(grip, truth_trial["shaft_angles_rad"][view], truth_trial["runout_mm"][view])
     noise_rng, render_seed = _view_rngs(seed, trial, view)

@@ -45,7 +45,29 @@ def find_libllvm() -> str | None:
 
 
 def ensure_libllvm(verbose: bool = True) -> str | None:
-    """Set DRJIT_LIBLLVM_PATH when the user has not, and (``verbose``) log which library was chosen."""
+    """Set DRJIT_LIBLLVM_PATH when the user has not, and (``verbose``) log which library was chosen.
+
+    Must run before mitsuba is imported (the renderer calls it first); a path the user set is kept.
+
+    Parameters
+    ----------
+    verbose : bool, optional
+        Log the library chosen (info), or a warning when there is none (logger ``rig``).
+
+    Returns
+    -------
+    str or None
+        The libLLVM path drjit will use (DRJIT_LIBLLVM_PATH), or None when no libLLVM >= 16 is on the
+        standard library paths (the LLVM variants are then unavailable).
+
+    Examples
+    --------
+    The answer depends on the machine's libraries; ``rig info`` prints it::
+
+        from rig.render import ensure_libllvm
+
+        ensure_libllvm()  # e.g. '/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1', or None
+    """
     chosen = os.environ.get("DRJIT_LIBLLVM_PATH")
     if chosen:
         if verbose:

@@ -84,7 +84,23 @@ def _mitsuba():
 
 
 def mitsuba_variants() -> list[str]:
-    """The Mitsuba variants this installation was built with (whether or not each starts here)."""
+    """The Mitsuba variants this installation was built with (whether or not each starts here).
+
+    Imports Mitsuba (about a second), after :func:`ensure_libllvm`.
+
+    Returns
+    -------
+    list of str
+        The variants' names (``cuda_ad_mono``, ``llvm_ad_mono``, ``scalar_rgb``, ...).
+
+    Examples
+    --------
+    The answer depends on the installed Mitsuba; ``rig info`` prints it::
+
+        from rig.render import mitsuba_variants
+
+        mitsuba_variants()  # e.g. ['scalar_rgb', 'scalar_spectral', ..., 'llvm_ad_mono', ..., 'cuda_ad_mono', ...]
+    """
     return list(_mitsuba().variants())
 
 
@@ -152,6 +168,16 @@ class RenderSettings:
         ``ray`` (exact box filter, crop-invariant) or ``native`` (``mi.render``).
     rfilter : str
         Reconstruction filter of the ``native`` method (``box``, ``gaussian``, ...).
+
+    Examples
+    --------
+    >>> from rig.render import RenderSettings
+    >>> RenderSettings(spp=16).check()  # a square spp for the multi-jittered sampler: fine
+    >>> RenderSettings(spp=10).check()
+    Traceback (most recent call last):
+    ...
+    ValueError: the stratified sampler needs a square spp (4, 16, 64, ...), got 10
+    >>> RenderSettings(spp=10, sampler="independent").check()  # any spp
     """
 
     spp: int = 64
@@ -160,6 +186,15 @@ class RenderSettings:
     rfilter: str = "box"
 
     def check(self) -> None:
+        """Refuse settings the renderer cannot use.
+
+        Raises
+        ------
+        ValueError
+            An spp below 1; a sampler that is not one of :data:`RAY_SAMPLERS` (``ray``) or
+            :data:`NATIVE_SAMPLERS` (``native``); a ``multijitter`` or ``stratified`` sampler
+            with an spp that is not a square; a method other than ``ray`` or ``native``.
+        """
         if self.spp < 1:
             raise ValueError(f"spp must be at least 1, got {self.spp}")
         if self.method == "ray":
@@ -217,12 +252,48 @@ def _sensor_dict(scene: SceneDescription, settings: RenderSettings, window=None)
 class MitsubaRenderer:
     """One part on one rig, loaded once; :meth:`set_pose` moves it, :meth:`render` images it.
 
+    Loading imports Mitsuba and builds the scene (about a second); a ``ray`` setting on a scalar
+    variant, which has no vectorised ray API, becomes the ``native`` method with a box filter.
+
     Parameters
     ----------
-    scene : SceneDescription
-    settings : RenderSettings
+    scene : rig.sim.SceneDescription
+        The part's meshes (component frame, mm), the camera and the backlight
+        (:func:`rig.sim.describe_scene`).
+    settings : RenderSettings, optional
+        How pixels are integrated (default 64 spp, multi-jittered, ``ray``).
     variant : str, optional
         Mitsuba variant; default :func:`choose_variant`'s automatic choice.
+    verbose : bool, optional
+        Log the variant chosen (logger ``rig``).
+
+    Attributes
+    ----------
+    variant : str
+        The Mitsuba variant in use.
+    settings : RenderSettings
+        The settings in use.
+
+    Raises
+    ------
+    ValueError
+        Settings that :meth:`RenderSettings.check` refuses, or no usable Mitsuba variant (or the
+        requested one is not built or does not start).
+
+    Examples
+    --------
+    Needs Mitsuba; ``rig render``, ``rig check-render`` and ``rig check-edges`` render this way::
+
+        import math
+
+        from rig.core import load_component, load_rig
+        from rig.render import MitsubaRenderer, RenderSettings
+        from rig.sim import GripPose, crop_window, describe_scene, part_to_axis
+
+        component, rig = load_component("dp15"), load_rig("default")
+        renderer = MitsubaRenderer(describe_scene(component, rig), RenderSettings(spp=16))
+        renderer.set_pose(part_to_axis(GripPose(0.0, 0.0, 0.0), math.radians(45.0)))
+        image = renderer.render(crop_window(component, rig), seed=0)  # (h, w) float32, background 1
     """
 
     def __init__(
@@ -265,7 +336,14 @@ class MitsubaRenderer:
         self._sensors: dict = {}
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
-        """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``."""
+        """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``.
+
+        Parameters
+        ----------
+        part_to_axis_m : ndarray, shape (4, 4)
+            Homogeneous transform from the component frame to frame R, mm
+            (:func:`rig.sim.part_to_axis` of the grip, the shaft angle and the runout).
+        """
         rot, shift = part_to_axis_m[:3, :3], part_to_axis_m[:3, 3]
         for key in self._keys:
             moved = self._base[key] @ rot.T + shift
@@ -273,7 +351,25 @@ class MitsubaRenderer:
         self.params.update()
 
     def render(self, window: tuple[int, int, int, int] | None = None, seed: int = 0) -> np.ndarray:
-        """Linear image (h, w) float32 of the window (x0, y0, w, h) px, default the full frame."""
+        """Linear image (h, w) float32 of the window (x0, y0, w, h) px, default the full frame.
+
+        Parameters
+        ----------
+        window : tuple of int, optional
+            (x0, y0, w, h) inside the sensor, px (default: the full frame).
+        seed : int, optional
+            The render's seed (with the pixel, it fixes every sample of the ``ray`` method).
+
+        Returns
+        -------
+        ndarray of float32, shape (h, w)
+            The fraction of each pixel through which the backlight is seen: background 1, pin 0.
+
+        Raises
+        ------
+        ValueError
+            A window that is not inside the sensor.
+        """
         width, height = self.description.resolution_px
         x0, y0, w, h = window if window is not None else (0, 0, width, height)
         if not (0 <= x0 and 0 <= y0 and w > 0 and h > 0 and x0 + w <= width and y0 + h <= height):
@@ -361,9 +457,29 @@ def render_silhouettes(
     variant : str, optional
         Mitsuba variant (default: automatic choice).
 
+    seed : int, optional
+        The renders' seed.
+
     Returns
     -------
-    list of (h, w) float32 arrays, background 1, pin 0.
+    list of ndarray
+        One (h, w) float32 array per angle, background 1, pin 0.
+
+    Raises
+    ------
+    ValueError
+        An spp the multi-jittered sampler refuses (not a square), or no usable Mitsuba variant.
+
+    Examples
+    --------
+    Needs Mitsuba (seconds); ``rig occlusion --component dp15 --json outputs/occ/dp15.json
+    --check outputs/occ/dp15-check`` renders its sweep this way::
+
+        from rig.core import load_component, load_rig
+        from rig.render import render_silhouettes
+
+        images = render_silhouettes(load_component("dp15"), load_rig("default"), [0.0, 45.0, 90.0], spp=16)
+        [image.shape for image in images]  # the crop window's (h, w), each
     """
     renderer = MitsubaRenderer(describe_scene(component, rig), RenderSettings(spp=spp), variant)
     window = crop_window(component, rig) if crop else None

@@ -47,7 +47,44 @@ def build_report(folder: str | Path, occlusion: str | Path | None = None) -> Rep
 def write_report(
     folder: str | Path, occlusion: str | Path | None = None, out: str | Path | None = None
 ) -> tuple[Path, Report]:
-    """Build the report and write it atomically to ``out`` (default DIR/report.html)."""
+    """Build the report and write it atomically to ``out`` (default DIR/report.html).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        A sweep output folder (``rig sweep``: sweep.json, cells.json, trials.parquet) or a scored
+        dataset folder (manifest.json, score.json).
+    occlusion : str or os.PathLike, optional
+        ``rig occlusion --json`` output (or a folder holding it) to show; default DIR/occlusion/.
+    out : str or os.PathLike, optional
+        Where to write the page (default DIR/report.html).
+
+    Returns
+    -------
+    path : pathlib.Path
+        The page written: one self-contained HTML file (images inlined, inline CSS).
+    report : Report
+        The page before it was written: ``title``, ``subtitle``, ``sections`` and a one-line
+        ``summary``.
+
+    Raises
+    ------
+    rig.core.ReportError
+        DIR is neither a sweep nor a dataset folder, or lacks what the page needs (the message says
+        what to run).
+    rig.core.DiskFullError
+        No space left while writing the page.
+
+    Examples
+    --------
+    Reads a finished sweep or a scored dataset (and draws its plots with matplotlib);
+    ``rig report outputs/demo-dp15 --occlusion outputs/occ/dp15.json`` runs it::
+
+        from rig.report import write_report
+
+        path, report = write_report("outputs/demo-dp15", occlusion="outputs/occ/dp15.json")
+        print(f"wrote {path}: {report.summary}")
+    """
     report = build_report(folder, occlusion)
     html = page(report.title, report.subtitle, report.sections)
     path = write_bytes_atomic(Path(out) if out is not None else Path(folder) / "report.html", html.encode())

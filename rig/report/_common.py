@@ -66,7 +66,34 @@ def reason_table(records: dict[str, list[dict]], key: str = "failures") -> str:
 
 
 def failure_section(failed: dict[str, list[dict]], degraded: dict[str, list[dict]] | None = None) -> str:
-    """Failed trials by reason, then what was left out of the trials that kept their estimate."""
+    """Failed trials by reason, then what was left out of the trials that kept their estimate.
+
+    Parameters
+    ----------
+    failed : dict
+        Method -> failed trials' records, each with ``reason`` (a code of
+        :data:`rig.evaluate.REASONS`) or ``error``, ``message``, and where it happened (``cell``,
+        ``trial``); ``score.json``'s ``failed``.
+    degraded : dict, optional
+        Method -> the notes of trials that kept their estimate (``trial``, ``view`` or ``pin``,
+        ``reason``, ``message``); ``score.json``'s ``degraded``.
+
+    Returns
+    -------
+    str
+        HTML: a table of counts by method and reason (each count a ``data-key`` cell,
+        ``failures.METHOD.REASON`` and ``degraded.METHOD.REASON``), or "No failed trials.".
+
+    Examples
+    --------
+    >>> from rig.report import failure_section
+    >>> failed = {"map": [{"trial": 3, "reason": "pin_not_seen", "message": "pin P2 measured in 1 of 8 views"}]}
+    >>> html = failure_section(failed)
+    >>> '<td data-key="failures.map.pin_not_seen">1</td>' in html, "pin P2 measured in 1 of 8 views" in html
+    (True, True)
+    >>> "No failed trials." in failure_section({"map": []})
+    True
+    """
     parts = [
         reason_table(failed) or paragraph("No failed trials."),
         paragraph(

@@ -76,6 +76,14 @@ window.addEventListener('load', function () {
 
 
 def esc(text) -> str:
+    """``str(text)`` escaped for HTML text and attribute values (quotes included).
+
+    Examples
+    --------
+    >>> from rig.report._html import esc
+    >>> esc('<b> & "q"')
+    '&lt;b&gt; &amp; &quot;q&quot;'
+    """
     return html.escape(str(text), quote=True)
 
 
@@ -87,7 +95,34 @@ def fmt(value, digits: int = 4, signed: bool = False) -> str:
 
 
 def num(value, key: str | None = None, digits: int = 4, signed: bool = False, bad: bool = False) -> str:
-    """A table cell with a number; ``key`` makes it machine-readable (``data-key``)."""
+    """A table cell with a number; ``key`` makes it machine-readable (``data-key``).
+
+    Parameters
+    ----------
+    value : float, int or None
+        The number ('-' for None or NaN).
+    key : str, optional
+        Where it comes from (``methods.map.max_error_mm``), as the cell's ``data-key``.
+    digits : int, optional
+        Decimals shown.
+    signed : bool, optional
+        Show the sign of positive numbers too.
+    bad : bool, optional
+        Show it in red (``class="bad"``).
+
+    Returns
+    -------
+    str
+        ``<td ...>TEXT</td>``.
+
+    Examples
+    --------
+    >>> from rig.report._html import num
+    >>> num(0.012345, "methods.map.max_error_mm")
+    '<td data-key="methods.map.max_error_mm">0.0123</td>'
+    >>> num(None), num(3, digits=0, bad=True)
+    ('<td>-</td>', '<td class="bad">3</td>')
+    """
     attrs = (f' data-key="{esc(key)}"' if key else "") + (' class="bad"' if bad else "")
     return f"<td{attrs}>{fmt(value, digits, signed)}</td>"
 
@@ -99,7 +134,32 @@ def text_cell(value, wrap: bool = False, bad: bool = False) -> str:
 
 
 def table(header: list[str], rows: list[list[str]], caption: str | None = None) -> str:
-    """``rows`` are lists of ready cells (:func:`num`, :func:`text_cell`); header cells are text."""
+    """``rows`` are lists of ready cells (:func:`num`, :func:`text_cell`); header cells are text.
+
+    A header over a text column (its first row's cell is a :func:`text_cell`) is left-aligned.
+
+    Parameters
+    ----------
+    header : list of str
+        Column titles (escaped here).
+    rows : list of list of str
+        The rows' cells, ready HTML.
+    caption : str, optional
+        A note under the table.
+
+    Returns
+    -------
+    str
+        ``<table>...</table>``, then the caption.
+
+    Examples
+    --------
+    >>> from rig.report._html import num, table, text_cell
+    >>> print(table(["method", "max error, mm"], [[text_cell("map"), num(0.0123, "methods.map.max_error_mm")]]))
+    <table><thead><tr><th class="text">method</th><th>max error, mm</th></tr></thead><tbody>
+    <tr><td class="text">map</td><td data-key="methods.map.max_error_mm">0.0123</td></tr>
+    </tbody></table>
+    """
     # a text column's header sits over its text, on the left
     first = rows[0] if rows else []
     head = "".join(
@@ -114,12 +174,57 @@ def table(header: list[str], rows: list[list[str]], caption: str | None = None) 
 
 
 def image(png: bytes, alt: str, css_class: str | None = None) -> str:
-    """A PNG inlined as a data: URI, so the page needs no file beside it."""
+    """A PNG inlined as a data: URI, so the page needs no file beside it.
+
+    Parameters
+    ----------
+    png : bytes
+        The PNG file's bytes (:func:`rig.core.figure_png`).
+    alt : str
+        Alternative text; the page's image check names a broken image by it.
+    css_class : str, optional
+        The ``<img>``'s class (``polar`` for the occlusion plot).
+
+    Returns
+    -------
+    str
+        ``<img alt=... src="data:image/png;base64,...">``.
+
+    Examples
+    --------
+    >>> from rig.report import image
+    >>> image(b"PNG", "polar plot", "polar")
+    '<img alt="polar plot" class="polar" src="data:image/png;base64,UE5H">'
+    """
     cls = f' class="{esc(css_class)}"' if css_class else ""
     return f'<img alt="{esc(alt)}"{cls} src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
 def section(title: str, body: str, anchor: str) -> str:
+    """One section of the page: a titled box with an anchor to link to.
+
+    Parameters
+    ----------
+    title : str
+        The heading (escaped here).
+    body : str
+        The section's HTML (tables, paragraphs, images), as given.
+    anchor : str
+        The section's ``id`` (``report.html#anchor``).
+
+    Returns
+    -------
+    str
+        ``<section id=...><h2>...</h2> body </section>``.
+
+    Examples
+    --------
+    >>> from rig.report import section
+    >>> print(section("Summary & scope", "<p>30 trials.</p>", "summary"))
+    <section id="summary"><h2>Summary &amp; scope</h2>
+    <p>30 trials.</p>
+    </section>
+    """
     return f'<section id="{esc(anchor)}"><h2>{esc(title)}</h2>\n{body}\n</section>'
 
 
@@ -132,7 +237,30 @@ def definitions(items: list[tuple[str, str]]) -> str:
 
 
 def page(title: str, subtitle_lines: list[str], sections: list[str]) -> str:
-    """The whole document: inline CSS, the header, the sections and the image check."""
+    """The whole document: inline CSS, the header, the sections and the image check.
+
+    Parameters
+    ----------
+    title : str
+        The page's title and heading.
+    subtitle_lines : list of str
+        Header lines under the title (what was run).
+    sections : list of str
+        The sections' HTML (:func:`section`), in order.
+
+    Returns
+    -------
+    str
+        A self-contained HTML document: no external resources; its one script records on
+        ``<body>`` whether every image decoded (``data-images-ok``).
+
+    Examples
+    --------
+    >>> from rig.report import page, section
+    >>> html = page("Sweep tiny", ["4 cells x 30 trials"], [section("Summary", "<p>ok</p>", "summary")])
+    >>> html.startswith("<!DOCTYPE html>"), "<title>Sweep tiny</title>" in html, html.count("<section")
+    (True, True, 1)
+    """
     sub = "".join(f"<p>{esc(line)}</p>" for line in subtitle_lines)
     return (
         f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'

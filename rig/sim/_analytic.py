@@ -24,7 +24,43 @@ __all__ = ["Scenario", "AnalyticTrial", "image_errors", "simulate_trial"]
 
 @dataclass(frozen=True)
 class Scenario:
-    """A component on a rig, with the Monte-Carlo study's overrides applied."""
+    """A component on a rig, with the Monte-Carlo study's overrides applied.
+
+    Build it with :meth:`from_specs`, which checks the part fits the image and fills in the rig's
+    own values for what the study does not override.
+
+    Parameters
+    ----------
+    component : ComponentSpec
+        The part.
+    rig : RigSpec
+        The rig.
+    commanded_deg : tuple of float
+        (K,) commanded shaft angles, deg.
+    angle_error_deg : float
+        Shaft angle error amplitude A, deg (the rig's ``[shaft]`` model with this amplitude).
+    noise_um : float
+        Image noise amplitude at the sensor, µm.
+    quantisation_px : float
+        Edge-localisation resolution, px.
+
+    Attributes
+    ----------
+    commanded_rad : (K,) ndarray
+        The commanded angles, rad.
+    camera : Camera
+        The rig's true camera (:meth:`rig.sim.Camera.from_spec`).
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import Scenario
+    >>> s = Scenario.from_specs(load_component("table1-2pin"), load_rig("default"), views=4, noise_um=0.0)
+    >>> s.commanded_deg, s.angle_error_deg, s.noise_um, s.quantisation_px
+    ((0.0, 90.0, 180.0, 270.0), 0.5, 0.0, 0.2)
+    >>> round(s.image_sigma_px(), 4)  # quantisation only: 0.2 px x N(0, 1/3)
+    0.0667
+    """
 
     component: ComponentSpec
     rig: RigSpec
@@ -46,9 +82,43 @@ class Scenario:
     ) -> Scenario:
         """The study's scenario: ``None`` keeps the rig's own value.
 
+        Parameters
+        ----------
+        component, rig : ComponentSpec, RigSpec
+            The part and the rig.
+        angle_error_deg : float, optional
+            Shaft angle error amplitude A, deg (default the rig's ``shaft.amplitude_deg``).
+        views : int, optional
+            K views evenly spaced over a turn, 360 k / K deg (default the rig's
+            ``shooting.angles_deg``).
+        noise_um : float, optional
+            Image noise amplitude, µm (default the rig's ``image.noise_um``).
+        quantisation_px : float, optional
+            Edge resolution, px (default the rig's ``image.quantisation_px``).
+
+        Returns
+        -------
+        Scenario
+
         Raises
         ------
-        UsageError : fewer than 2 views, or a negative angle error, noise or resolution.
+        SpecError
+            A pin leaves the image at some shaft angle (:func:`rig.core.check_fits`).
+        UsageError
+            Fewer than 2 views, or a negative (or NaN) angle error, noise or resolution.
+
+        Examples
+        --------
+        >>> from rig.core import UsageError, load_component, load_rig
+        >>> from rig.sim import Scenario
+        >>> part, rig = load_component("table1-2pin"), load_rig("default")
+        >>> len(Scenario.from_specs(part, rig).commanded_deg)  # the rig's 8 angles
+        8
+        >>> try:
+        ...     Scenario.from_specs(part, rig, views=1)
+        ... except UsageError as exc:
+        ...     print(exc)
+        views must be at least 2, got 1
         """
         check_fits(component, rig)
         if views is not None and views < 2:
@@ -68,10 +138,12 @@ class Scenario:
 
     @property
     def commanded_rad(self) -> np.ndarray:
+        """(K,) commanded shaft angles, rad."""
         return np.deg2rad(np.asarray(self.commanded_deg))
 
     @property
     def camera(self) -> Camera:
+        """The rig's true camera."""
         return Camera.from_spec(self.rig)
 
     def image_sigma_px(self) -> float:
@@ -122,6 +194,36 @@ def image_errors(scenario: Scenario, exact_uv: np.ndarray, rng: np.random.Genera
 
     ``paper``: noise amplitude x N(0, 1/3) (converted to px) plus resolution x N(0, 1/3), both per
     coordinate (paper 000, Table 1); ``round``: the noise, then rounding to the resolution grid.
+    The model is the rig's ``image.model``; the amplitudes are the scenario's.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives ``noise_um`` (µm at the sensor, converted with the pixel pitch), ``quantisation_px``
+        and the model.
+    exact_uv : (..., 2) ndarray
+        Exact image coordinates (u, v), px.
+    rng : numpy.random.Generator
+        Draws the noise (the trial's generator, after :func:`draw_trial`'s draws).
+
+    Returns
+    -------
+    (..., 2) ndarray
+        The observed coordinates, px.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import Scenario, image_errors
+    >>> part, rig = load_component("table1-2pin"), load_rig("default")
+    >>> exact = np.array([[[640.0, 480.0], [700.0, 600.0]]])
+    >>> quiet = Scenario.from_specs(part, rig, noise_um=0.0, quantisation_px=0.0)
+    >>> np.array_equal(image_errors(quiet, exact, np.random.default_rng(0)), exact)
+    True
+    >>> observed = image_errors(Scenario.from_specs(part, rig), exact, np.random.default_rng(0))
+    >>> observed.shape, bool(np.abs(observed - exact).max() < 1.0)
+    ((1, 2, 2), True)
     """
     pitch_um = scenario.camera.pixel_pitch_mm * 1e3
     noisy = exact_uv + scenario.noise_um / pitch_um * rng.normal(0.0, 1.0 / 3.0, exact_uv.shape)
@@ -132,7 +234,39 @@ def image_errors(scenario: Scenario, exact_uv: np.ndarray, rng: np.random.Genera
 
 
 def simulate_trial(scenario: Scenario, rng: np.random.Generator) -> AnalyticTrial:
-    """Draw one trial of the analytic model and observe it."""
+    """Draw one trial of the analytic model and observe it.
+
+    The mechanical draws come first (:func:`draw_trial`: grip, angle errors, runout), then the
+    true tips are projected at each view's true angle and runout and the image errors
+    (:func:`image_errors`) are drawn from the same generator.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    rng : numpy.random.Generator
+        The trial's generator, :func:`trial_rng` (seed, trial).
+
+    Returns
+    -------
+    AnalyticTrial
+        ``commanded_rad`` (K,), ``observations_uv`` (K, N, 2) px with image errors,
+        ``true_view_angles_rad`` (K,) from the first view, ``runout_mm`` (K, 2), ``grip``,
+        ``tips_mm`` (N, 3) in frame R at the first view's true pose, and ``exact_uv``
+        (K, N, 2) px before image errors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import Scenario, draw_trial, simulate_trial, trial_rng
+    >>> part, rig = load_component("table1-2pin"), load_rig("default")
+    >>> s = Scenario.from_specs(part, rig, views=4)
+    >>> trial = simulate_trial(s, trial_rng(0, 0))
+    >>> trial.observations_uv.shape, float(trial.true_view_angles_rad[0])
+    ((4, 2, 2), 0.0)
+    >>> np.array_equal(trial.tips_mm, draw_trial(part, rig, s.commanded_rad, trial_rng(0, 0)).tips_mm)
+    True
+    """
     d = draw_trial(scenario.component, scenario.rig, scenario.commanded_rad, rng, scenario.angle_error_deg)
     tips, true_angles = d.tips_mm, d.true_angles_rad
     exact = scenario.camera.project(points_at_views(tips, true_angles, d.runout_mm))

@@ -16,15 +16,41 @@ def commanded_angles(spec: str | None, component: ComponentSpec, rig: RigSpec) -
 
     Parameters
     ----------
-    spec : None (the rig's ``[shooting] angles_deg``), ``paper`` (k*45 deg), ``auto`` (occlusion-free,
+    spec : str or None
+        None (the rig's ``[shooting] angles_deg``), ``paper`` (k*45 deg), ``auto`` (occlusion-free,
         evenly spread, :func:`plan_angles`), ``auto-crb`` (occlusion-free, placed to lower the
-        Cramer-Rao bound) or degrees separated by commas (``0,45,90``)
+        Cramer-Rao bound) or degrees separated by commas (``0,45,90``).
+    component : ComponentSpec
+        The part (its occlusion, for the ``auto`` plans).
+    rig : RigSpec
+        The rig (its angles, and the number of views K of the ``auto`` plans).
+
+    Returns
+    -------
+    list of float
+        The commanded angles, deg, in the order the views are shot.
 
     Raises
     ------
-    UsageError : a list that is not numbers, fewer than 2 angles, an angle outside -360 to 720 deg
+    UsageError
+        A list that is not numbers, fewer than 2 angles, an angle outside -360 to 720 deg
         (NaN and inf too), two views at the same shaft angle, or a plan that the part's occlusion
         does not allow.
+
+    Examples
+    --------
+    >>> from rig.core import UsageError, load_component, load_rig
+    >>> from rig.sim import commanded_angles
+    >>> part, rig = load_component("table1-2pin"), load_rig("default")
+    >>> commanded_angles(None, part, rig)
+    [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0]
+    >>> commanded_angles("0, 90,180", part, rig)
+    [0.0, 90.0, 180.0]
+    >>> try:
+    ...     commanded_angles("0,360", part, rig)
+    ... except UsageError as exc:
+    ...     print(str(exc).split(";")[0])
+    commanded angles: views 0 and 1 (0 and 360 deg) are at the same shaft angle
     """
 
     if spec is None:

@@ -45,7 +45,34 @@ def tip_profile(pin: PinSpec) -> np.ndarray:
 
 
 def pin_mesh(pin: PinSpec, tip_y_mm: float, sections: int = PIN_SECTIONS) -> trimesh.Trimesh:
-    """Watertight mesh of one pin in the component frame (see the module notes on its radius)."""
+    """Watertight mesh of one pin in the component frame (see the module notes on its radius).
+
+    Parameters
+    ----------
+    pin : PinSpec
+        Position (x_mm, z_mm), diameter, length and tip shape.
+    tip_y_mm : float
+        Height of the tip's end-face centre, mm (the rig's ``grip.tip_y_mm``); the root is at
+        ``tip_y_mm + length_mm``.
+    sections : int, optional
+        Polygon sections of the surface of revolution (default :data:`PIN_SECTIONS`, 512).
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Vertices in mm, faces outward.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component
+    >>> from rig.sim import pin_mesh
+    >>> mesh = pin_mesh(load_component("table1-2pin").pins[0], tip_y_mm=-5.0, sections=32)
+    >>> mesh.is_watertight
+    True
+    >>> np.round(mesh.bounds[:, 1], 6)  # y: from the tip to the root, 8 mm above it
+    array([-5.,  3.])
+    """
     profile = tip_profile(pin)
     profile[:, 0] /= (1.0 + np.cos(np.pi / sections)) / 2.0
     mesh = trimesh.creation.revolve(profile, sections=sections)  # about +Z
@@ -66,7 +93,31 @@ def body_mesh(body: BodySpec, bottom_y_mm: float) -> trimesh.Trimesh:
 def component_meshes(
     component: ComponentSpec, tip_y_mm: float, sections: int = PIN_SECTIONS
 ) -> dict[str, trimesh.Trimesh]:
-    """Every mesh of a part, keyed ``pin_<name>`` and ``body``, in the component frame."""
+    """Every mesh of a part, keyed ``pin_<name>`` and ``body``, in the component frame.
+
+    Parameters
+    ----------
+    component : ComponentSpec
+    tip_y_mm : float
+        Height of the pin tips, mm; the body's bottom face is on the longest pin's root.
+    sections : int, optional
+        Sections of each pin (:func:`pin_mesh`).
+
+    Returns
+    -------
+    dict of str -> trimesh.Trimesh
+        The pins in spec order, then the body.
+
+    Examples
+    --------
+    >>> from rig.core import load_component
+    >>> from rig.sim import component_meshes
+    >>> meshes = component_meshes(load_component("table1-2pin"), tip_y_mm=-5.0, sections=16)
+    >>> list(meshes)
+    ['pin_P1', 'pin_P2', 'body']
+    >>> [round(float(y), 6) for y in meshes["body"].bounds[:, 1]]  # on the roots, 5 mm high
+    [3.0, 8.0]
+    """
     meshes = {f"pin_{p.name}": pin_mesh(p, tip_y_mm, sections) for p in component.pins}
     root_y = tip_y_mm + max(p.length_mm for p in component.pins)
     meshes["body"] = body_mesh(component.body, root_y)
@@ -74,6 +125,34 @@ def component_meshes(
 
 
 def export_ply(meshes: dict[str, trimesh.Trimesh], folder: str | Path) -> list[Path]:
-    """Write each mesh as ``folder/<name>.ply`` (binary), atomically; returns the paths."""
+    """Write each mesh as ``folder/<name>.ply`` (binary), atomically; returns the paths.
+
+    Parameters
+    ----------
+    meshes : dict of str -> trimesh.Trimesh
+        As :func:`component_meshes` gives them.
+    folder : str or path-like
+        Created when missing; files of the same names are replaced.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, in the meshes' order.
+
+    Raises
+    ------
+    DiskFullError
+        No space left while writing a file.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rig.core import load_component
+    >>> from rig.sim import component_meshes, export_ply
+    >>> meshes = component_meshes(load_component("table1-2pin"), tip_y_mm=-5.0, sections=16)
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     print([p.name for p in export_ply(meshes, folder)])
+    ['pin_P1.ply', 'pin_P2.ply', 'body.ply']
+    """
     folder = Path(folder)
     return [write_bytes_atomic(folder / f"{name}.ply", mesh.export(file_type="ply")) for name, mesh in meshes.items()]

@@ -51,7 +51,35 @@ GRIP_SCHEMES = ("box", "paper", "nominal")
 
 @dataclass(frozen=True)
 class OcclusionPlan:
-    """Free intervals (deg, [start, end] with start in [0, 360)) before and after the belt shrink."""
+    """Free intervals (deg, [start, end] with start in [0, 360)) before and after the belt shrink.
+
+    What :func:`free_intervals` returns.
+
+    Attributes
+    ----------
+    method : str
+        ``exact`` or ``tangent``.
+    grip : str
+        The grip scheme (``box``, ``paper`` or ``nominal``).
+    margin_px : float
+        Least gap between two silhouettes, px.
+    belt_deg : float
+        The belt angle error bound the intervals were shrunk by, deg.
+    free_deg : (M, 2) ndarray
+        Commanded angles free of occlusion, deg; an interval through 0 has end > 360.
+    usable_deg : (M, 2) ndarray
+        ``free_deg`` shrunk by ``belt_deg`` at each end.
+    elapsed_ms : float
+        Time the computation took, ms.
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import free_intervals
+    >>> plan = free_intervals(load_component("table1-2pin"), load_rig("default"))
+    >>> plan.method, plan.grip, plan.margin_px, plan.belt_deg
+    ('exact', 'box', 1.0, 0.5)
+    """
 
     method: str
     grip: str
@@ -63,10 +91,30 @@ class OcclusionPlan:
 
 
 def focal_length_px(rig: RigSpec) -> float:
+    """The rig's focal length in pixels, f / pitch.
+
+    Parameters
+    ----------
+    rig : RigSpec
+        Its ``camera.focal_length_mm`` (mm) and ``camera.pixel_pitch_um`` (µm).
+
+    Returns
+    -------
+    float
+        px.
+
+    Examples
+    --------
+    >>> from rig.core import load_rig
+    >>> from rig.sim import focal_length_px
+    >>> round(focal_length_px(load_rig("default")), 3)  # 16 mm / 4.8 µm
+    3333.333
+    """
     return rig.camera.focal_length_mm / (rig.camera.pixel_pitch_um * 1e-3)
 
 
 def grip_bounds(rig: RigSpec) -> occ.GripBounds:
+    """The rig's grip bounds for :mod:`pipeline.occlusion`: offset mm, rotation rad."""
     return occ.GripBounds(rig.grip.offset_mm, float(np.deg2rad(rig.grip.rotation_deg)))
 
 
@@ -83,15 +131,43 @@ def free_intervals(
 
     Parameters
     ----------
-    method : ``exact`` (visual-angle test with ``margin_px``) or ``tangent`` (paper 001, eq. 1-8;
-        silhouettes that do not overlap, no margin)
-    grip : ``box`` (every grip pose within the rig's bounds), ``paper`` (the six extremes of
-        paper 001) or ``nominal``
-    belt_deg : belt angle error bound (default the rig's shaft amplitude_deg)
+    component : ComponentSpec
+        Its nominal layout and diameters, mm.
+    rig : RigSpec
+        Its camera (Lz, focal length in px) and grip bounds.
+    method : {"exact", "tangent"}, optional
+        ``exact`` (visual-angle test with ``margin_px``) or ``tangent`` (paper 001, eq. 1-8;
+        silhouettes that do not overlap, no margin).
+    grip : {"box", "paper", "nominal"}, optional
+        ``box`` (every grip pose within the rig's bounds), ``paper`` (the six extremes of
+        paper 001) or ``nominal``.
+    margin_px : float, optional
+        Least gap between two silhouettes, px (default :data:`DEFAULT_MARGIN_PX`); 0 for
+        ``tangent``.
+    belt_deg : float, optional
+        Belt angle error bound, deg (default the rig's shaft amplitude_deg).
+
+    Returns
+    -------
+    OcclusionPlan
+        The free intervals and the usable ones (shrunk by ``belt_deg``), deg.
 
     Raises
     ------
-    UsageError : an unknown method or grip scheme, or a margin with the tangent construction.
+    UsageError
+        An unknown method or grip scheme, or a margin with the tangent construction.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import free_intervals
+    >>> plan = free_intervals(load_component("table1-2pin"), load_rig("default"))
+    >>> np.round(plan.free_deg)  # the second interval runs through 0 deg
+    array([[ 99., 261.],
+           [271., 449.]])
+    >>> np.allclose(plan.usable_deg - plan.free_deg, [0.5, -0.5])
+    True
     """
     if method not in METHODS:
         raise UsageError(f"unknown occlusion test '{method}' (choose from {', '.join(METHODS)})")
@@ -120,7 +196,35 @@ SELECTIONS = ("even", "crb")
 def predicted_error_mm(component: ComponentSpec, rig: RigSpec):
     """Objective for :func:`pipeline.occlusion.refine_angles`: the Cramer-Rao bound (1 sigma, mm)
     of the worst pin and horizontal coordinate for the nominal part shot at the given absolute
-    angles, view angles free as in the joint fit, with the rig's image noise and runout."""
+    angles, view angles free as in the joint fit, with the rig's image noise and runout.
+
+    Parameters
+    ----------
+    component : ComponentSpec
+    rig : RigSpec
+        Its calibration, image errors (``[image]``) and runout.
+
+    Returns
+    -------
+    callable
+        ``objective(angles_rad) -> float``: the bound, mm, for the (K,) absolute shaft angles
+        (rad, in any order).
+
+    Raises
+    ------
+    SpecError
+        A pin leaves the image (:func:`rig.core.check_fits`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import predicted_error_mm
+    >>> objective = predicted_error_mm(load_component("table1-2pin"), load_rig("default"))
+    >>> four, eight = objective(np.deg2rad([0, 90, 180, 270])), objective(np.deg2rad(np.arange(0, 360, 45)))
+    >>> bool(0 < eight < four < 0.05)  # more views, a lower bound
+    True
+    """
 
     scenario = Scenario.from_specs(component, rig)
     calibration = rig_calibration(rig)
@@ -155,11 +259,45 @@ def plan_angles(
     lower the worst pin's Cramer-Rao bound (:func:`pipeline.occlusion.refine_angles` with
     :func:`predicted_error_mm`).
 
+    Parameters
+    ----------
+    component : ComponentSpec
+    rig : RigSpec
+    k : int, optional
+        K, the number of views (default 8).
+    min_separation_deg : float, optional
+        Least gap between two planned angles, deg (default :data:`DEFAULT_MIN_SEPARATION_DEG`).
+    margin_px, method, grip
+        As for :func:`free_intervals`.
+    selection : {"even", "crb"}, optional
+        How the angles are placed in the intervals.
+
+    Returns
+    -------
+    (K,) ndarray
+        Commanded shooting angles, deg, ascending in [0, 360).
+
     Raises
     ------
-    UsageError : an unknown selection (or method or grip scheme, :func:`free_intervals`).
-    ValueError : K such angles at least ``min_separation_deg`` apart do not exist; the message
-        names the component and rig and gives the largest feasible K.
+    UsageError
+        An unknown selection (or method or grip scheme, :func:`free_intervals`).
+    ValueError
+        K such angles at least ``min_separation_deg`` apart do not exist; the message names the
+        component and rig and gives the largest feasible K (:func:`commanded_angles` reports it
+        as a :class:`UsageError`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import free_intervals, plan_angles
+    >>> part, rig = load_component("table1-2pin"), load_rig("default")
+    >>> angles = plan_angles(part, rig, 4)
+    >>> angles.shape, bool(np.all(np.diff(angles) >= 5.0))
+    ((4,), True)
+    >>> usable = free_intervals(part, rig).usable_deg
+    >>> all(any(s <= a <= e or s <= a + 360 <= e for s, e in usable) for a in angles)
+    True
     """
     if selection not in SELECTIONS:
         raise UsageError(f"unknown angle selection '{selection}' (choose from {', '.join(SELECTIONS)})")
@@ -178,7 +316,27 @@ def plan_angles(
 
 
 def split_at_zero(intervals_deg: np.ndarray) -> list[list[float]]:
-    """Intervals as [start, end] pairs inside [0, 360]: one through 0 becomes two."""
+    """Intervals as [start, end] pairs inside [0, 360]: one through 0 becomes two.
+
+    Parameters
+    ----------
+    intervals_deg : (M, 2) array_like
+        Intervals, deg, start in [0, 360) and end > start (end > 360 wraps through 0).
+
+    Returns
+    -------
+    list of [float, float]
+        Sorted by start; a whole turn stays [start, 360].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.sim import split_at_zero
+    >>> np.array(split_at_zero([[350.0, 370.0], [10.0, 20.0]]))
+    array([[  0.,  10.],
+           [ 10.,  20.],
+           [350., 360.]])
+    """
     out = []
     for start, end in np.asarray(intervals_deg, float).reshape(-1, 2):
         if end > 360.0 and end - start < 360.0:

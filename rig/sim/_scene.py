@@ -40,6 +40,27 @@ def part_to_axis(grip: GripPose, view_angle_rad: float, runout_mm=(0.0, 0.0)) ->
     view's pose, :func:`rig.sim.tips_in_axis_frame`); the shaft then turns it by the view's
     true angle about +Y (:func:`pipeline.camera.shaft_rotation_matrix`, paper 000 eq. 2) and the
     rotation centre is displaced by the view's runout (x, z) (:func:`rig.sim.points_at_views`).
+
+    Parameters
+    ----------
+    grip : GripPose
+    view_angle_rad : float
+        The view's true (absolute) shaft angle, rad.
+    runout_mm : (2,) array_like, optional
+        The view's runout (x, z), mm (default none).
+
+    Returns
+    -------
+    (4, 4) ndarray
+        Homogeneous transform, mm.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.sim import GripPose, part_to_axis
+    >>> m = part_to_axis(GripPose(0.0, 0.0, 0.0), np.pi / 2, (0.001, 0.0))
+    >>> np.round(m @ [0.0, 0.0, 1.0, 1.0], 12) + 0.0  # +Z turns to +X, then the runout
+    array([1.001, 0.   , 0.   , 1.   ])
     """
     grip_m = np.eye(4)
     grip_m[:3, :3] = shaft_rotation_matrix(grip.rotation_rad)
@@ -70,6 +91,14 @@ class SceneDescription:
         Maps the unit square [-1, 1]^2 (normal +z) to the backlight rectangle in frame R.
     meshes : dict name -> (vertices (V, 3) float64 mm, faces (F, 3) int)
         The part in the component frame.
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import describe_scene
+    >>> scene = describe_scene(load_component("table1-2pin"), load_rig("default"), sections=16)
+    >>> scene.resolution_px, scene.camera_to_axis.shape, round(scene.fov_x_deg, 3)
+    ((1280, 960), (4, 4), 21.737)
     """
 
     camera: Camera
@@ -83,11 +112,37 @@ class SceneDescription:
 
     @property
     def resolution_px(self) -> tuple[int, int]:
+        """(width, height) of the sensor, px."""
         return self.camera.resolution_px
 
 
 def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None = None) -> SceneDescription:
-    """The scene of ``component`` on ``rig`` (meshes from :func:`rig.sim.component_meshes`)."""
+    """The scene of ``component`` on ``rig`` (meshes from :func:`rig.sim.component_meshes`).
+
+    Parameters
+    ----------
+    component : ComponentSpec
+    rig : RigSpec
+        Its true camera (and tilt), lens aperture and the pins' ``grip.tip_y_mm``.
+    sections : int, optional
+        Sections of each pin mesh (default :data:`PIN_SECTIONS`).
+
+    Returns
+    -------
+    SceneDescription
+        In frame R, mm; the backlight 60 mm behind the axis, facing the camera.
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import describe_scene
+    >>> scene = describe_scene(load_component("table1-2pin"), load_rig("default"), sections=16)
+    >>> list(scene.meshes), scene.principal_offset, scene.f_number, scene.focus_distance_mm
+    (['pin_P1', 'pin_P2', 'body'], (0.0, 0.0), 0.0, 121.0)
+    >>> vertices, faces = scene.meshes["pin_P1"]
+    >>> vertices.shape[1], faces.shape[1]
+    (3, 3)
+    """
     camera = Camera.from_spec(rig)
     width, height = camera.resolution_px
     fov_x = math.degrees(2 * math.atan(width * camera.pixel_pitch_mm / (2 * camera.focal_length_mm)))
@@ -126,6 +181,29 @@ def crop_window(component: ComponentSpec, rig: RigSpec, margin_px: int = 8) -> t
     axis tilt), rows span from line L (the image of plane A, y = 0) down to below the lowest tip
     silhouette, each widened by ``margin_px`` and clipped to the sensor.  Pixel (i, j) of a crop
     is pixel (x0 + i, y0 + j) of the full frame.
+
+    Parameters
+    ----------
+    component : ComponentSpec
+    rig : RigSpec
+        Its camera, grip offset bound, runout and ``grip.tip_y_mm``.
+    margin_px : int, optional
+        Pixels added on every side (default 8).
+
+    Returns
+    -------
+    (x0, y0, w, h) : tuple of int
+        The window, px (a dataset's ``image.window_px``).
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import crop_window
+    >>> x0, y0, w, h = crop_window(load_component("table1-2pin"), load_rig("default"))
+    >>> (x0, y0, w, h)
+    (307, 472, 666, 169)
+    >>> y0 < 480 < y0 + h  # line L (row 480 of the untilted default rig) is inside
+    True
     """
     camera = Camera.from_spec(rig)
     width, height = camera.resolution_px

@@ -20,7 +20,28 @@ __all__ = ["TrialDraw", "draw_trial", "trial_rng"]
 
 
 def trial_rng(seed: int, trial: int) -> np.random.Generator:
-    """The generator of one trial, derived from the run's seed (independent of worker layout)."""
+    """The generator of one trial, derived from the run's seed (independent of worker layout).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed (non-negative).
+    trial : int
+        The trial's index (non-negative); the generator is SeedSequence(seed, spawn_key=(trial,)).
+
+    Returns
+    -------
+    numpy.random.Generator
+        A fresh generator: the same (seed, trial) always gives the same stream.
+
+    Examples
+    --------
+    >>> from rig.sim import trial_rng
+    >>> trial_rng(0, 3).random() == trial_rng(0, 3).random()
+    True
+    >>> trial_rng(0, 3).random() == trial_rng(0, 4).random()
+    False
+    """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(trial,)))
 
 
@@ -29,6 +50,34 @@ class TrialDraw:
     """The mechanical draws of one trial and the true pose they give.
 
     Angles in rad, lengths in mm; views in commanded order.
+
+    Attributes
+    ----------
+    commanded_rad : (K,) ndarray
+        What the machine commanded, rad.
+    grip : GripPose
+        How the gripper holds the part.
+    angle_errors_rad : (K,) ndarray
+        True minus commanded shaft angle, relative to the first view (entry 0 is 0), rad.
+    runout_mm : (K, 2) ndarray
+        Radial runout of the rotation centre per view, (x, z), mm.
+    gripped_tips_mm : (N, 3) ndarray
+        True tips in frame R at shaft angle 0, mm.
+    true_angles_rad, shaft_angles_rad : (K,) ndarray
+        True shaft angle of each view from the first view, and absolute (properties).
+    tips_mm : (N, 3) ndarray
+        True tips in frame R at the first view's true pose (property; the truth's frame).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import draw_trial, trial_rng
+    >>> d = draw_trial(load_component("table1-2pin"), load_rig("default"), np.deg2rad([90.0, 180.0]), trial_rng(0, 0))
+    >>> float(d.true_angles_rad[0]), float(d.shaft_angles_rad[0]) == np.pi / 2
+    (0.0, True)
+    >>> bool(np.allclose(d.true_angles_rad, [0.0, np.pi / 2] + d.angle_errors_rad))
+    True
     """
 
     commanded_rad: np.ndarray  # (K,) what the machine commanded
@@ -64,17 +113,31 @@ def draw_trial(
 
     Parameters
     ----------
-    component, rig : specs
-    commanded_rad : (K,) commanded shaft angles, rad
-    rng : the trial's generator (:func:`trial_rng`); analytic mode goes on drawing its image errors from it
-    angle_error_deg : shaft angle error amplitude A, deg (default: the rig's)
+    component, rig : ComponentSpec, RigSpec
+        The part; the rig's ``[grip]``, ``[shaft]`` and ``[runout]`` models and tip height.
+    commanded_rad : (K,) array_like
+        Commanded shaft angles, rad.
+    rng : numpy.random.Generator
+        The trial's generator (:func:`trial_rng`); analytic mode goes on drawing its image errors
+        from it.
+    angle_error_deg : float, optional
+        Shaft angle error amplitude A, deg (default: the rig's).
+
+    Returns
+    -------
+    TrialDraw
 
     Examples
     --------
+    >>> import numpy as np
     >>> from rig.core import load_component, load_rig
-    >>> d = draw_trial(load_component("table1-2pin"), load_rig("default"), np.deg2rad([0.0, 45.0]), trial_rng(0, 0))
-    >>> d.runout_mm.shape
-    (2, 2)
+    >>> from rig.sim import draw_trial, trial_rng
+    >>> part, rig = load_component("table1-2pin"), load_rig("default")
+    >>> d = draw_trial(part, rig, np.deg2rad([0.0, 45.0]), trial_rng(0, 0))
+    >>> d.runout_mm.shape, d.tips_mm.shape, float(d.angle_errors_rad[0])
+    ((2, 2), (2, 3), 0.0)
+    >>> np.array_equal(d.tips_mm, draw_trial(part, rig, np.deg2rad([0.0, 45.0]), trial_rng(0, 0)).tips_mm)
+    True
     """
     commanded_rad = np.asarray(commanded_rad, float)
     grip = draw_grip(rig.grip, rng)

@@ -26,7 +26,36 @@ __all__ = ["tangent_points", "view_truth", "edge_u_at_row"]
 
 def tangent_points(camera: Camera, centre_xz: np.ndarray, radius_mm: float) -> np.ndarray:
     """(2, 2) points (x, z) where the tangents from the optical centre touch a circle, mm,
-    ordered left then right in the image (increasing u)."""
+    ordered left then right in the image (increasing u).
+
+    Parameters
+    ----------
+    camera : Camera
+        Its Lz (the optical centre at (x, z) = (0, -Lz)).
+    centre_xz : (2,) array_like
+        The circle's centre (x, z) in frame R, mm.
+    radius_mm : float
+        The circle's radius, mm.
+
+    Returns
+    -------
+    (2, 2) ndarray
+        The left and the right tangent point (x, z), mm.
+
+    Raises
+    ------
+    ValueError
+        The optical centre is inside the circle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_rig
+    >>> from rig.sim import Camera, tangent_points
+    >>> np.round(tangent_points(Camera.from_spec(load_rig("default")), [0.0, 0.0], 1.0), 5)
+    array([[-0.99997, -0.00826],
+           [ 0.99997, -0.00826]])
+    """
     c = np.array([0.0, -camera.distance_to_axis_mm])
     d_vec = np.asarray(centre_xz, float) - c
     d = math.hypot(*d_vec)
@@ -67,6 +96,19 @@ def view_truth(
 ) -> list[dict]:
     """Per pin, the exact image features at one view.
 
+    Parameters
+    ----------
+    camera : Camera
+        The true camera.
+    component : ComponentSpec
+    grip : GripPose
+    tip_y_mm : float
+        Height of the tips, mm.
+    view_angle_rad : float
+        The view's absolute true shaft angle, rad.
+    runout_mm : (2,) array_like
+        The view's runout (x, z), mm.
+
     Returns
     -------
     list of dict (one per pin, in spec order) with
@@ -78,6 +120,20 @@ def view_truth(
         tip shape to the root, px (straight lines: any row's edge lies on them);
         ``edges_L_free``: (2,) whether each edge on L borders the background (no other pin's
         silhouette covers it).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import Camera, GripPose, view_truth
+    >>> cam = Camera.from_spec(load_rig("default"))
+    >>> pins = view_truth(cam, load_component("table1-2pin"), GripPose(0.0, 0.0, 0.0), -5.0, 0.0, (0.0, 0.0))
+    >>> [p["pin"] for p in pins], pins[0]["edges_L_free"]
+    (['P1', 'P2'], [True, True])
+    >>> np.round(pins[0]["tip_center_uv"], 3)  # (6, -5, 8) mm seen from 129 mm
+    array([795.039, 609.199])
+    >>> np.round(pins[0]["edges_L_uv"][:, 1], 9)  # on line L: row 480 of the untilted rig
+    array([480., 480.])
     """
     tips = tips_in_axis_frame(component, grip, tip_y_mm)
     at_view = points_at_views(tips, np.array([view_angle_rad]), np.asarray(runout_mm, float).reshape(1, 2))[0]
@@ -113,6 +169,25 @@ def view_truth(
 
 
 def edge_u_at_row(line_uv: np.ndarray, v_px: float) -> float:
-    """u where a silhouette side (2, 2) (two image points) crosses the row at height ``v_px``."""
+    """u where a silhouette side (2, 2) (two image points) crosses the row at height ``v_px``.
+
+    Parameters
+    ----------
+    line_uv : (2, 2) array_like
+        Two image points (u, v) of the side, px, at different rows.
+    v_px : float
+        The row, px.
+
+    Returns
+    -------
+    float
+        u, px (extrapolated beyond the two points).
+
+    Examples
+    --------
+    >>> from rig.sim import edge_u_at_row
+    >>> edge_u_at_row([[10.0, 0.0], [20.0, 10.0]], 5.0)
+    15.0
+    """
     (u0, v0), (u1, v1) = line_uv
     return float(u0 + (u1 - u0) * (v_px - v0) / (v1 - v0))

@@ -184,20 +184,50 @@ def run_sweep(
 
     Parameters
     ----------
-    sweep : :func:`rig.sweep.load_sweep`
-    out : output folder (created; one holding the same sweep is resumed)
-    scheduler : a Dask scheduler's address (``tcp://host:8786``); None: a LocalCluster
-    workers : LocalCluster worker processes (default: the machine's cores)
-    client : an open ``distributed.Client`` to use instead (tests)
-    progress : show a progress bar on stderr (when it is a terminal)
+    sweep : Sweep
+        The sweep (:func:`rig.sweep.load_sweep`).
+    out : str or os.PathLike
+        Output folder (created; one holding the same sweep is resumed).
+    scheduler : str, optional
+        A Dask scheduler's address (``tcp://host:8786``); None: a LocalCluster.
+    workers : int, optional
+        LocalCluster worker processes (default: the machine's cores).
+    client : distributed.Client, optional
+        An open client to use instead (tests).
+    progress : bool, optional
+        Show a progress bar on stderr (when it is a terminal).
+    software : dict, optional
+        Software versions to record in ``sweep.json`` and ``run.json``.
 
     Returns
     -------
-    dict: the content of ``run.json`` plus ``cells`` (the per-cell summaries).
+    dict
+        The content of ``run.json`` (``sweep``, ``mode``, ``started_utc``, ``finished_utc``,
+        ``tasks``, ``tasks_skipped``, ``tasks_computed``, ``tasks_lost``, ``lost``, ``complete``,
+        ``failed_rows``, the cluster and its timings: ``scheduler``, ``workers``, ``wall_s``,
+        ``trials_per_s``, ``overhead``) plus ``cells`` (the per-cell summaries of ``cells.json``:
+        per (cell, method) the papers' statistic, mm, failures and median times).
 
     Raises
     ------
-    SweepError
+    rig.core.SweepError
+        A worker count below 1 or given with a scheduler; ``out`` is a file, holds a different sweep
+        or something that is not a sweep, or another run is writing it; the scheduler cannot be
+        reached or has no worker.
+
+    Examples
+    --------
+    Starts a Dask cluster and runs every trial (minutes);
+    ``rig sweep scenes/sweeps/analytic-200.toml --out outputs/sweep-analytic`` runs it and writes
+    ``sweep.json``, ``results/``, ``trials.parquet``, ``trials.csv``, ``cells.csv``, ``cells.json``
+    and ``run.json``::
+
+        from rig.core import software_versions
+        from rig.sweep import load_sweep, run_sweep
+
+        sweep = load_sweep("scenes/sweeps/analytic-200.toml")
+        run = run_sweep(sweep, "outputs/sweep-analytic", workers=4, software=software_versions())
+        run["complete"], run["tasks_computed"], run["cells"][0]["max_error_mm"]
     """
     if workers is not None and workers < 1:
         raise SweepError(f"workers must be at least 1, got {workers}")

@@ -214,13 +214,52 @@ def _format(value) -> str:
 
 
 def cell_key(overrides: dict) -> str:
-    """``axis=value,...`` over a cell's overrides, sorted by axis (``base`` when it has none)."""
+    """``axis=value,...`` over a cell's overrides, sorted by axis (``base`` when it has none).
+
+    Parameters
+    ----------
+    overrides : dict
+        Axis -> value (floats written with ``:g``).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from rig.sweep._spec import cell_key
+    >>> cell_key({"pins": 8, "angle_error_deg": 0.5})
+    'angle_error_deg=0.5,pins=8'
+    >>> cell_key({})
+    'base'
+    """
     return ",".join(f"{a}={_format(v)}" for a, v in sorted(overrides.items())) or "base"
 
 
 def cell_seed(seed: int, overrides: dict) -> int:
     """The seed of a cell's draws: a stable hash of the sweep seed and the cell's key without its method
-    (the same on every machine and Python process), 63 bits."""
+    (the same on every machine and Python process), 63 bits.
+
+    Parameters
+    ----------
+    seed : int
+        The sweep's seed.
+    overrides : dict
+        The cell's overrides (:func:`cell_key`).
+
+    Returns
+    -------
+    int
+        In [0, 2**63).
+
+    Examples
+    --------
+    Cells that differ only in the method see the same trials:
+
+    >>> from rig.sweep._spec import cell_seed
+    >>> cell_seed(7, {"pins": 8}) == cell_seed(7, {"pins": 8, "method": "map"}) != cell_seed(8, {"pins": 8})
+    True
+    """
     key = cell_key({a: v for a, v in overrides.items() if a != "method"})
     digest = hashlib.sha256(f"rig-sweep:{seed}:{key}".encode()).digest()
     return int.from_bytes(digest[:8], "little") >> 1
@@ -295,15 +334,54 @@ def _apply(
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read, validate and resolve a sweep file.
+    r"""Read, validate and resolve a sweep file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The sweep file (TOML; docs/commands/sweep.md); a component or rig given as a path in it is
+        taken relative to the file's folder.
 
     Returns
     -------
-    :class:`Sweep` with every cell's specs resolved.
+    Sweep
+        ``spec`` (the validated :class:`SweepSpec`), ``path`` and ``cells``: each :class:`Cell` with
+        its ``index``, ``key`` (:func:`cell_key`), ``overrides``, resolved ``component`` and ``rig``,
+        ``methods`` and ``seed`` (:func:`cell_seed`); ``axes`` and ``tasks`` (cells x trials).
 
     Raises
     ------
-    SpecError : one line naming the file, the field and the reason.
+    rig.core.SpecError
+        One line naming the file, the field and the reason: no such file, invalid TOML, an
+        unknown or invalid field, an axis of the other mode, a cell listed twice, a base spec that
+        cannot be loaded, or a cell whose specs are invalid or whose part does not fit the image.
+
+    Examples
+    --------
+    ``rig sweep SWEEP.toml --out DIR`` reads its file this way; a 2 x 2 grid:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.sweep import load_sweep
+    >>> text = 'component = "table1-2pin"\ntrials = 10\n[grid]\nangle_error_deg = [0.1, 0.5]\npins = [2, 4]\n'
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = Path(folder) / "small.toml"
+    ...     _ = path.write_text(text)
+    ...     sweep = load_sweep(path)
+    >>> sweep.spec.name, sweep.spec.mode, sweep.axes, sweep.tasks
+    ('small', 'analytic', ['angle_error_deg', 'pins'], 40)
+    >>> for cell in sweep.cells:
+    ...     print(cell.index, cell.key)
+    0 angle_error_deg=0.1,pins=2
+    1 angle_error_deg=0.1,pins=4
+    2 angle_error_deg=0.5,pins=2
+    3 angle_error_deg=0.5,pins=4
+    >>> sweep.cells[3].methods, len(sweep.cells[3].component.pins), sweep.cells[3].rig.shaft.amplitude_deg
+    (('noniterative', 'iterative', 'joint', 'map'), 4, 0.5)
+    >>> load_sweep("no-such-sweep.toml")  # doctest: +IGNORE_EXCEPTION_DETAIL
+    Traceback (most recent call last):
+    ...
+    rig.core.SpecError: no-such-sweep.toml: no such file
     """
     path = Path(path)
     if not path.is_file():
