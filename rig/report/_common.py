@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from rig.core import json_text, software_versions
 from rig.evaluate import REASONS
 
-from ._html import definitions, esc, num, paragraph, table, text_cell
+from ._html import definitions, esc, num, paragraph, section, table, text_cell
 
-__all__ = ["Report", "reason_of", "reason_table", "failure_section", "specs_details", "provenance_section"]
+__all__ = ["Report", "reason_of", "reason_table", "failure_section", "provenance_section"]
 
 
 @dataclass
@@ -106,7 +106,7 @@ def failure_section(failed: dict[str, list[dict]], degraded: dict[str, list[dict
     return "\n".join(parts)
 
 
-def specs_details(specs: dict[str, dict]) -> str:
+def _specs_details(specs: dict[str, dict]) -> str:
     """Collapsible full specs (JSON), one block per name."""
     return "\n".join(
         f"<details><summary>{esc(name)}</summary><pre>{esc(json_text(spec).rstrip())}</pre></details>"
@@ -114,8 +114,19 @@ def specs_details(specs: dict[str, dict]) -> str:
     )
 
 
-def provenance_section(facts: list[tuple[str, str]], details: str = "") -> str:
-    """What was run and with what: the given facts, this report's software versions and the specs."""
+def provenance_section(facts: list[tuple[str, str]], specs: dict[str, dict]) -> str:
+    """The page's "Provenance" section: what was run and with what.
 
+    Parameters
+    ----------
+    facts : (label, value) pairs of the run (seeds, settings, the software that ran it)
+    specs : the full specs by name (component and rig as JSON), shown folded
+
+    Returns
+    -------
+    str
+        The section's HTML: the facts, this report's software versions, then the specs.
+    """
     report_sw = ", ".join(f"{k} {v}" for k, v in software_versions().items())
-    return definitions([*facts, ("report written with", report_sw)]) + details
+    body = definitions([*facts, ("report written with", report_sw)]) + _specs_details(specs)
+    return section("Provenance", body, "provenance")

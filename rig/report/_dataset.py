@@ -18,7 +18,7 @@ import numpy as np
 from rig.core import PAPER_TABLE2_MM, PAPER_TABLE3_MS, EstimateError, ReportError
 from rig.evaluate import ESTIMATORS, estimates_path, layout_of, load_manifest, manifest_specs, pitch_errors
 
-from ._common import Report, failure_section, provenance_section, specs_details
+from ._common import Report, failure_section, provenance_section
 from ._html import esc, fmt, image, num, paragraph, section, table, text_cell
 from ._occlusion import load_occlusion, occlusion_section
 from ._plots import pitch_histogram_png, tip_errors_png
@@ -279,21 +279,11 @@ def dataset_report(folder: Path, occlusion: Path | None = None) -> Report:
         opts = est.get("feature_options") or est.get("settings")
         if opts:
             facts.append((f"{m} options", ", ".join(f"{k} {v}" for k, v in opts.items())))
-    sections.append(
-        section(
-            "Provenance",
-            provenance_section(
-                facts,
-                specs_details(
-                    {
-                        f"component {component.name}": component.model_dump(mode="json"),
-                        f"rig {rig.name}": rig.model_dump(mode="json"),
-                    }
-                ),
-            ),
-            "provenance",
-        )
-    )
+    specs = {
+        f"component {component.name}": component.model_dump(mode="json"),
+        f"rig {rig.name}": rig.model_dump(mode="json"),
+    }
+    sections.append(provenance_section(facts, specs))
     best = min(((s["max_error_mm"], m) for m, s in methods.items() if s["max_error_mm"] is not None), default=None)
     failures = sum(s["failures"] for s in methods.values())
     summary = (

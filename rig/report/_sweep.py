@@ -21,7 +21,7 @@ import numpy as np
 from rig.core import PAPER_TABLE2_MM, ComponentSpec, ReportError, RigSpec, json_line
 from rig.evaluate import row_pitch_mm
 
-from ._common import Report, failure_section, provenance_section, specs_details
+from ._common import Report, failure_section, provenance_section
 from ._html import fmt, image, num, paragraph, section, table, text_cell
 from ._occlusion import load_occlusion, occlusion_section
 from ._plots import error_vs_axis_png, pitch_histogram_png
@@ -328,18 +328,8 @@ def sweep_report(folder: Path, occlusion: Path | None = None) -> Report:
     if sweep.get("software"):
         facts.append(("sweep run with", ", ".join(f"{k} {v}" for k, v in sweep["software"].items())))
     base = sweep["cells"][0]
-    sections.append(
-        section(
-            "Provenance",
-            provenance_section(
-                facts,
-                specs_details(
-                    {f"cell {base['cell']} component": base["component"], f"cell {base['cell']} rig": base["rig"]}
-                ),
-            ),
-            "provenance",
-        )
-    )
+    specs = {f"cell {base['cell']} component": base["component"], f"cell {base['cell']} rig": base["rig"]}
+    sections.append(provenance_section(facts, specs))
     errs = [c["max_error_mm"] for c in cells if c["max_error_mm"] is not None]
     failures = sum(c["failures"] for c in cells)
     summary = (
