@@ -47,6 +47,8 @@ def _lint_copy(tmp_path: Path, edit: tuple[str, str] | None) -> subprocess.Compl
         (("rig/evaluate/_score.py", "import rig.render"), "evaluation runs without a renderer"),
         (("rig/sim/_camera.py", "import mitsuba"), "only rig.render._mitsuba imports mitsuba"),
         (("rig/report/_html.py", "import distributed"), "only the sweep layer uses Dask"),
+        (("rig/sim/_motion.py", "from rig.sim import _trial"), "no import cycle among the modules"),
+        (("rig/evaluate/_score.py", "import rig.sim._camera"), "private modules are imported only inside"),
     ],
     ids=[
         "as committed",
@@ -55,6 +57,8 @@ def _lint_copy(tmp_path: Path, edit: tuple[str, str] | None) -> subprocess.Compl
         "evaluate imports render",
         "mitsuba in sim",
         "dask in report",
+        "a cycle in sim",
+        "evaluate reaches into sim",
     ],
 )
 def test_a_forbidden_import_breaks_its_contract(tmp_path, edit, broken):
