@@ -22,6 +22,7 @@ __all__ = [
     "EstimateError",
     "BaselineError",
     "SweepError",
+    "RendererError",
     "ReportError",
     "DiskFullError",
     "FolderBusyError",
@@ -234,6 +235,10 @@ class SweepError(RigError):
     >>> isinstance(SweepError("tiny.toml: cells: no cell to run"), RigError)
     True
     """
+
+
+class RendererError(RigError):
+    """Mitsuba cannot render as asked on this machine: the variant is not built or does not start."""
 
 
 class ReportError(RigError):

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from rig.core import ComponentSpec, RigSpec
+from rig.core import ComponentSpec, RendererError, RigSpec
 from rig.sim import GripPose, SceneDescription, crop_window, describe_scene, part_to_axis
 
 from ._llvm import ensure_libllvm
@@ -111,7 +111,11 @@ def choose_variant(requested: str | None = None, verbose: bool = True) -> str:
     variants that did not start) is logged once, here when ``verbose``, else by a later
     :func:`announce_variant`.
 
-    Raises ValueError when a requested variant is not built or does not start.
+    Raises
+    ------
+    rig.core.RendererError
+        The requested variant (or, with none requested, every one of :data:`VARIANTS`) is not
+        built or does not start here.
     """
     mi = _mitsuba()
     if requested not in _chosen:
@@ -150,7 +154,7 @@ def _first_working(mi, requested: str | None) -> tuple[str, str]:
         skipped = f"; not {'; '.join(failures)}" if failures else ""
         llvm = f" with libLLVM {os.environ.get('DRJIT_LIBLLVM_PATH')}" if variant.startswith("llvm") else ""
         return variant, f"Mitsuba variant {variant}{llvm}{skipped}"
-    raise ValueError(f"no usable Mitsuba variant: {'; '.join(failures)} (built: {', '.join(mi.variants())})")
+    raise RendererError(f"no usable Mitsuba variant: {'; '.join(failures)} (built: {', '.join(mi.variants())})")
 
 
 @dataclass(frozen=True)

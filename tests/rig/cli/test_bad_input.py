@@ -654,6 +654,10 @@ FLAG_CASES = {
         ],
         "--step-deg must be positive",
     ),
+    "a Mitsuba variant that is not built": (
+        ["render", "--component", "table1-2pin", "--angles", ANGLES, "--variant", "bogus_mono", "--out", "{tmp}/new"],
+        "no usable Mitsuba variant: bogus_mono: not built",
+    ),
     "--force over an unreadable manifest": (
         ["render", "--component", "table1-2pin", "--angles", ANGLES, "--out", "{tmp}/junk", "--force"],
         "only a dataset whose manifest can be read is replaced",
