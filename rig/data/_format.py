@@ -5,16 +5,20 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from dataclasses import asdict
 from pathlib import Path
 
 import cv2
 import numpy as np
 import OpenEXR
 
-from rig.core import DatasetError, atomic_path
+from rig.core import ComponentSpec, DatasetError, RigSpec, atomic_path
+from rig.sim import Camera, background_dn, rig_calibration
 
 __all__ = [
     "SCHEMA_VERSION",
+    "PIXEL_CONVENTION",
+    "pipeline_entries",
     "sha256_file",
     "image_path",
     "png_bytes",
@@ -26,6 +30,54 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
+PIXEL_CONVENTION = "pixel i covers [i, i+1); image pixel (i, j) is sensor pixel (x0 + i, y0 + j)"
+
+
+def pipeline_entries(component: ComponentSpec, rig: RigSpec, commanded_deg, window_px) -> dict:
+    """The manifest's entries that a pipeline run may know, in the manifest's order.
+
+    ``calibration`` (the rig's calibration, with the lens distortion when the rig's sensor says the
+    calibration includes it, else five zeros), ``commanded_deg``, ``image`` (window, resolution,
+    pixel convention, bit depth, black and background levels in DN) and ``pins`` (their names).
+    :func:`rig.render.render_dataset` writes them into manifest.json, and a rendered sweep hands
+    them to the estimators in memory.
+
+    Parameters
+    ----------
+    component, rig : specs
+    commanded_deg : sequence of float
+        (K,) commanded shaft angles, deg.
+    window_px : (x0, y0, width, height)
+        The image's window on the sensor, px.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> entries = pipeline_entries(load_component("table1-2pin"), load_rig("default"), [0.0, 45.0], (0, 0, 1280, 960))
+    >>> list(entries), entries["image"]["bit_depth"], entries["pins"]
+    (['calibration', 'commanded_deg', 'image', 'pins'], 12, ['P1', 'P2'])
+    """
+    include = rig.sensor.calibration_includes_distortion
+    return {
+        "calibration": {
+            **asdict(rig_calibration(rig)),
+            "distortion": list(rig.sensor.distortion) if include else [0.0] * 5,
+        },
+        "commanded_deg": list(commanded_deg),
+        "image": {
+            "window_px": list(window_px),
+            "resolution_px": list(Camera.from_spec(rig).resolution_px),
+            "pixel_convention": PIXEL_CONVENTION,
+            "bit_depth": rig.sensor.bit_depth,
+            "black_level_dn": rig.sensor.black_level_dn,
+            "background_dn": background_dn(rig.sensor),
+        },
+        "pins": [p.name for p in component.pins],
+    }
 
 
 def sha256_file(path: str | os.PathLike) -> str:

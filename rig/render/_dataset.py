@@ -47,6 +47,7 @@ from rig.data import (
     check_schema,
     clear_dataset,
     image_path,
+    pipeline_entries,
     png_bytes,
     read_json,
     sha256_file,
@@ -56,13 +57,11 @@ from rig.data import (
 from rig.sim import (
     Camera,
     GripPose,
-    background_dn,
     crop_window,
     describe_scene,
     distort_image,
     has_distortion,
     part_to_axis,
-    rig_calibration,
     to_digital,
 )
 
@@ -199,23 +198,10 @@ def render_dataset(
     manifest = _resume_or_replace(out, round_trip(record), truth, force)
     announce_variant(requested)
     if manifest is None:
-        camera = Camera.from_spec(rig)
-        cal = rig_calibration(rig)
-        include = rig.sensor.calibration_includes_distortion
         manifest = {
             "schema_version": SCHEMA_VERSION,
             "settings": record,
-            "calibration": {**asdict(cal), "distortion": list(rig.sensor.distortion) if include else [0.0] * 5},
-            "commanded_deg": commanded_deg,
-            "image": {
-                "window_px": list(window),
-                "resolution_px": list(camera.resolution_px),
-                "pixel_convention": "pixel i covers [i, i+1); image pixel (i, j) is sensor pixel (x0 + i, y0 + j)",
-                "bit_depth": rig.sensor.bit_depth,
-                "black_level_dn": rig.sensor.black_level_dn,
-                "background_dn": background_dn(rig.sensor),
-            },
-            "pins": [p.name for p in component.pins],
+            **pipeline_entries(component, rig, commanded_deg, window),
             "views": [
                 {"trial": t, "files": [image_path(t, k) for k in range(len(commanded_deg))]} for t in range(trials)
             ],

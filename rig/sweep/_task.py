@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from rig.core import ComponentSpec, RigSpec, write_bytes_atomic
-from rig.data import png_bytes
+from rig.data import pipeline_entries, png_bytes
 from rig.evaluate import (
     HEADLINE_ENVELOPE,
     envelope_trial,
@@ -45,7 +45,6 @@ from rig.render import MitsubaRenderer, RenderSettings, render_view
 from rig.sim import (
     Camera,
     Scenario,
-    background_dn,
     crop_window,
     describe_scene,
     draw_trial,
@@ -54,7 +53,7 @@ from rig.sim import (
     trial_rng,
 )
 
-__all__ = ["worker_name", "error_message", "run_trial", "in_memory_manifest", "image_path"]
+__all__ = ["worker_name", "error_message", "run_trial", "image_path"]
 
 _RENDER_LOCK = threading.Lock()  # one Mitsuba render at a time in a process (a worker may run threads)
 
@@ -183,29 +182,6 @@ def _renderer(component, rig, settings):
     return _RENDERERS[key]
 
 
-def in_memory_manifest(component, rig, commanded_deg, window) -> dict:
-    """The parts of a dataset manifest the estimators read, for a trial rendered in memory
-    (the same entries :func:`rig.render.render_dataset` writes)."""
-
-    camera = Camera.from_spec(rig)
-    include = rig.sensor.calibration_includes_distortion
-    return {
-        "commanded_deg": list(commanded_deg),
-        "calibration": {
-            **asdict(rig_calibration(rig)),
-            "distortion": list(rig.sensor.distortion) if include else [0.0] * 5,
-        },
-        "image": {
-            "window_px": list(window),
-            "resolution_px": list(camera.resolution_px),
-            "bit_depth": rig.sensor.bit_depth,
-            "black_level_dn": rig.sensor.black_level_dn,
-            "background_dn": background_dn(rig.sensor),
-        },
-        "pins": [p.name for p in component.pins],
-    }
-
-
 def image_path(images_dir: str, cell: int, trial: int, view: int) -> Path:
     """Where a rendered sweep writes a view: IMAGES/cell_CCCC/trial_TTTT/view_KK.png."""
     return Path(images_dir) / f"cell_{cell:04d}" / f"trial_{trial:04d}" / f"view_{view:02d}.png"
@@ -244,7 +220,7 @@ def _rendered_rows(payload: dict, trial: int) -> list[dict]:
         for k, dn in enumerate(images):
             _store_png(image_path(payload["images_dir"], cell, trial, k), dn)
 
-    manifest = in_memory_manifest(component, rig, commanded_deg, window)
+    manifest = pipeline_entries(component, rig, commanded_deg, window)
     calibration = manifest_calibration(manifest)
     model = part_model(component, rig)
     scenario = Scenario.from_specs(component, rig)
