@@ -449,7 +449,9 @@ def test_progress_is_a_bar_on_the_stderr_of_the_moment(tmp_path, monkeypatch):
 
     from rig.sweep import run_sweep
 
-    sweep = load_sweep(TINY)
+    small = tmp_path / "tiny.toml"  # the tiny sweep's 4 cells, 5 trials each
+    small.write_text(TINY.read_text().replace("trials = 30", "trials = 5"))
+    sweep = load_sweep(small)
     with Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=":0") as client:
         stream = _Terminal()
         monkeypatch.setattr(sys, "stderr", stream)
