@@ -25,8 +25,8 @@ demo: setup
 
 # the architecture (import contracts), style, the manual, then the tests
 lint: setup-test
-	$(VENV)/bin/ruff check rig pipeline tests benchmarks
-	$(VENV)/bin/ruff format --check rig pipeline tests benchmarks
+	$(VENV)/bin/ruff check rig pipeline tests benchmarks scripts
+	$(VENV)/bin/ruff format --check rig pipeline tests benchmarks scripts
 	$(VENV)/bin/lint-imports
 
 docs: setup-test
