@@ -15,6 +15,7 @@ from rig.core import (
     SCENES_DIR,
     FolderOccupiedError,
     RigError,
+    StderrOfTheMoment,
     UsageError,
     software_versions,
     write_json_atomic,
@@ -176,23 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _StderrOfTheMoment(logging.StreamHandler):
-    """A handler that writes to ``sys.stderr`` as it is when a record is emitted (not at set-up)."""
-
-    @property
-    def stream(self):
-        return sys.stderr
-
-    @stream.setter
-    def stream(self, _value):
-        pass
-
-
 def _log_to_stderr() -> None:
-    """The library's diagnostics (logger ``rig``) as ``rig: MESSAGE`` lines on stderr."""
+    """The library's diagnostics (logger ``rig``) as ``rig: MESSAGE`` lines on the stderr of the moment."""
     logger = logging.getLogger("rig")
-    if not any(isinstance(h, _StderrOfTheMoment) for h in logger.handlers):
-        handler = _StderrOfTheMoment()
+    if not any(isinstance(getattr(h, "stream", None), StderrOfTheMoment) for h in logger.handlers):
+        handler = logging.StreamHandler(StderrOfTheMoment())
         handler.setFormatter(logging.Formatter("rig: %(message)s"))
         logger.addHandler(handler)
     logger.setLevel(logging.INFO)

@@ -16,13 +16,13 @@ import sys
 
 from tqdm import tqdm
 
-__all__ = ["LOG_INTERVAL_S", "progress_bar"]
+__all__ = ["LOG_INTERVAL_S", "StderrOfTheMoment", "progress_bar"]
 
 LOG_INTERVAL_S = 30.0
 
 
-class _StderrOfTheMoment:
-    """A file that is ``sys.stderr`` as it is when written to."""
+class StderrOfTheMoment:
+    """A file that is ``sys.stderr`` as it is when written to (the progress bar's and the CLI log's stream)."""
 
     def write(self, text: str) -> int:
         return sys.stderr.write(text)
@@ -37,7 +37,7 @@ class _StderrOfTheMoment:
         return sys.stderr.fileno()
 
 
-class _LogLinesOfTheMoment(_StderrOfTheMoment):
+class _LogLinesOfTheMoment(StderrOfTheMoment):
     """``sys.stderr`` for a log: each redraw of the bar becomes one line (tqdm redraws with a CR)."""
 
     def write(self, text: str) -> int:
@@ -79,7 +79,7 @@ def progress_bar(total: int, description: str, *, unit: str = "trial", initial: 
     (3, True)
     """
     if sys.stderr.isatty():
-        style = {"leave": False, "dynamic_ncols": True, "file": _StderrOfTheMoment()}
+        style = {"leave": False, "dynamic_ncols": True, "file": StderrOfTheMoment()}
     else:
         style = {
             "leave": True,

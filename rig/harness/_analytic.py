@@ -198,14 +198,8 @@ def simulate_payload(
     )
     if trials < 2:  # before the progress bar starts
         raise UsageError(f"trials must be at least 2, got {trials}")
-    bar = progress_bar(trials, f"{component.name} {estimator}") if progress else None
-    try:
-        cell = run_cell(
-            scenario, estimator, trials, seed, outer_iterations, progress=bar.update if bar is not None else None
-        )
-    finally:
-        if bar is not None:
-            bar.close()
+    with progress_bar(trials, f"{component.name} {estimator}", enabled=progress) as bar:
+        cell = run_cell(scenario, estimator, trials, seed, outer_iterations, progress=bar.update)
     summary = cell.summary([p.name for p in component.pins])
     return {
         "component": component.name,
