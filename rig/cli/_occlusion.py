@@ -72,7 +72,7 @@ def cmd_occlusion(args) -> int:
     if args.check is not None:  # refuse bad render settings before the intervals are computed
         try:
             RenderSettings(spp=args.spp, sampler=rig.render.sampler).check()
-        except (ValueError, UsageError) as exc:  # the render settings' own check, named by its flag here
+        except UsageError as exc:  # the render settings' own check, named by its flag here
             raise UsageError(f"--spp: {exc}") from None
         if not args.step_deg > 0:
             raise UsageError(f"--step-deg must be positive, got {args.step_deg:g}")

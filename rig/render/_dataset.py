@@ -153,8 +153,10 @@ def render_dataset(
     Raises
     ------
     rig.core.DatasetError
-        Fewer than 1 trial, render settings the renderer refuses, a view that keeps failing to
-        render, or a stored image that fails its checksum.
+        Fewer than 1 trial, a view that keeps failing to render, or a stored image that fails its
+        checksum.
+    rig.core.UsageError
+        Render settings the renderer refuses (an spp that is not a square for the sampler).
     rig.core.FolderOccupiedError
         The folder holds something else (unless ``force``).
     rig.core.FolderBusyError
@@ -184,10 +186,7 @@ def render_dataset(
     commanded_deg = [float(a) for a in commanded_deg]
     commanded_rad = np.deg2rad(commanded_deg)
     settings = RenderSettings(spp=spp or rig.render.spp, sampler=rig.render.sampler)
-    try:
-        settings.check()
-    except ValueError as exc:
-        raise DatasetError(str(exc)) from None
+    settings.check()
     width, height = rig.camera.resolution_px
     window = crop_window(component, rig) if crop else (0, 0, width, height)
     requested, variant = variant, choose_variant(variant, verbose=False)  # its note waits for the folder checks

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from rig.core import ComponentSpec, RendererError, RigSpec
+from rig.core import ComponentSpec, RendererError, RigSpec, UsageError
 from rig.sim import GripPose, SceneDescription, crop_window, describe_scene, part_to_axis
 
 from ._llvm import ensure_libllvm
@@ -180,7 +180,7 @@ class RenderSettings:
     >>> RenderSettings(spp=10).check()
     Traceback (most recent call last):
     ...
-    ValueError: the stratified sampler needs a square spp (4, 16, 64, ...), got 10
+    rig.core._errors.UsageError: the stratified sampler needs a square spp (4, 16, 64, ...), got 10
     >>> RenderSettings(spp=10, sampler="independent").check()  # any spp
     """
 
@@ -194,23 +194,23 @@ class RenderSettings:
 
         Raises
         ------
-        ValueError
+        rig.core.UsageError
             An spp below 1; a sampler that is not one of :data:`RAY_SAMPLERS` (``ray``) or
             :data:`NATIVE_SAMPLERS` (``native``); a ``multijitter`` or ``stratified`` sampler
             with an spp that is not a square; a method other than ``ray`` or ``native``.
         """
         if self.spp < 1:
-            raise ValueError(f"spp must be at least 1, got {self.spp}")
+            raise UsageError(f"spp must be at least 1, got {self.spp}")
         if self.method == "ray":
             if self.sampler not in RAY_SAMPLERS:
-                raise ValueError(f"sampler '{self.sampler}' is not one of {', '.join(RAY_SAMPLERS)}")
+                raise UsageError(f"sampler '{self.sampler}' is not one of {', '.join(RAY_SAMPLERS)}")
             if self.sampler != "independent" and math.isqrt(self.spp) ** 2 != self.spp:
-                raise ValueError(f"the stratified sampler needs a square spp (4, 16, 64, ...), got {self.spp}")
+                raise UsageError(f"the stratified sampler needs a square spp (4, 16, 64, ...), got {self.spp}")
         elif self.method == "native":
             if self.sampler not in NATIVE_SAMPLERS:
-                raise ValueError(f"sampler '{self.sampler}' is not one of {', '.join(NATIVE_SAMPLERS)}")
+                raise UsageError(f"sampler '{self.sampler}' is not one of {', '.join(NATIVE_SAMPLERS)}")
         else:
-            raise ValueError(f"render method '{self.method}' is not ray or native")
+            raise UsageError(f"render method '{self.method}' is not ray or native")
 
 
 def _sensor_dict(scene: SceneDescription, settings: RenderSettings, window=None) -> dict:

@@ -439,7 +439,7 @@ def load_sweep(path: str | Path) -> Sweep:
         if spec.mode == "rendered":
             try:
                 RenderSettings(spp=rig.render.spp, sampler=rig.render.sampler).check()
-            except ValueError as exc:
+            except UsageError as exc:
                 raise SpecError(path, f"{label}.spp" if "spp" in overrides else label, str(exc)) from None
         cells.append(Cell(i, key, overrides, component, rig, methods, cell_seed(spec.seed, overrides)))
     return Sweep(spec, path, tuple(cells))
