@@ -245,12 +245,64 @@ def _sensor_dict(scene: SceneDescription, settings: RenderSettings, window=None)
         },
     }
     if scene.f_number > 0:
-        sensor.update(
-            type="thinlens",
-            aperture_radius=scene.camera.focal_length_mm / (2 * scene.f_number),
-            focus_distance=scene.focus_distance_mm,
-        )
+        lens = _thin_lens(scene, settings, window)
+        sensor.update(lens, film={**film, **lens["film"]})  # the virtual film's size and crop
+        del sensor["principal_point_offset_x"], sensor["principal_point_offset_y"]
     return sensor
+
+
+THIN_LENS_MAX_SUBPIXELS = 4096  # virtual film pixels per pixel: the principal point to 1/8192 px
+
+
+def _thin_lens(scene: SceneDescription, settings: RenderSettings, window=None) -> dict:
+    """The ``thinlens`` entries of :func:`_sensor_dict`: aperture, focus and a film that puts the
+    principal point where the rig's camera has it.
+
+    Mitsuba's ``thinlens`` has no principal-point offset: its optical axis meets the film's
+    centre.  The sensor is therefore a crop of a larger virtual film centred on (cx, cy), with
+    ``s`` virtual pixels per pixel (the least power of two that puts 2 s cx and 2 s cy on whole
+    numbers, at most :data:`THIN_LENS_MAX_SUBPIXELS`); the ``ray`` method's sample positions are
+    relative to the crop, so they still address the sensor's own pixels.  The focal plane and
+    every ray through the aperture's centre are those of the pinhole (``rig.render`` tests it).
+
+    ``focal_length_mm`` is the camera constant F (the lens-to-sensor distance the pinhole model
+    and the calibration use); a thin lens focused at s_f with its sensor at F has the focal
+    length f = F s_f / (F + s_f) (1/f = 1/F + 1/s_f), and its aperture is A = f / N.
+    """
+    width, height = scene.resolution_px
+    cx, cy = scene.camera.principal_point_px
+    s = 1
+    while s < THIN_LENS_MAX_SUBPIXELS and any(abs(2 * s * c - round(2 * s * c)) > 1e-9 for c in (cx, cy)):
+        s *= 2
+    if s > 1 and settings.method == "native":
+        raise UsageError(
+            f"the native method renders a thin lens only with a principal point on the half-pixel grid "
+            f"(got ({cx:g}, {cy:g}) px); use the ray method"
+        )
+    film, offset = [], []
+    for c, n in ((cx, width), (cy, height)):
+        centre2 = round(2 * s * c)  # twice the principal point, virtual px
+        lo = max(0, s * n - centre2)  # the sensor's first virtual pixel
+        film.append(centre2 + 2 * lo)
+        offset.append(lo)
+    x0, y0, w, h = window if window is not None else (0, 0, width, height)
+    f_camera, s_f = scene.camera.focal_length_mm, scene.focus_distance_mm
+    f_lens = f_camera * s_f / (f_camera + s_f)
+    pitch = scene.camera.pixel_pitch_mm
+    return {
+        "type": "thinlens",
+        "fov": math.degrees(2 * math.atan(film[0] / s * pitch / (2 * f_camera))),
+        "aperture_radius": f_lens / (2 * scene.f_number),
+        "focus_distance": s_f,
+        "film": {
+            "width": film[0],
+            "height": film[1],
+            "crop_offset_x": offset[0] + s * x0,
+            "crop_offset_y": offset[1] + s * y0,
+            "crop_width": s * w,
+            "crop_height": s * h,
+        },
+    }
 
 
 class MitsubaRenderer:
