@@ -40,6 +40,7 @@ __all__ = [
     "RunoutSpec",
     "GripSpec",
     "ImageSpec",
+    "EmvaSpec",
     "SensorSpec",
     "RenderSpec",
     "RigSpec",
@@ -461,6 +462,64 @@ class ImageSpec(_Model):
     model: Literal["paper", "round"] = "paper"  # paper: amplitude x N(0, 1/3); round: to the grid
 
 
+class EmvaSpec(_Model):
+    """A camera's EMVA 1288 figures: the standard's linear camera model (``[sensor.emva]``).
+
+    Named as the standard's data sheets name them, so they can be copied from one.  In electrons
+    e- and digital numbers DN; a pixel's mean signal is mu_y = K (mu_e + mu_d) + offset, its
+    temporal variance sigma_y^2 = K^2 (sigma_d^2 + mu_e) + 1/12 DN^2 (docs/specs.md, "Sensor").
+    The fixed patterns (DSNU, PRNU, hot pixels) are drawn from ``serial`` alone: the same in
+    every view and trial of one camera, another camera (serial) has others.
+
+    Parameters
+    ----------
+    quantum_efficiency : float
+        eta, electrons per photon, in (0, 1].  The rig sets the backlight's signal in electrons
+        (``exposure`` x ``saturation_capacity_e``), so eta does not change the images; it gives
+        the backlight's photons per pixel, mu_p = mu_e / eta (:func:`rig.sim.sensor_model`).
+    system_gain_dn_per_e : float
+        K, DN per electron, positive.
+    dark_noise_e : float
+        sigma_d, temporal dark noise (read noise and dark-current shot noise), e- rms, >= 0.
+    saturation_capacity_e : float
+        mu_e.sat, electrons at which the pixel's signal clips, positive.
+    dsnu_e : float, optional
+        DSNU1288, the spatial standard deviation of the dark signal, e- (default 0).
+    prnu_percent : float, optional
+        PRNU1288, the spatial standard deviation of the photo-response, % of the signal, in
+        [0, 100) (default 0).
+    hot_pixel_fraction : float, optional
+        Fraction of pixels that are hot, in [0, 1) (default 0).
+    hot_pixel_dark_e : float, optional
+        Extra dark signal of a hot pixel, e- per frame, >= 0 (default 0).
+    serial : str, optional
+        The camera's serial number: seeds its fixed patterns (default ``"0"``).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of its range or of the wrong type.
+
+    Examples
+    --------
+    >>> from rig.core import EmvaSpec
+    >>> cam = EmvaSpec(quantum_efficiency=0.5, system_gain_dn_per_e=0.35, dark_noise_e=10.0,
+    ...                saturation_capacity_e=11000.0, prnu_percent=0.8)
+    >>> cam.dsnu_e, cam.prnu_percent, cam.serial
+    (0.0, 0.8, '0')
+    """
+
+    quantum_efficiency: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)]  # eta
+    system_gain_dn_per_e: PositiveFloat  # K
+    dark_noise_e: NonNegFloat  # sigma_d, temporal
+    saturation_capacity_e: PositiveFloat  # mu_e.sat
+    dsnu_e: NonNegFloat = 0.0  # DSNU1288, spatial sigma of the dark signal
+    prnu_percent: Annotated[float, Field(ge=0, lt=100, allow_inf_nan=False, strict=True)] = 0.0  # PRNU1288
+    hot_pixel_fraction: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False, strict=True)] = 0.0
+    hot_pixel_dark_e: NonNegFloat = 0.0  # a hot pixel's extra dark signal per frame
+    serial: Annotated[str, Field(strict=True)] = "0"  # seeds the fixed patterns
+
+
 class SensorSpec(_Model):
     """The camera's sensor after the optics: linear image (background 1) -> digital numbers.
 
@@ -486,16 +545,23 @@ class SensorSpec(_Model):
         OpenCV (k1, k2, p1, p2, k3) of the true lens (default all 0).
     calibration_includes_distortion : bool, optional
         False: the pipeline is told the lens has none (default True).
+    emva : EmvaSpec, optional
+        The camera's EMVA 1288 figures (``[sensor.emva]``): gain, dark noise, saturation
+        capacity and the fixed patterns.  Given, it replaces ``full_well_e`` and
+        ``read_noise_e`` (both may then not be given); absent (the default), those two and
+        ``bit_depth`` imply the same linear model without fixed patterns
+        (:func:`rig.sim.sensor_model`).
 
     Attributes
     ----------
     gain_dn_per_e : float
-        DN per electron, (2**bit_depth - 1) / full_well_e.
+        DN per electron: ``emva.system_gain_dn_per_e``, else (2**bit_depth - 1) / full_well_e.
 
     Raises
     ------
     pydantic.ValidationError
-        A value out of its range, a bit depth other than 8, 12 or 16, or a non-boolean flag.
+        A value out of its range, a bit depth other than 8, 12 or 16, a non-boolean flag, or
+        ``full_well_e`` or ``read_noise_e`` beside ``[sensor.emva]``.
 
     Examples
     --------
@@ -516,10 +582,21 @@ class SensorSpec(_Model):
     distortion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0, 0.0, 0.0)
     # False: the pipeline is told there is none
     calibration_includes_distortion: Annotated[bool, Field(strict=True)] = True
+    emva: EmvaSpec | None = None  # a camera's EMVA 1288 figures; None: full_well_e and read_noise_e
+
+    @model_validator(mode="after")
+    def _one_sensor_model(self) -> SensorSpec:
+        if self.emva is not None:
+            for legacy, emva in (("full_well_e", "saturation_capacity_e"), ("read_noise_e", "dark_noise_e")):
+                if legacy in self.model_fields_set:
+                    raise ValueError(f"{legacy}: [sensor.emva] gives the sensor; its {emva} replaces {legacy}")
+        return self
 
     @property
     def gain_dn_per_e(self) -> float:
-        """DN per electron: full well maps to the top code, (2**bit_depth - 1) / full_well_e."""
+        """DN per electron: EMVA's K, else full well maps to the top code, (2**bit_depth - 1) / full_well_e."""
+        if self.emva is not None:
+            return self.emva.system_gain_dn_per_e
         return (2**self.bit_depth - 1) / self.full_well_e
 
 

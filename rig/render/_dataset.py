@@ -395,7 +395,7 @@ def render_view(
     linear = _render_view(renderer, pose, window, render_seed, f"trial {trial} view {view}")
     if has_distortion(rig.sensor):
         linear = distort_image(linear, camera, rig.sensor.distortion, window)
-    return to_digital(linear, rig.sensor, noise_rng), linear
+    return to_digital(linear, rig.sensor, noise_rng, window), linear
 
 
 def _render_view(renderer, pose, window, render_seed: int, label: str) -> np.ndarray:

@@ -32,7 +32,16 @@ from ._occlusion import (
     split_at_zero,
 )
 from ._scene import SceneDescription, crop_window, describe_scene, part_to_axis
-from ._sensor import background_dn, distort_image, distort_points, has_distortion, to_digital, undistort_points
+from ._sensor import (
+    background_dn,
+    distort_image,
+    distort_points,
+    fixed_patterns,
+    has_distortion,
+    sensor_model,
+    to_digital,
+    undistort_points,
+)
 from ._trial import TrialDraw, draw_trial, trial_rng
 from ._truth import edge_u_at_row, tangent_points, view_truth
 
@@ -69,6 +78,8 @@ __all__ = [
     "SceneDescription",
     "describe_scene",
     "crop_window",
+    "sensor_model",
+    "fixed_patterns",
     "background_dn",
     "to_digital",
     "has_distortion",
