@@ -273,6 +273,10 @@ class CameraSpec(_Model):
 
     ``principal_point_px`` is in continuous pixel coordinates (pixel centres at i + 0.5; default
     the sensor's centre); ``distance_to_axis_mm`` is Lz; ``f_number`` 0 is a pinhole.
+    ``focal_length_mm`` is the pinhole's camera constant F (lens to sensor, what the calibration
+    gives); with ``f_number`` N > 0 the renders use the thin lens that focuses
+    ``focus_distance_mm`` s_f (default Lz) onto the sensor at F: focal length
+    f = F s_f / (F + s_f), aperture diameter f / N (docs/specs.md, "Defocus").
     """
 
     focal_length_mm: PositiveFloat
@@ -280,8 +284,8 @@ class CameraSpec(_Model):
     resolution_px: tuple[PositiveInt, PositiveInt]
     principal_point_px: tuple[FiniteFloat, FiniteFloat] | None = None  # default: sensor centre
     distance_to_axis_mm: PositiveFloat  # Lz
-    f_number: NonNegFloat = 0.0  # 0: pinhole (no depth of field)
-    focus_distance_mm: PositiveFloat | None = None  # default: Lz
+    f_number: NonNegFloat = 0.0  # N; 0: pinhole (no depth of field)
+    focus_distance_mm: PositiveFloat | None = None  # s_f, along the optical axis; default: Lz
 
     @property
     def principal_point(self) -> tuple[float, float]:
@@ -548,7 +552,7 @@ class SensorSpec(_Model):
     emva : EmvaSpec, optional
         The camera's EMVA 1288 figures (``[sensor.emva]``): gain, dark noise, saturation
         capacity and the fixed patterns.  Given, it replaces ``full_well_e`` and
-        ``read_noise_e`` (both may then not be given); absent (the default), those two and
+        ``read_noise_e`` (which must then stay at their defaults); absent (the default), those two and
         ``bit_depth`` imply the same linear model without fixed patterns
         (:func:`rig.sim.sensor_model`).
 
@@ -561,7 +565,7 @@ class SensorSpec(_Model):
     ------
     pydantic.ValidationError
         A value out of its range, a bit depth other than 8, 12 or 16, a non-boolean flag, or
-        ``full_well_e`` or ``read_noise_e`` beside ``[sensor.emva]``.
+        ``full_well_e`` or ``read_noise_e`` off its default beside ``[sensor.emva]``.
 
     Examples
     --------
@@ -587,9 +591,14 @@ class SensorSpec(_Model):
     @model_validator(mode="after")
     def _one_sensor_model(self) -> SensorSpec:
         if self.emva is not None:
+            # at its default a first-model field is ignored (a copy of default.toml, a spec's own dump)
             for legacy, emva in (("full_well_e", "saturation_capacity_e"), ("read_noise_e", "dark_noise_e")):
-                if legacy in self.model_fields_set:
-                    raise ValueError(f"{legacy}: [sensor.emva] gives the sensor; its {emva} replaces {legacy}")
+                default = type(self).model_fields[legacy].default
+                if getattr(self, legacy) != default:
+                    raise ValueError(
+                        f"{legacy}: [sensor.emva] gives the sensor; its {emva} replaces {legacy} "
+                        f"(leave {legacy} out or at {default:g})"
+                    )
         return self
 
     @property

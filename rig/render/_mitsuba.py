@@ -251,7 +251,7 @@ def _sensor_dict(scene: SceneDescription, settings: RenderSettings, window=None)
     return sensor
 
 
-THIN_LENS_MAX_SUBPIXELS = 4096  # virtual film pixels per pixel: the principal point to 1/8192 px
+THIN_LENS_MAX_SUBPIXELS = 4096  # virtual film pixels per pixel: the principal point to 1/16384 px
 
 
 def _thin_lens(scene: SceneDescription, settings: RenderSettings, window=None) -> dict:

@@ -55,10 +55,9 @@ def _spatial_variance(frames: np.ndarray, temporal: float) -> float:
 def test_photon_transfer_mean_and_temporal_variance_follow_the_spec():
     k, sat = CAMERA.system_gain_dn_per_e, CAMERA.saturation_capacity_e
     means, variances = [], []
-    for exposure in (0.0, 0.05, 0.2, 0.5, 0.8):
-        # exposure 0 is the dark frame: the backlight off
-        mu_y, var_y = _mean_and_temporal_variance(_frames(_sensor(exposure=max(exposure, 1e-9)), 2, seed=7))
-        mu_e = exposure * sat
+    for level in (0.0, 0.05, 0.2, 0.5, 0.8):  # fractions of saturation; 0 is the dark frame
+        mu_y, var_y = _mean_and_temporal_variance(_frames(_sensor(exposure=1.0), 2, seed=7, linear=level))
+        mu_e = level * sat
         assert mu_y == pytest.approx(k * mu_e + BLACK_DN, rel=0.05)
         assert var_y == pytest.approx(k**2 * (CAMERA.dark_noise_e**2 + mu_e) + 1 / 12, rel=0.05)
         means.append(mu_y)
@@ -70,7 +69,7 @@ def test_photon_transfer_mean_and_temporal_variance_follow_the_spec():
 
 def test_dsnu_and_prnu_measured_as_emva_1288_does_equal_the_spec():
     k = CAMERA.system_gain_dn_per_e
-    dark = _frames(_sensor(exposure=1e-9), FRAMES, seed=1, linear=0.0)
+    dark = _frames(_sensor(), FRAMES, seed=1, linear=0.0)
     bright = _frames(_sensor(exposure=0.5), FRAMES, seed=2)  # 50 % of saturation, as the standard asks
     var_dark, var_bright = _mean_and_temporal_variance(dark)[1], _mean_and_temporal_variance(bright)[1]
     s2_dark, s2_bright = _spatial_variance(dark, var_dark), _spatial_variance(bright, var_bright)
@@ -178,8 +177,8 @@ def test_a_rig_file_takes_the_emva_table(tmp_path):
 @pytest.mark.parametrize(
     ("lines", "field", "reason"),
     [
-        ("full_well_e = 10000.0\n", "sensor.full_well_e", "its saturation_capacity_e replaces full_well_e"),
-        ("read_noise_e = 5.0\n", "sensor.read_noise_e", "its dark_noise_e replaces read_noise_e"),
+        ("full_well_e = 12000.0\n", "sensor.full_well_e", "its saturation_capacity_e replaces full_well_e"),
+        ("read_noise_e = 9.0\n", "sensor.read_noise_e", "its dark_noise_e replaces read_noise_e"),
     ],
 )
 def test_the_emva_table_refuses_the_fields_it_replaces(tmp_path, lines, field, reason):
@@ -188,6 +187,16 @@ def test_the_emva_table_refuses_the_fields_it_replaces(tmp_path, lines, field, r
     with pytest.raises(SpecError) as caught:
         load_rig(path)
     assert caught.value.field == field and reason in caught.value.reason
+
+
+def test_a_rig_with_emva_survives_its_own_dump_and_a_copied_default_sensor(tmp_path):
+    rig = load_rig("emva-ccd")
+    assert type(rig).model_validate(rig.model_dump(mode="json")) == rig
+    emva = "[sensor.emva]\nquantum_efficiency = 0.5\nsystem_gain_dn_per_e = 0.35\ndark_noise_e = 9.0\n"
+    path = _rig_file(
+        tmp_path, f"[sensor]\nfull_well_e = 10000.0\nread_noise_e = 5.0\n{emva}saturation_capacity_e = 1e4\n"
+    )
+    assert sensor_model(load_rig(path).sensor).dark_noise_e == 9.0
 
 
 def test_an_emva_figure_out_of_range_names_the_field(tmp_path):
