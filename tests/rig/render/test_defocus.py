@@ -46,10 +46,10 @@ def _left_tangent(rig, x_mm: float, z_mm: float) -> tuple[float, float]:
     return cam.principal_point[0] + cam.focal_length_mm / (cam.pixel_pitch_um * 1e-3) * tx / tz, tz
 
 
-def _edge_profile(renderer, rig, u: float, spp_rows: int = 32) -> tuple[int, np.ndarray]:
+def _edge_profile(renderer, rig, u: float, rows: int = 32) -> tuple[int, np.ndarray]:
     """(first column, the mean over 32 rows about line L of a 32-px window across the edge)."""
-    x0, y0 = int(u) - 16, int(rig.camera.principal_point[1]) - spp_rows // 2
-    return x0, renderer.render((x0, y0, 32, spp_rows), seed=1).mean(axis=0)
+    x0, y0 = int(u) - 16, int(rig.camera.principal_point[1]) - rows // 2
+    return x0, renderer.render((x0, y0, 32, rows), seed=1).mean(axis=0)
 
 
 @pytest.fixture(scope="module")
