@@ -31,7 +31,7 @@ MATCH_PX = 1.0  # a found edge within this of an analytic one is that edge
 
 
 def _renders(rig: RigSpec, spp: int, rows: int, variant):
-    """Linear renders of the check part and the analytic edge u per (edge, row) of each."""
+    """Linear renders of the check part, each with its window on the sensor and the analytic edge u per (edge, row)."""
     component = check_component()
     camera = Camera.from_spec(rig)
     renderer = MitsubaRenderer(
@@ -57,8 +57,8 @@ def _renders(rig: RigSpec, spp: int, rows: int, variant):
                 if q != p:
                     free[e] &= ~((us[2 * q] < us[e]) & (us[e] < us[2 * q + 1]))
         renderer.set_pose(part_to_axis(grip, math.radians(angle)))
-        image = renderer.render((x0, y0, x1 - x0, rows), a)
-        out.append((image, x0, us, free))
+        window = (x0, y0, x1 - x0, rows)
+        out.append((renderer.render(window, a), window, us, free))
     return out
 
 
@@ -133,12 +133,12 @@ def check_edges(
         for depth in (None,) + tuple(bit_depths):
             sensor = rig.sensor if depth is None else rig.sensor.model_copy(update={"bit_depth": depth})
             images = []
-            for image, x0, us, free in renders:
+            for image, window, us, free in renders:
                 if depth is None:
-                    images.append((image.astype(np.float64), x0, us, free))
+                    images.append((image.astype(np.float64), window[0], us, free))
                 else:
-                    dn = to_digital(image, sensor, rng)
-                    images.append((normalise(dn, sensor.black_level_dn), x0, us, free))
+                    dn = to_digital(image, sensor, rng, window)
+                    images.append((normalise(dn, sensor.black_level_dn), window[0], us, free))
             for op in OPERATORS:
                 start = time.perf_counter()
                 res = np.concatenate([_residuals(img, x0, us, free, op) for img, x0, us, free in images])
