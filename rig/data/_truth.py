@@ -7,7 +7,7 @@ from dataclasses import asdict
 import numpy as np
 
 from rig.core import ComponentSpec, RigSpec
-from rig.sim import Camera, distort_points, draw_trial, has_distortion, trial_rng, view_truth
+from rig.sim import Camera, distort_points, draw_trial, has_distortion, trial_rng, views_truth
 
 from ._format import SCHEMA_VERSION
 
@@ -19,7 +19,8 @@ def truth_payload(component: ComponentSpec, rig: RigSpec, commanded_rad: np.ndar
 
     Trial t draws its grip, angle errors and runout from ``trial_rng(seed, t)`` through
     :func:`rig.sim.draw_trial` (so it is analytic mode's trial t of the same seed), and each view's
-    image truth is :func:`rig.sim.view_truth` at the view's absolute true shaft angle and runout.
+    image truth is :func:`rig.sim.view_truth` at the view's absolute true shaft angle and runout
+    (all of a trial's views at once, :func:`rig.sim.views_truth`).
     With lens distortion, ``*_distorted`` copies of the image points are added beside the ideal
     ones.  The format is docs/dataset-format.md.
 
@@ -63,8 +64,8 @@ def truth_payload(component: ComponentSpec, rig: RigSpec, commanded_rad: np.ndar
     for t in range(trials):
         d = draw_trial(component, rig, commanded_rad, trial_rng(seed, t))
         views = []
-        for k, (angle, runout) in enumerate(zip(d.shaft_angles_rad, d.runout_mm)):
-            pins = view_truth(camera, component, d.grip, rig.grip.tip_y_mm, angle, runout)
+        per_view = views_truth(camera, component, d.grip, rig.grip.tip_y_mm, d.shaft_angles_rad, d.runout_mm)
+        for k, (angle, runout, pins) in enumerate(zip(d.shaft_angles_rad, d.runout_mm, per_view)):
             if distorted:  # the image shows the distorted points; the ideal ones stay beside them
                 for pin in pins:
                     for key in ("tip_center_uv", "tip_bottom_uv", "edges_L_uv"):

@@ -34,7 +34,7 @@ from ._occlusion import (
 from ._scene import SceneDescription, crop_window, describe_scene, part_to_axis
 from ._sensor import background_dn, distort_image, distort_points, has_distortion, to_digital, undistort_points
 from ._trial import TrialDraw, draw_trial, trial_rng
-from ._truth import edge_u_at_row, tangent_points, view_truth
+from ._truth import edge_u_at_row, tangent_points, view_truth, views_truth
 
 __all__ = [
     "Scenario",
@@ -80,5 +80,6 @@ __all__ = [
     "trial_rng",
     "tangent_points",
     "view_truth",
+    "views_truth",
     "edge_u_at_row",
 ]

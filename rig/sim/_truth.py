@@ -7,6 +7,13 @@ parallel to +Y: in the (x, z) plane they are the tangent points from C to the pi
 C lies in plane A (y = 0), so on line L (the image of plane A) the edges are the projections of
 those tangent points themselves.  The tip feature is the projection of the end-face centre and the
 silhouette's lowest image point (the near rim, not the centre; docs/conventions.md, the tip model).
+
+The lowest point is found in closed form: on a horizontal circle p(phi) = c + rho (sin phi, h,
+cos phi) the image row v = cy - f y_C / z_C, and y_C, z_C are both affine in (sin phi, cos phi),
+so dv/dphi = 0 is A cos phi + B sin phi + C = 0, solved exactly.  A flat or chamfered tip's
+lowest point lies on its bottom rim (one circle); a rounded tip's on one circle of its fillet,
+found by a golden-section search over the fillet's angle.  Everything is computed for all pins
+and views at once (:func:`views_truth`).
 """
 
 from __future__ import annotations
@@ -14,14 +21,31 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize
 
-from rig.core import ComponentSpec, PinSpec
+from rig.core import ComponentSpec
 
 from ._camera import Camera
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
 
-__all__ = ["tangent_points", "view_truth", "edge_u_at_row"]
+__all__ = ["tangent_points", "view_truth", "views_truth", "edge_u_at_row"]
+
+_FILLET_GRID = 33  # fillet angles searched first for a rounded tip's lowest circle
+
+
+_GOLDEN_STEPS = 80  # golden-section steps from one grid interval: shrinks it below 1e-16 rad
+
+
+def _tangents(lz: float, centres_xz: np.ndarray, radius_mm: np.ndarray) -> np.ndarray:
+    """(..., 2, 2) left and right tangent points (x, z) from (0, -lz) to circles (..., 2), (...)."""
+    d_x, d_z = centres_xz[..., 0], centres_xz[..., 1] + lz
+    d = np.hypot(d_x, d_z)
+    if np.any(d <= radius_mm):
+        raise ValueError("the optical centre is inside a pin")
+    base, half = np.arctan2(d_x, d_z), np.arcsin(radius_mm / d)
+    reach = np.sqrt(d * d - radius_mm * radius_mm)
+    # angle from +z toward +x: smaller angle is further left (u grows with x / z)
+    angle = base[..., None] + np.array([-1.0, 1.0]) * half[..., None]
+    return np.stack((reach[..., None] * np.sin(angle), reach[..., None] * np.cos(angle) - lz), axis=-1)
 
 
 def tangent_points(camera: Camera, centre_xz: np.ndarray, radius_mm: float) -> np.ndarray:
@@ -56,39 +80,153 @@ def tangent_points(camera: Camera, centre_xz: np.ndarray, radius_mm: float) -> n
     array([[-0.99997, -0.00826],
            [ 0.99997, -0.00826]])
     """
-    c = np.array([0.0, -camera.distance_to_axis_mm])
-    d_vec = np.asarray(centre_xz, float) - c
-    d = math.hypot(*d_vec)
-    if d <= radius_mm:
-        raise ValueError("the optical centre is inside a pin")
-    base, half = math.atan2(d_vec[0], d_vec[1]), math.asin(radius_mm / d)
-    reach = math.sqrt(d * d - radius_mm * radius_mm)
-    # angle from +z toward +x: smaller angle is further left (u grows with x / z)
-    return np.array([c + reach * np.array([math.sin(base + s * half), math.cos(base + s * half)]) for s in (-1, 1)])
+    return _tangents(camera.distance_to_axis_mm, np.asarray(centre_xz, float), np.float64(radius_mm))
 
 
-def _lowest_point(camera: Camera, pin: PinSpec, centre: np.ndarray) -> np.ndarray:
-    """Image point (u, v) of the tip with the largest v (the bottom of the silhouette)."""
-    r, c = pin.diameter_mm / 2, pin.tip_size_mm
+def _lowest_on_circles(world_to_camera: np.ndarray, centres: np.ndarray, rho: np.ndarray):
+    """Angle phi (...) of the point of each horizontal circle centres (..., 3) + rho (sin phi, 0,
+    cos phi) with the largest image v, and that point's y_C / z_C (the smallest)."""
+    row_y, row_z = world_to_camera[1], world_to_camera[2]
+    a0 = centres @ row_y[:3] + row_y[3]
+    b0 = centres @ row_z[:3] + row_z[3]
+    a1, a2, b1, b2 = rho * row_y[0], rho * row_y[2], rho * row_z[0], rho * row_z[2]
+    # d/dphi of (a0 + a1 s + a2 c) / (b0 + b1 s + b2 c) is zero where A c + B s + C = 0
+    big_a, big_b, big_c = a1 * b0 - a0 * b1, a0 * b2 - a2 * b0, a1 * b2 - a2 * b1
+    psi = np.arctan2(big_b, big_a)
+    spread = np.arccos(np.clip(-big_c / np.hypot(big_a, big_b), -1.0, 1.0))
+    phis = np.stack((psi - spread, psi + spread))
+    s, c = np.sin(phis), np.cos(phis)
+    ratio = (a0 + a1 * s + a2 * c) / (b0 + b1 * s + b2 * c)
+    best = np.argmin(ratio, axis=0)
+    return np.take_along_axis(phis, best[None], 0)[0], np.take_along_axis(ratio, best[None], 0)[0]
 
-    def surface(phi, t):
-        if pin.tip == "rounded":  # fillet: t in [-pi/2, 0] along the quarter circle
-            rho, h = r - c + c * math.cos(t), c + c * math.sin(t)
-        else:  # the bottom rim: radius r (flat) or r - c (chamfer); the cone above projects higher
-            rho, h = (r if pin.tip == "flat" else r - c), 0.0
-        return centre + np.array([rho * math.sin(phi), h, rho * math.cos(phi)])
 
-    def neg_v(x):
-        return -camera.project(surface(x[0], x[1]))[1]
+def _fillet_circle(radius_mm, size_mm, t):
+    """(rho, h) of the circle at fillet angle t in [-pi/2, 0] of a rounded tip (t = -pi/2: the bottom)."""
+    return radius_mm - size_mm + size_mm * np.cos(t), size_mm + size_mm * np.sin(t)
 
-    t_grid = np.linspace(-math.pi / 2, 0.0, 33) if pin.tip == "rounded" else [0.0]
-    starts = [(phi, t) for phi in np.linspace(0, 2 * math.pi, 72, endpoint=False) for t in t_grid]
-    best = min(starts, key=neg_v)
-    res = minimize(
-        neg_v, np.array(best), method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-14, "maxiter": 4000}
-    )
-    phi, t = res.x[0], (min(max(res.x[1], -math.pi / 2), 0.0))
-    return camera.project(surface(phi, t))
+
+def _lowest_points(camera: Camera, component: ComponentSpec, centres: np.ndarray) -> np.ndarray:
+    """(K, N, 2) image point (u, v) of each tip's silhouette with the largest v, px, for tips
+    whose end-face centres at K views are ``centres`` (K, N, 3)."""
+    m = np.linalg.inv(camera.camera_to_axis)
+    radius = np.array([p.diameter_mm / 2 for p in component.pins])
+    size = np.array([p.tip_size_mm for p in component.pins])
+    rounded = np.array([p.tip == "rounded" for p in component.pins])
+    # the bottom rim: radius r (flat) or r - c (chamfer); the cone above projects higher
+    flat = np.array([p.tip == "flat" for p in component.pins])
+    rho = np.broadcast_to(np.where(flat, radius, radius - size), centres.shape[:-1])
+    height = np.zeros(centres.shape[:-1])
+    if rounded.any():
+        r, c, at = radius[rounded], size[rounded], centres[:, rounded]
+
+        def lowest_ratio(t):  # (..., K, n) fillet angles -> the smallest y_C / z_C on their circles
+            rho_t, h_t = _fillet_circle(r, c, t)
+            return _lowest_on_circles(m, at + h_t[..., None] * np.array([0.0, 1.0, 0.0]), rho_t)[1]
+
+        grid = np.linspace(-math.pi / 2, 0.0, _FILLET_GRID)
+        step = grid[1] - grid[0]
+        i = np.argmin(lowest_ratio(np.broadcast_to(grid[:, None, None], (len(grid),) + at.shape[:-1])), axis=0)
+        lo, hi = np.maximum(grid[i] - step, grid[0]), np.minimum(grid[i] + step, grid[-1])
+        golden = (math.sqrt(5.0) - 1.0) / 2.0
+        x1, x2 = hi - golden * (hi - lo), lo + golden * (hi - lo)
+        f1, f2 = lowest_ratio(x1), lowest_ratio(x2)
+        for _ in range(_GOLDEN_STEPS):
+            left = f1 < f2  # the minimum is in [lo, x2], else in [x1, hi]
+            lo, hi = np.where(left, lo, x1), np.where(left, x2, hi)
+            probe = np.where(left, hi - golden * (hi - lo), lo + golden * (hi - lo))
+            f_probe = lowest_ratio(probe)
+            x1, x2 = np.where(left, probe, x2), np.where(left, x1, probe)
+            f1, f2 = np.where(left, f_probe, f2), np.where(left, f1, f_probe)
+        rho_t, h_t = _fillet_circle(r, c, (lo + hi) / 2)
+        rho, height = rho.copy(), height.copy()
+        rho[:, rounded], height[:, rounded] = rho_t, h_t
+    lifted = centres + height[..., None] * np.array([0.0, 1.0, 0.0])
+    phi, _ = _lowest_on_circles(m, lifted, rho)
+    ring = np.stack((rho * np.sin(phi), np.zeros_like(phi), rho * np.cos(phi)), axis=-1)
+    return camera.project(lifted + ring)
+
+
+def views_truth(
+    camera: Camera,
+    component: ComponentSpec,
+    grip: GripPose,
+    tip_y_mm: float,
+    view_angles_rad,
+    runout_mm,
+) -> list[list[dict]]:
+    """Per view and per pin, the exact image features (:func:`view_truth` of every view at once).
+
+    Parameters
+    ----------
+    camera : Camera
+        The true camera.
+    component : ComponentSpec
+    grip : GripPose
+    tip_y_mm : float
+        Height of the tips, mm.
+    view_angles_rad : (K,) array_like
+        The views' absolute true shaft angles, rad.
+    runout_mm : (K, 2) array_like
+        The views' runout (x, z), mm.
+
+    Returns
+    -------
+    list of K lists of dict
+        Per view, :func:`view_truth`'s list (one dict per pin, in spec order).
+
+    Raises
+    ------
+    ValueError
+        The optical centre is inside a pin.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import Camera, GripPose, views_truth
+    >>> cam = Camera.from_spec(load_rig("default"))
+    >>> part, grip = load_component("table1-2pin"), GripPose(0.0, 0.0, 0.0)
+    >>> views = views_truth(cam, part, grip, -5.0, [0.0, 1.0], np.zeros((2, 2)))
+    >>> len(views), [p["pin"] for p in views[1]]
+    (2, ['P1', 'P2'])
+    """
+    angles = np.asarray(view_angles_rad, float).reshape(-1)
+    tips = tips_in_axis_frame(component, grip, tip_y_mm)
+    at_view = points_at_views(tips, angles, np.asarray(runout_mm, float).reshape(len(angles), 2))  # (K, N, 3)
+    lz = camera.distance_to_axis_mm
+    radius = np.array([p.diameter_mm / 2 for p in component.pins])
+    tangent = _tangents(lz, at_view[..., [0, 2]], radius)  # (K, N, 2 sides, (x, z))
+    on_l = np.stack((tangent[..., 0], np.zeros(tangent.shape[:-1]), tangent[..., 1]), axis=-1)
+    y_lo = at_view[..., 1] + np.array([p.tip_size_mm for p in component.pins])
+    y_hi = at_view[..., 1] + np.array([p.length_mm for p in component.pins])
+    ends = np.stack((y_lo, y_hi), axis=-1)[..., None, :, None]  # (K, N, 1 side, 2 ends, 1)
+    lines = np.where(np.array([False, True, False]), ends, on_l[..., None, :])  # (K, N, 2, 2, 3)
+    # a side on L is free when no other pin's angular interval seen from C covers it
+    d = np.hypot(at_view[..., 0], at_view[..., 2] + lz)
+    base, half = np.arctan2(at_view[..., 0], at_view[..., 2] + lz), np.arcsin(radius / d)
+    side_angle = np.arctan2(tangent[..., 0], tangent[..., 1] + lz)  # (K, N, 2)
+    covered = np.abs(side_angle[:, :, :, None] - base[:, None, None, :]) < half[:, None, None, :]  # (K, N, 2, N)
+    n = len(component.pins)
+    covered[:, np.arange(n), :, np.arange(n)] = False
+    free = ~covered.any(axis=-1)
+    centre_uv, bottom_uv = camera.project(at_view), _lowest_points(camera, component, at_view)
+    edges_uv, lines_uv = camera.project(on_l), camera.project(lines)
+    return [
+        [
+            {
+                "pin": p.name,
+                "tip_mm": at_view[k, i],
+                "tip_center_uv": centre_uv[k, i],
+                "tip_bottom_uv": bottom_uv[k, i],
+                "edges_L_uv": edges_uv[k, i],
+                "silhouette_lines_uv": lines_uv[k, i],
+                "edges_L_free": [bool(f) for f in free[k, i]],
+            }
+            for i, p in enumerate(component.pins)
+        ]
+        for k in range(len(angles))
+    ]
 
 
 def view_truth(
@@ -121,6 +259,11 @@ def view_truth(
         ``edges_L_free``: (2,) whether each edge on L borders the background (no other pin's
         silhouette covers it).
 
+    Raises
+    ------
+    ValueError
+        The optical centre is inside a pin.
+
     Examples
     --------
     >>> import numpy as np
@@ -135,37 +278,7 @@ def view_truth(
     >>> np.round(pins[0]["edges_L_uv"][:, 1], 9)  # on line L: row 480 of the untilted rig
     array([480., 480.])
     """
-    tips = tips_in_axis_frame(component, grip, tip_y_mm)
-    at_view = points_at_views(tips, np.array([view_angle_rad]), np.asarray(runout_mm, float).reshape(1, 2))[0]
-    lz = camera.distance_to_axis_mm
-    intervals = []
-    for p, centre in zip(component.pins, at_view):
-        d = math.hypot(centre[0], centre[2] + lz)
-        base = math.atan2(centre[0], centre[2] + lz)
-        intervals.append((base, math.asin(p.diameter_mm / 2 / d)))
-    out = []
-    for i, (p, centre) in enumerate(zip(component.pins, at_view)):
-        r = p.diameter_mm / 2
-        tangent = tangent_points(camera, centre[[0, 2]], r)
-        on_l = np.array([[t[0], 0.0, t[1]] for t in tangent])
-        y_lo, y_hi = centre[1] + p.tip_size_mm, centre[1] + p.length_mm
-        lines = np.array([[[t[0], y, t[1]] for y in (y_lo, y_hi)] for t in tangent])
-        free = []
-        for t in tangent:
-            angle = math.atan2(t[0], t[1] + lz)
-            free.append(all(abs(angle - b) >= h for j, (b, h) in enumerate(intervals) if j != i))
-        out.append(
-            {
-                "pin": p.name,
-                "tip_mm": centre,
-                "tip_center_uv": camera.project(centre),
-                "tip_bottom_uv": _lowest_point(camera, p, centre),
-                "edges_L_uv": camera.project(on_l),
-                "silhouette_lines_uv": camera.project(lines),
-                "edges_L_free": free,
-            }
-        )
-    return out
+    return views_truth(camera, component, grip, tip_y_mm, [view_angle_rad], [runout_mm])[0]
 
 
 def edge_u_at_row(line_uv: np.ndarray, v_px: float) -> float:

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rig.core import ComponentSpec, RigSpec, SensorSpec, json_digest, load_component, load_rig, round_trip
-from rig.data import SCHEMA_VERSION, TRUTH_KEYS, check_manifest, check_truth, truth_payload
+from rig.core import AxisSpec, ComponentSpec, RigSpec, SensorSpec, json_digest, load_component, load_rig, round_trip
+from rig.data import SCHEMA_VERSION, TRUTH_KEYS, check_manifest, check_truth, read_json, truth_payload
 from rig.sim import Camera, distort_points, draw_trial, points_at_views, trial_rng
 
 COMMANDED = np.deg2rad([30.0, 150.0, 270.0])  # the first view not at 0: shaft angles differ from true angles
@@ -139,3 +139,91 @@ def _assert_same(a, b, where="truth"):
         assert isinstance(b, (int, float)) and abs(a - b) <= 1e-9 * max(1.0, abs(a)), (where, a, b)
     else:
         assert a == b and type(a) is type(b), (where, a, b)
+
+
+MAIN_TRUTH = Path(__file__).parents[3] / "tests/data/truth-main"
+
+
+def _max_differences(new, old, where="", out=None):
+    """{path with indices dropped: largest |new - old|} over every number; other leaves must be equal."""
+    out = {} if out is None else out
+    if isinstance(new, dict):
+        assert isinstance(old, dict) and new.keys() == old.keys(), where
+        for key in new:
+            _max_differences(new[key], old[key], f"{where}.{key}", out)
+    elif isinstance(new, list):
+        assert isinstance(old, list) and len(new) == len(old), where
+        for i, (x, y) in enumerate(zip(new, old)):
+            # the u and v of a point are kept apart
+            point = len(new) == 2 and all(isinstance(v, float) for v in new)
+            _max_differences(x, y, f"{where}[{i}]" if point else where, out)
+    elif isinstance(new, float) and not isinstance(new, bool):
+        assert isinstance(old, (int, float)), where
+        out[where] = max(out.get(where, 0.0), abs(new - old))
+    else:
+        assert new == old and type(new) is type(old), (where, new, old)
+    return out
+
+
+@pytest.mark.parametrize("case", ["dp15", "table1-4pin-tilted-distorted", "rounded-4pin-tilted"])
+def test_the_truth_is_the_stored_truth_of_the_implementation_before_vectorisation(case):
+    """tests/data/truth-main holds truth_payload's output on main before views_truth (one
+    Nelder-Mead search per pin and view for the tip's lowest point).  Every value agrees to 1e-12
+    except the u of that lowest point on a tilted axis (and so its distorted u and v): v is flat
+    there, so the old search left u up to 5e-6 px off the true argmax (the next tests pin the new
+    one to independent searches)."""
+    stored = read_json(MAIN_TRUTH / f"{case}.json")
+    component, rig = ComponentSpec.model_validate(stored["component"]), RigSpec.model_validate(stored["rig"])
+    commanded = np.deg2rad(stored["commanded_deg"])
+    new = round_trip(truth_payload(component, rig, commanded, stored["seed"], stored["trials"]))
+    differences = _max_differences(new, stored["truth"])
+    loose = {f".trials.views.pins.tip_bottom_uv{k}" for k in ("[0]", "_distorted[0]", "_distorted[1]")}
+    assert {k: d for k, d in differences.items() if k not in loose and d > 1e-12} == {}
+    tilted = any(rig.axis.tilt_deg)
+    assert max(differences.get(k, 0.0) for k in loose) <= (1e-5 if tilted else 1e-12)
+
+
+def _vertex_u(camera, centre, rho):
+    """u of the lowest image point of a horizontal circle, from a quadratic fit of v(phi) near its
+    largest sample (independent of the closed form under test)."""
+
+    def point(phi):
+        return centre + np.stack([rho * np.sin(phi), 0.0 * phi, rho * np.cos(phi)], axis=-1)
+
+    phis = np.linspace(0.0, 2 * np.pi, 3600, endpoint=False)
+    start = phis[np.argmax(camera.project(point(phis))[:, 1])]
+    h = np.linspace(-1e-3, 1e-3, 401)
+    v = camera.project(point(start + h))[:, 1]
+    a, b, _ = np.polyfit(h, v - v.mean(), 2)
+    return camera.project(point(np.array(start - b / (2 * a))))[0]
+
+
+def test_the_lowest_point_of_a_rim_is_the_vertex_of_v_along_the_rim(rig):
+    tilted = rig.model_copy(update={"axis": AxisSpec(tilt_deg=(0.3, -0.2))})
+    camera = Camera.from_spec(tilted)
+    part = load_component("dp15")  # chamfered: the lowest point is on the rim of radius r - c
+    trial = truth_payload(part, tilted, np.deg2rad([0.0, 100.0, 220.0]), 1, 1)["trials"][0]
+    for view in trial["views"]:
+        for spec, pin in zip(part.pins, view["pins"]):
+            u = _vertex_u(camera, pin["tip_mm"], spec.diameter_mm / 2 - spec.tip_size_mm)
+            assert abs(pin["tip_bottom_uv"][0] - u) < 1e-7
+
+
+def test_the_lowest_point_of_a_rounded_tip_is_the_lowest_of_its_fillet(rig):
+    tilted = rig.model_copy(update={"axis": AxisSpec(tilt_deg=(0.3, -0.2))})
+    camera = Camera.from_spec(tilted)
+    part = load_component("table1-2pin").model_dump(mode="json")
+    for pin in part["pins"]:
+        pin["tip"], pin["tip_size_mm"] = "rounded", 0.2
+    part = ComponentSpec.model_validate(part)
+    trial = truth_payload(part, tilted, np.deg2rad([0.0, 75.0, 160.0, 290.0]), 2, 1)["trials"][0]
+    phi, t = np.meshgrid(np.linspace(0.0, 2 * np.pi, 1441), np.linspace(-np.pi / 2, 0.0, 201))
+    for view in trial["views"]:
+        for spec, pin in zip(part.pins, view["pins"]):
+            r, c = spec.diameter_mm / 2, spec.tip_size_mm
+            rho, h = r - c + c * np.cos(t), c + c * np.sin(t)
+            surface = pin["tip_mm"] + np.stack([rho * np.sin(phi), h, rho * np.cos(phi)], axis=-1)
+            v = camera.project(surface)[..., 1]
+            # at least as low as every point of a fine grid over the fillet, and no lower than it by
+            # more than the grid's spacing allows
+            assert v.max() - 1e-9 <= pin["tip_bottom_uv"][1] <= v.max() + 1e-3
