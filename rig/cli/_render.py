@@ -9,7 +9,7 @@ from pathlib import Path
 from rig.core import check_fits, load_component, load_rig, software_versions, write_json_atomic
 from rig.data import completed_views, refuse_dataset_file
 from rig.harness import check_render
-from rig.render import render_dataset
+from rig.render import SAMPLINGS, render_dataset
 from rig.sim import commanded_angles, component_meshes, export_ply
 
 from ._common import add_spec_arguments, require_at_least
@@ -36,6 +36,7 @@ def cmd_render(args) -> int:
         commanded_deg=angles,
         seed=args.seed,
         spp=args.spp,
+        sampling=args.sampling,
         crop=args.crop,
         exr=args.exr,
         variant=args.variant,
@@ -59,9 +60,10 @@ def cmd_check_render(args) -> int:
     def report(r):
         s = r["setting"]
         print(
-            f"  {s['method']:<6} {s['sampler']:<11} {s['rfilter']:<8} spp {s['spp']:>4}   "
+            f"  {s['method']:<6} {s['sampler']:<11} {s['rfilter']:<8} {s['sampling']:<8} spp {s['spp']:>4}   "
             f"bias L {r['bias_px'].get('left', float('nan')):+.5f}  R {r['bias_px'].get('right', float('nan')):+.5f} px"
-            f"   std {r['std_px']:.5f} px   {r['edges']} edges   {r['render_s']:.2f} s",
+            f"   std {r['std_px']:.5f} px   {r['edges']} edges   {r['rays'] / r['pixels']:.1f} rays/px"
+            f"   {r['render_s']:.2f} s",
             flush=True,
         )
 
@@ -114,6 +116,13 @@ def add_commands(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="dataset folder (new, or one to resume)")
     p.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
     p.add_argument("--spp", type=int, default=None, help="samples per pixel (default: the rig's [render] spp)")
+    p.add_argument(
+        "--sampling",
+        choices=SAMPLINGS,
+        default="adaptive",
+        help="adaptive (default): the full spp only for pixels a silhouette may touch, the rest from a "
+        "4-sample first pass; full: every pixel gets the full spp",
+    )
     p.add_argument("--exr", action="store_true", help="also store the linear image of each view as EXR")
     p.add_argument(
         "--crop",

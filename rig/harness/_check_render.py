@@ -4,7 +4,8 @@ Pins at known positions are rendered at several shaft angles (with the rig's axi
 image rows near line L each silhouette edge is measured with the area-sum estimator (the sum of
 the normalised profile across the edge, exact for a box-filtered straight edge) and compared with
 where the pin's tangent generator from the optical centre crosses the row centre
-(:func:`rig.sim.edge_u_at_row`).  Bias and spread are reported per render setting.
+(:func:`rig.sim.edge_u_at_row`).  Bias and spread are reported per render setting, with the
+rays each setting traced (adaptive sampling traces the full count only near silhouettes).
 """
 
 from __future__ import annotations
@@ -48,13 +49,14 @@ CHECK_ANGLES_DEG = (0.0, 23.0, 61.0, 137.0)
 DEFAULT_SETTINGS = (
     RenderSettings(16, "multijitter"),
     RenderSettings(64, "multijitter"),
+    RenderSettings(64, "multijitter", sampling="full"),
     RenderSettings(256, "multijitter"),
     RenderSettings(64, "stratified"),
     RenderSettings(64, "independent"),
-    RenderSettings(64, "multijitter", "native", "box"),
-    RenderSettings(64, "ldsampler", "native", "box"),
-    RenderSettings(64, "independent", "native", "box"),
-    RenderSettings(64, "multijitter", "native", "gaussian"),
+    RenderSettings(64, "multijitter", "native", "box", "full"),
+    RenderSettings(64, "ldsampler", "native", "box", "full"),
+    RenderSettings(64, "independent", "native", "box", "full"),
+    RenderSettings(64, "multijitter", "native", "gaussian", "full"),
 )
 
 
@@ -146,7 +148,8 @@ def measure(
     dict
         ``setting`` (the settings as a dict), ``variant``, ``bias_px`` (mean residual of left and
         right edges), ``max_abs_bias_px``, ``mean_px``, ``std_px``, ``max_abs_edge_bias_px``,
-        ``max_abs_px`` (px), ``edges``, ``samples`` and ``render_s`` (the renders' time, s).
+        ``max_abs_px`` (px), ``edges``, ``samples``, ``render_s`` (the renders' time, s), ``rays``
+        (rays traced) and ``pixels`` (pixels rendered).
 
     Raises
     ------
@@ -174,7 +177,7 @@ def measure(
     y0 = int(round(camera.principal_point_px[1])) - rows // 2
     residuals = {"left": [], "right": []}
     per_edge = []
-    elapsed = 0.0
+    elapsed, pixels = 0.0, 0
     for a, angle in enumerate(angles_deg):
         truth = view_truth(camera, component, grip, rig.grip.tip_y_mm, math.radians(angle), (0.0, 0.0))
         lines = [(pin, side) for pin in range(len(truth)) for side in range(2)]
@@ -187,6 +190,7 @@ def measure(
         start = time.perf_counter()
         image = renderer.render((x0, y0, x1 - x0, rows), seed + a)
         elapsed += time.perf_counter() - start
+        pixels += image.size
         for e, (p, side) in enumerate(lines):
             found = []
             for j in range(rows):
@@ -214,6 +218,8 @@ def measure(
         "edges": len(per_edge),
         "samples": int(both.size),
         "render_s": elapsed,
+        "rays": renderer.rays_traced,
+        "pixels": pixels,
     }
 
 
@@ -226,13 +232,13 @@ def check_render(
     variant: str | None = None,
     progress=None,
 ) -> dict:
-    """Measure every setting; pick as recommended the cheapest crop-invariant (``ray``) one whose
-    bias is within 0.005 px and single-row spread within 0.01 px.
+    """Measure every setting; pick as recommended the cheapest (fewest rays) crop-invariant (``ray``)
+    one whose bias is within 0.005 px and single-row spread within 0.01 px.
 
     Parameters
     ----------
     rig : rig.core.RigSpec
-        The rig; its ``[render]`` spp and sampler are the default setting reported first.
+        The rig; its ``[render]`` spp and sampler (with adaptive sampling) are the default setting.
     settings : sequence of rig.render.RenderSettings, optional
         The settings to measure (default :data:`DEFAULT_SETTINGS`).
     rows : int, optional
@@ -277,7 +283,7 @@ def check_render(
     good = [
         r for r in results if r["setting"]["method"] == "ray" and r["max_abs_bias_px"] <= 0.005 and r["std_px"] <= 0.01
     ]
-    recommended = min(good, key=lambda r: r["setting"]["spp"])["setting"] if good else None
+    recommended = min(good, key=lambda r: r["rays"])["setting"] if good else None
     return {
         "default": asdict(default),
         "max_abs_bias_px": chosen["max_abs_bias_px"] if chosen else None,

@@ -6,13 +6,14 @@ first use.  It imports :mod:`rig.data`, :mod:`rig.sim` and :mod:`rig.core`.
 
 from ._dataset import render_dataset, render_view
 from ._llvm import ensure_libllvm
-from ._mitsuba import MitsubaRenderer, RenderSettings, mitsuba_variants, render_silhouettes
+from ._mitsuba import SAMPLINGS, MitsubaRenderer, RenderSettings, mitsuba_variants, render_silhouettes
 
 __all__ = [
     "render_dataset",
     "render_view",
     "ensure_libllvm",
     "mitsuba_variants",
+    "SAMPLINGS",
     "RenderSettings",
     "MitsubaRenderer",
     "render_silhouettes",

@@ -103,6 +103,7 @@ def render_dataset(
     commanded_deg,
     seed: int = 0,
     spp: int | None = None,
+    sampling: str = "adaptive",
     crop: bool = True,
     exr: bool = False,
     variant: str | None = None,
@@ -129,6 +130,10 @@ def render_dataset(
         Run seed (trial t draws from ``trial_rng(seed, t)``).
     spp : int, optional
         Samples per pixel (default: the rig's ``[render]`` table).
+    sampling : {"adaptive", "full"}, optional
+        ``adaptive`` (default): the full count only for the pixels a silhouette may touch, the
+        rest from a first pass (:class:`RenderSettings`); ``full``: every pixel. Recorded in the
+        manifest's render settings.
     crop : bool, optional
         Render and store only :func:`rig.sim.crop_window` (its origin is in the manifest).
     exr : bool, optional
@@ -156,7 +161,8 @@ def render_dataset(
         Fewer than 1 trial, a view that keeps failing to render, or a stored image that fails its
         checksum.
     rig.core.UsageError
-        Render settings the renderer refuses (an spp that is not a square for the sampler).
+        Render settings the renderer refuses (an spp that is not a square for the sampler, an
+        unknown sampling).
     rig.core.FolderOccupiedError
         The folder holds something else (unless ``force``).
     rig.core.FolderBusyError
@@ -185,7 +191,7 @@ def render_dataset(
         raise DatasetError(f"trials must be at least 1, got {trials}")
     commanded_deg = [float(a) for a in commanded_deg]
     commanded_rad = np.deg2rad(commanded_deg)
-    settings = RenderSettings(spp=spp or rig.render.spp, sampler=rig.render.sampler)
+    settings = RenderSettings(spp=spp or rig.render.spp, sampler=rig.render.sampler, sampling=sampling)
     settings.check()
     width, height = rig.camera.resolution_px
     window = crop_window(component, rig) if crop else (0, 0, width, height)

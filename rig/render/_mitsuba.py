@@ -16,6 +16,17 @@ Two ways to integrate a pixel:
   Samplers: ``multijitter`` (a multi-jittered pattern, stratified in x, y and 2-D, with a
   per-pixel random toroidal shift), ``stratified`` (jittered sqrt(spp) x sqrt(spp) grid) and
   ``independent``.
+  Sampling ``adaptive`` (the default) spends the full count only where a silhouette may be:
+  a first pass traces :data:`FIRST_PASS_SPP` of each pixel's own samples (spread over the
+  pixel), and a pixel is integrated with all ``spp`` samples when the scene's exact geometry says
+  a silhouette may touch it (every contour edge of the posed meshes and the backlight's border,
+  projected, widened by the thin lens's blur), when its first-pass samples differ, or when a
+  neighbour's (3 x 3) differ where no projected edge explains it.  Every other pixel sees the
+  backlight or the part alone: its value is its first-pass samples' common value, exactly what
+  the full count gives (all radiances are 0 or 1).  Pixels that get the full count get the very
+  samples and sums of ``full`` sampling, and the decision for a pixel depends only on the pixel,
+  its neighbours and the pose, so the image stays crop-invariant and deterministic.
+  :attr:`MitsubaRenderer.rays_traced` counts the rays.
 * ``native``: ``mi.render`` with Mitsuba's own film, reconstruction filter and sampler (kept for
   the scalar variant, which has no vectorised ray API, and for comparisons in
   ``rig check-render``).  Its sample streams depend on the film's crop, so a crop is only
@@ -47,6 +58,8 @@ __all__ = [
     "RAY_SAMPLERS",
     "NATIVE_SAMPLERS",
     "SAMPLES_PER_BAND",
+    "SAMPLINGS",
+    "FIRST_PASS_SPP",
     "mitsuba_variants",
     "choose_variant",
     "announce_variant",
@@ -68,6 +81,15 @@ NATIVE_SAMPLERS = ("independent", "stratified", "multijitter", "ldsampler", "ort
 
 
 SAMPLES_PER_BAND = 1 << 22  # ray samples per kernel launch (bounds memory)
+
+
+SAMPLINGS = ("adaptive", "full")
+
+
+FIRST_PASS_SPP = 4  # samples per pixel of the adaptive first pass
+
+
+EDGE_STEP_PX = 0.1  # spacing of the points along a projected contour edge that mark its pixels
 
 
 _chosen: dict[str | None, tuple[str, str]] = {}  # requested -> (variant, the note on the choice)
@@ -172,6 +194,9 @@ class RenderSettings:
         ``ray`` (exact box filter, crop-invariant) or ``native`` (``mi.render``).
     rfilter : str
         Reconstruction filter of the ``native`` method (``box``, ``gaussian``, ...).
+    sampling : str
+        ``adaptive`` (the full count only for pixels a silhouette may touch; ``ray`` method only)
+        or ``full`` (every pixel gets ``spp`` samples).
 
     Examples
     --------
@@ -182,12 +207,17 @@ class RenderSettings:
     ...
     rig.core._errors.UsageError: the stratified sampler needs a square spp (4, 16, 64, ...), got 10
     >>> RenderSettings(spp=10, sampler="independent").check()  # any spp
+    >>> RenderSettings(method="native").check()
+    Traceback (most recent call last):
+    ...
+    rig.core._errors.UsageError: adaptive sampling needs the ray method: use sampling full with native
     """
 
     spp: int = 64
     sampler: str = "multijitter"
     method: str = "ray"
     rfilter: str = "box"
+    sampling: str = "adaptive"
 
     def check(self) -> None:
         """Refuse settings the renderer cannot use.
@@ -197,10 +227,13 @@ class RenderSettings:
         rig.core.UsageError
             An spp below 1; a sampler that is not one of :data:`RAY_SAMPLERS` (``ray``) or
             :data:`NATIVE_SAMPLERS` (``native``); a ``multijitter`` or ``stratified`` sampler
-            with an spp that is not a square; a method other than ``ray`` or ``native``.
+            with an spp that is not a square; a method other than ``ray`` or ``native``; a
+            sampling other than :data:`SAMPLINGS`, or ``adaptive`` with ``native``.
         """
         if self.spp < 1:
             raise UsageError(f"spp must be at least 1, got {self.spp}")
+        if self.sampling not in SAMPLINGS:
+            raise UsageError(f"sampling '{self.sampling}' is not one of {', '.join(SAMPLINGS)}")
         if self.method == "ray":
             if self.sampler not in RAY_SAMPLERS:
                 raise UsageError(f"sampler '{self.sampler}' is not one of {', '.join(RAY_SAMPLERS)}")
@@ -209,6 +242,8 @@ class RenderSettings:
         elif self.method == "native":
             if self.sampler not in NATIVE_SAMPLERS:
                 raise UsageError(f"sampler '{self.sampler}' is not one of {', '.join(NATIVE_SAMPLERS)}")
+            if self.sampling == "adaptive":
+                raise UsageError("adaptive sampling needs the ray method: use sampling full with native")
         else:
             raise UsageError(f"render method '{self.method}' is not ray or native")
 
@@ -310,8 +345,9 @@ class MitsubaRenderer:
         settings.check()
         self.variant = choose_variant(variant, verbose=verbose)
         if settings.method == "ray" and self.variant.startswith("scalar"):
-            settings = RenderSettings(settings.spp, "multijitter", "native", "box")
+            settings = RenderSettings(settings.spp, "multijitter", "native", "box", "full")
         self.settings, self.description = settings, scene
+        self.rays_traced = 0
         mi = self._mi = _mitsuba()
         black = {"type": "diffuse", "reflectance": {"type": "spectrum", "value": 0.0}}
         radiance = (
@@ -337,6 +373,10 @@ class MitsubaRenderer:
         # the part frame positions as loaded (float32), kept in double for the per-view transform
         self._keys = [f"{name}.vertex_positions" for name in scene.meshes]
         self._base = {k: np.array(self.params[k], dtype=np.float64).reshape(-1, 3) for k in self._keys}
+        self._posed = dict(self._base)  # the positions the scene holds now (float32 values)
+        self._topology = _edge_topology(
+            [(self._base[k], scene.meshes[name][1]) for name, k in zip(scene.meshes, self._keys)]
+        )
         self._sensors: dict = {}
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
@@ -349,9 +389,11 @@ class MitsubaRenderer:
             (:func:`rig.sim.part_to_axis` of the grip, the shaft angle and the runout).
         """
         rot, shift = part_to_axis_m[:3, :3], part_to_axis_m[:3, 3]
+        self._pose = np.array(part_to_axis_m, float)
         for key in self._keys:
-            moved = self._base[key] @ rot.T + shift
-            self.params[key] = self._mi.Float(moved.ravel().astype(np.float32))
+            moved = (self._base[key] @ rot.T + shift).astype(np.float32)
+            self._posed[key] = moved.astype(np.float64)
+            self.params[key] = self._mi.Float(moved.ravel())
         self.params.update()
 
     def render(self, window: tuple[int, int, int, int] | None = None, seed: int = 0) -> np.ndarray:
@@ -379,17 +421,133 @@ class MitsubaRenderer:
         if not (0 <= x0 and 0 <= y0 and w > 0 and h > 0 and x0 + w <= width and y0 + h <= height):
             raise ValueError(f"window {window} is not inside the {width}x{height} sensor")
         if self.settings.method == "native":
+            self.rays_traced += w * h * self.settings.spp
             return self._render_native((x0, y0, w, h), seed)
-        rows = max(1, SAMPLES_PER_BAND // (w * self.settings.spp))
-        bands = [self._render_band(x0, y0 + r, w, min(rows, h - r), seed) for r in range(0, h, rows)]
-        return np.concatenate(bands, axis=0)
+        first = first_pass_samples(self.settings)
+        if self.settings.sampling == "full" or len(first) >= self.settings.spp:
+            rows = max(1, SAMPLES_PER_BAND // (w * self.settings.spp))
+            bands = [self._render_band(x0, y0 + r, w, min(rows, h - r), seed) for r in range(0, h, rows)]
+            return np.concatenate(bands, axis=0)
+        return self._render_adaptive((x0, y0, w, h), seed, first)
+
+    def _render_adaptive(self, window, seed: int, first: np.ndarray) -> np.ndarray:
+        """The window: first-pass values where it is uniform, the full count where a silhouette may be."""
+        width, height = self.description.resolution_px
+        x0, y0, w, h = window
+        # the first pass covers one pixel more on every side: a pixel's decision needs its 3 x 3 neighbours
+        gx0, gy0 = max(x0 - 1, 0), max(y0 - 1, 0)
+        gx1, gy1 = min(x0 + w + 1, width), min(y0 + h + 1, height)
+        v_grid, u_grid = np.mgrid[gy0:gy1, gx0:gx1]
+        low, high = self._trace_pixels(u_grid.ravel(), v_grid.ravel(), first, seed, reduce="range")
+        low, high = low.reshape(gy1 - gy0, gx1 - gx0), high.reshape(gy1 - gy0, gx1 - gx0)
+        mixed = low != high
+        edges = self._silhouette_pixels((gx0, gy0, gx1 - gx0, gy1 - gy0))
+        # mixed pixels that no projected edge explains (a feature the geometry missed) take their
+        # 3 x 3 neighbours with them
+        unexplained = np.pad(mixed & ~edges, 1)
+        near = edges | mixed
+        for dy in range(3):
+            for dx in range(3):
+                near |= unexplained[dy : dy + mixed.shape[0], dx : dx + mixed.shape[1]]
+        full = near[y0 - gy0 : y0 - gy0 + h, x0 - gx0 : x0 - gx0 + w]
+        image = low[y0 - gy0 : y0 - gy0 + h, x0 - gx0 : x0 - gx0 + w].copy()
+        v_full, u_full = np.nonzero(full)
+        if len(v_full):
+            spp = self.settings.spp
+            image[v_full, u_full] = self._trace_pixels(u_full + x0, v_full + y0, np.arange(spp), seed, reduce="mean")[0]
+        return image
+
+    def _silhouette_pixels(self, window) -> np.ndarray:
+        """(h, w) bool: the window's pixels that a silhouette of the posed scene may touch.
+
+        Every contour edge of the meshes (between a face turned towards the optical centre and one
+        turned away, or on an open border) and the backlight's border is projected; points every
+        :data:`EDGE_STEP_PX` along it (at fractions of the whole edge, whatever the window) mark
+        the pixels of the corners of a square of that side around them, which covers every pixel
+        the edge crosses; a thin lens widens the marks by its largest blur radius.
+        """
+        x0, y0, w, h = window
+        scene = self.description
+        camera = scene.camera
+        centre = scene.camera_to_axis[:3, 3]
+        vertices = np.concatenate([self._posed[k] for k in self._keys])
+        normals, offsets, pairs, always, edges = self._topology
+        # a face's side towards the optical centre: n' . (v' - c) for v' = A v + s and n' ~ A^-T n
+        # is n . v + n . A^-1 (s - c)
+        facing = offsets + normals @ np.linalg.solve(self._pose[:3, :3], self._pose[:3, 3] - centre)
+        contour = always | (facing[pairs[:, 0]] * facing[pairs[:, 1]] <= 0.0)
+        corners = scene.backlight_to_axis @ np.array([[-1, -1, 0, 1], [1, -1, 0, 1], [1, 1, 0, 1], [-1, 1, 0, 1.0]]).T
+        border = corners[:3].T[[0, 1, 2, 3, 1, 2, 3, 0]].reshape(2, 4, 3).transpose(1, 0, 2)
+        ends = np.concatenate((vertices[edges[contour]], border))  # (E, 2, 3)
+        depth = (
+            np.concatenate((ends.reshape(-1, 3), np.ones((ends.size // 3, 1))), axis=1)
+            @ np.linalg.inv(scene.camera_to_axis).T
+        )[:, 2]
+        if depth.min() <= 1.0:  # an edge reaches behind the near plane: no projection, integrate all
+            return np.ones((h, w), bool)
+        grow = 0
+        if scene.f_number > 0:  # a point at depth z blurs into a disc of f A |1/z - 1/d| px
+            aperture = camera.focal_length_mm / (2 * scene.f_number)
+            blur = (
+                camera.focal_length_mm
+                / camera.pixel_pitch_mm
+                * aperture
+                * np.abs(1 / depth - 1 / scene.focus_distance_mm)
+            )
+            grow = int(math.ceil(blur.max()))
+        uv = camera.project(ends)  # (E, 2, 2) px
+        marks = np.zeros((h + 2 * grow, w + 2 * grow), bool)
+        points = _points_along(uv, (x0 - grow - 1, y0 - grow - 1, x0 + w + grow + 1, y0 + h + grow + 1))
+        for du in (-0.5, 0.5):
+            for dv in (-0.5, 0.5):
+                col = np.floor(points[:, 0] + du * EDGE_STEP_PX).astype(np.int64) - (x0 - grow)
+                row = np.floor(points[:, 1] + dv * EDGE_STEP_PX).astype(np.int64) - (y0 - grow)
+                keep = (0 <= col) & (col < marks.shape[1]) & (0 <= row) & (row < marks.shape[0])
+                marks[row[keep], col[keep]] = True
+        if grow == 0:
+            return marks
+        out = np.zeros((h, w), bool)
+        for dy in range(2 * grow + 1):
+            for dx in range(2 * grow + 1):
+                out |= marks[dy : dy + h, dx : dx + w]
+        return out
+
+    def _trace_pixels(self, u_px, v_px, samples, seed: int, reduce: str) -> tuple[np.ndarray, ...]:
+        """Trace the given samples (indices into the pixel's pattern) of pixels (u_px, v_px) (n,):
+        ``reduce`` ``mean`` gives (each pixel's mean over them, summed as :meth:`_render_band` sums),
+        ``range`` (their smallest, their largest), each (n,) float32."""
+        mi = self._mi
+        import drjit as dr  # deferred: with mitsuba, only a render needs it
+
+        count = len(samples)
+        table = mi.UInt32(np.asarray(samples, np.uint32))
+        chunk = max(1, SAMPLES_PER_BAND // count)
+        out = []
+        for start in range(0, len(u_px), chunk):
+            us = mi.UInt32(np.asarray(u_px[start : start + chunk], np.uint32))
+            vs = mi.UInt32(np.asarray(v_px[start : start + chunk], np.uint32))
+            idx = dr.arange(mi.UInt32, len(us) * count)
+            pixel = idx // count
+            slot = idx - pixel * count
+            radiance = self._radiance(
+                dr.gather(mi.UInt32, us, pixel),
+                dr.gather(mi.UInt32, vs, pixel),
+                dr.gather(mi.UInt32, table, slot),
+                seed,
+            )
+            self.rays_traced += len(us) * count
+            if reduce == "mean":
+                parts = [dr.block_sum(radiance, count) * (1.0 / count)]
+            else:
+                parts = [dr.block_reduce(op, radiance, count) for op in (dr.ReduceOp.Min, dr.ReduceOp.Max)]
+            out.append([np.array(part, dtype=np.float32) for part in parts])
+        return tuple(np.concatenate(column) for column in zip(*out))
 
     def _render_band(self, x0: int, y0: int, w: int, h: int, seed: int) -> np.ndarray:
         mi = self._mi
         import drjit as dr  # deferred: with mitsuba, only a render needs it
 
         spp = self.settings.spp
-        width, height = self.description.resolution_px
         idx = dr.arange(mi.UInt32, w * h * spp)
         pixel = idx // spp
         sample = idx - pixel * spp
@@ -397,6 +555,19 @@ class MitsubaRenderer:
         row = pixel // w_o
         u_px = pixel - row * w_o + dr.opaque(mi.UInt32, x0)
         v_px = row + dr.opaque(mi.UInt32, y0)
+        radiance = self._radiance(u_px, v_px, sample, seed)
+        self.rays_traced += w * h * spp
+        # sequential per-pixel sums: deterministic, and only w*h values leave the device
+        values = dr.block_sum(radiance, spp) * (1.0 / spp)
+        return np.array(values, dtype=np.float32).reshape(h, w)
+
+    def _radiance(self, u_px, v_px, sample, seed: int):
+        """The backlight's radiance along the ray of each sample (index ``sample`` of pixel (u_px, v_px))."""
+        mi = self._mi
+        import drjit as dr  # deferred: with mitsuba, only a render needs it
+
+        spp = self.settings.spp
+        width, height = self.description.resolution_px
         key, _ = mi.sample_tea_32(v_px * width + u_px, dr.opaque(mi.UInt32, seed & 0xFFFFFFFF))
 
         def uniform(dim):
@@ -419,10 +590,7 @@ class MitsubaRenderer:
         position = mi.Point2f((mi.Float(u_px) + du) / width, (mi.Float(v_px) + dv) / height)
         ray, _ = self.scene.sensors()[0].sample_ray(0.0, 0.5, position, mi.Point2f(uniform(2), uniform(3)))
         si = self.scene.ray_intersect(ray)
-        radiance = si.emitter(self.scene).eval(si, si.is_valid())
-        # sequential per-pixel sums: deterministic, and only w*h values leave the device
-        values = dr.block_sum(radiance[0], spp) * (1.0 / spp)
-        return np.array(values, dtype=np.float32).reshape(h, w)
+        return si.emitter(self.scene).eval(si, si.is_valid())[0]
 
     def _render_native(self, window, seed: int) -> np.ndarray:
         mi = self._mi
@@ -430,6 +598,93 @@ class MitsubaRenderer:
             self._sensors[window] = mi.load_dict(_sensor_dict(self.description, self.settings, window))
         image = mi.render(self.scene, sensor=self._sensors[window], seed=seed & 0xFFFFFFFF, spp=self.settings.spp)
         return np.array(image, dtype=np.float32)[..., 0]
+
+
+def first_pass_samples(settings: RenderSettings) -> np.ndarray:
+    """Indices of the samples of each pixel that the adaptive first pass traces.
+
+    For the square patterns (``multijitter``, ``stratified``) the cells at a quarter and three
+    quarters of the grid in each direction, one near the centre of each quadrant of the pixel;
+    for ``independent`` the first :data:`FIRST_PASS_SPP`.
+
+    Parameters
+    ----------
+    settings : RenderSettings
+
+    Returns
+    -------
+    ndarray of int
+        Sample indices in [0, spp) (all of them when spp is :data:`FIRST_PASS_SPP` or less).
+
+    Examples
+    --------
+    >>> from rig.render import RenderSettings
+    >>> from rig.render._mitsuba import first_pass_samples
+    >>> first_pass_samples(RenderSettings(spp=64)).tolist()  # cells (2, 2), (6, 2), (2, 6), (6, 6) of 8 x 8
+    [18, 22, 50, 54]
+    >>> first_pass_samples(RenderSettings(spp=4)).tolist()
+    [0, 1, 2, 3]
+    """
+    spp = settings.spp
+    if spp <= FIRST_PASS_SPP:
+        return np.arange(spp)
+    if settings.sampler == "independent":
+        return np.arange(FIRST_PASS_SPP)
+    side = math.isqrt(spp)
+    cells = (side // 4, (3 * side) // 4)
+    return np.array([line * side + col for line in cells for col in cells])
+
+
+def _edge_topology(meshes) -> tuple[np.ndarray, ...]:
+    """What finds a mesh's contour edges, for meshes [(vertices (V, 3), faces (F, 3)), ...] stacked
+    into one vertex array: (face normals (F, 3), their offsets n . v0 (F,), the two faces of each
+    edge (E, 2), whether an edge is always a contour (E,), its two vertices (E, 2)).
+
+    A face's normal is n = (v1 - v0) x (v2 - v0); it faces the optical centre c when n . (v0 - c)
+    is negative.  An edge with one face (an open border), or any edge of a mesh whose faces are
+    not wound consistently (whose facing says nothing), is always a contour."""
+    normals, offsets, pairs, always, ends, offset, face_offset = [], [], [], [], [], 0, 0
+    for vertices, mesh_faces in meshes:
+        mesh = trimesh.Trimesh(vertices, mesh_faces, process=False)
+        unique, inverse, counts = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
+        owner = np.repeat(np.arange(len(mesh_faces)), 3)[np.argsort(inverse.ravel(), kind="stable")]
+        starts = np.cumsum(counts) - counts  # each edge's faces, in the owners sorted by edge
+        first = owner[starts]
+        second = np.where(counts == 2, owner[np.minimum(starts + 1, len(owner) - 1)], first)
+        corner = vertices[mesh_faces]
+        normal = np.cross(corner[:, 1] - corner[:, 0], corner[:, 2] - corner[:, 0])
+        normals.append(normal)
+        offsets.append(np.einsum("ij,ij->i", normal, corner[:, 0]))
+        pairs.append(np.stack((first, second), axis=1) + face_offset)
+        always.append((counts != 2) | (not mesh.is_winding_consistent))
+        ends.append(unique + offset)
+        offset += len(vertices)
+        face_offset += len(mesh_faces)
+    return tuple(np.concatenate(a) for a in (normals, offsets, pairs, always, ends))
+
+
+def _points_along(uv: np.ndarray, box) -> np.ndarray:
+    """(P, 2) points every :data:`EDGE_STEP_PX` or less along segments uv (E, 2, 2) px, at fractions
+    k / n of each whole segment (n = its length over the step), only those near ``box`` (x0, y0, x1,
+    y1) px: the same points for every window."""
+    a, b = uv[:, 0], uv[:, 1]
+    n = np.maximum(1, np.ceil(np.hypot(*(b - a).T) / EDGE_STEP_PX)).astype(np.int64)
+    # the part of each segment inside the box (Liang-Barsky), as fractions of the segment
+    lo, hi = np.zeros(len(uv)), np.ones(len(uv))
+    d = b - a
+    for axis, (low, high) in enumerate(((box[0], box[2]), (box[1], box[3]))):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0, t1 = (low - a[:, axis]) / d[:, axis], (high - a[:, axis]) / d[:, axis]
+        flat = d[:, axis] == 0
+        inside = (low <= a[:, axis]) & (a[:, axis] <= high)
+        lo = np.where(flat, np.where(inside, lo, 1.0), np.maximum(lo, np.minimum(t0, t1)))
+        hi = np.where(flat, np.where(inside, hi, 0.0), np.minimum(hi, np.maximum(t0, t1)))
+    k0 = np.floor(lo * n).astype(np.int64)
+    counts = np.where(hi >= lo, np.ceil(hi * n).astype(np.int64) - k0 + 1, 0)
+    which = np.repeat(np.arange(len(uv)), counts)
+    k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts) + k0[which]
+    t = (k / n[which])[:, None]
+    return a[which] + t * d[which]
 
 
 NOMINAL_GRIP = GripPose(0.0, 0.0, 0.0)
