@@ -104,6 +104,7 @@ def compare_sampling(args) -> None:
         renderer.set_pose(part_to_axis(GripPose(0, 0, 0), 0.0))
         renderer.render(window, 0)
     seconds = {mode: [] for mode in renderers}
+    posing = {mode: [] for mode in renderers}  # of which in set_pose (the scene's update)
     rays = {mode: 0 for mode in renderers}
     images = {mode: {} for mode in renderers}
     for repeat in range(args.repeats):
@@ -113,19 +114,27 @@ def compare_sampling(args) -> None:
             for mode in order:
                 renderer = renderers[mode]
                 renderer.rays_traced = 0
-                start = time.perf_counter()
+                start, pose_s = time.perf_counter(), 0.0
                 for k, angle in enumerate(d.true_angles_rad):
+                    pose_start = time.perf_counter()
                     renderer.set_pose(part_to_axis(d.grip, angle, d.runout_mm[k]))
+                    pose_s += time.perf_counter() - pose_start
                     images[mode][t, k] = renderer.render(window, 1000 * t + k)
                 seconds[mode].append(time.perf_counter() - start)
+                posing[mode].append(pose_s)
                 rays[mode] = renderer.rays_traced
     for mode in renderers:
         print(
             f"{mode:>8}: 8-view DP15 trial (crop {window}) median {np.median(seconds[mode]):.3f} s "
-            f"(best {min(seconds[mode]):.3f} s, {len(seconds[mode])} runs), {rays[mode]:,} rays per trial"
+            f"(best {min(seconds[mode]):.3f} s, {len(seconds[mode])} runs; set_pose {np.median(posing[mode]):.3f} s "
+            f"of it), {rays[mode]:,} rays per trial"
         )
     ratio = np.median(seconds["adaptive"]) / np.median(seconds["full"])
-    print(f"adaptive / full: wall {ratio:.3f} (median), rays 1/{rays['full'] / rays['adaptive']:.2f}")
+    rendering = [np.median(np.subtract(seconds[m], posing[m])) for m in ("adaptive", "full")]
+    print(
+        f"adaptive / full: wall {ratio:.3f} (median; renders alone {rendering[0] / rendering[1]:.3f}), "
+        f"rays 1/{rays['full'] / rays['adaptive']:.2f}"
+    )
     worst_linear, worst_dn, differing = 0.0, 0, 0
     for key, full in images["full"].items():
         adaptive = images["adaptive"][key]

@@ -373,6 +373,7 @@ class MitsubaRenderer:
         # the part frame positions as loaded (float32), kept in double for the per-view transform
         self._keys = [f"{name}.vertex_positions" for name in scene.meshes]
         self._base = {k: np.array(self.params[k], dtype=np.float64).reshape(-1, 3) for k in self._keys}
+        self.params.keep(self._keys)  # an update then looks at the vertices only
         self._posed = dict(self._base)  # the positions the scene holds now (float32 values)
         self._topology = _edge_topology(
             [(self._base[k], scene.meshes[name][1]) for name, k in zip(scene.meshes, self._keys)]

@@ -248,3 +248,22 @@ def test_truth_frame_is_the_first_views_pose_when_it_is_not_at_zero(default_rig)
     c, s = np.cos(commanded[0]), np.sin(commanded[0])
     assert tips[:, 0] == pytest.approx(gripped[:, 0] * c + gripped[:, 2] * s, abs=1e-12)
     assert np.array(trial["shaft_angles_rad"]) == pytest.approx(commanded[0] + np.array(trial["true_angles_rad"]))
+
+
+def test_rig_render_records_its_sampling_and_adaptive_gives_the_full_sets_images(tmp_path, capsys):
+    from rig.cli import main
+
+    common = ["render", "--component", "table1-2pin", "--angles", "0,130", "--spp", "16", "--seed", "3"]
+    assert main([*common, "--out", str(tmp_path / "adaptive")]) == 0
+    assert main([*common, "--sampling", "full", "--out", str(tmp_path / "full")]) == 0
+    manifests = {m: json.loads((tmp_path / m / "manifest.json").read_text()) for m in ("adaptive", "full")}
+    for mode, manifest in manifests.items():
+        assert manifest["settings"]["render"]["sampling"] == mode
+    assert manifests["adaptive"]["checksums"] == manifests["full"]["checksums"]  # the same PNGs, noise and all
+    capsys.readouterr()
+    # the other sampling is another dataset: not resumed into the same folder
+    assert main([*common, "--sampling", "full", "--out", str(tmp_path / "adaptive")]) == 2
+    assert "render differ" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # argparse refuses it, naming the choices
+        main([*common, "--sampling", "most", "--out", str(tmp_path / "x")])
+    assert stop.value.code == 2 and "choose from 'adaptive', 'full'" in capsys.readouterr().err
