@@ -465,7 +465,7 @@ class MitsubaRenderer:
         turned away, or on an open border) and the backlight's border is projected; points every
         :data:`EDGE_STEP_PX` along it (at fractions of the whole edge, whatever the window) mark
         the pixels of the corners of a square of that side around them, which covers every pixel
-        the edge crosses; a thin lens widens the marks by its largest blur radius.
+        the edge crosses; a thin lens widens the marks by the largest blur radius of the edges.
         """
         x0, y0, w, h = window
         scene = self.description
@@ -479,23 +479,16 @@ class MitsubaRenderer:
         contour = always | (facing[pairs[:, 0]] * facing[pairs[:, 1]] <= 0.0)
         corners = scene.backlight_to_axis @ np.array([[-1, -1, 0, 1], [1, -1, 0, 1], [1, 1, 0, 1], [-1, 1, 0, 1.0]]).T
         border = corners[:3].T[[0, 1, 2, 3, 1, 2, 3, 0]].reshape(2, 4, 3).transpose(1, 0, 2)
-        ends = np.concatenate((vertices[edges[contour]], border))  # (E, 2, 3)
-        depth = (
-            np.concatenate((ends.reshape(-1, 3), np.ones((ends.size // 3, 1))), axis=1)
-            @ np.linalg.inv(scene.camera_to_axis).T
-        )[:, 2]
-        if depth.min() <= 1.0:  # an edge reaches behind the near plane: no projection, integrate all
+        ends = vertices[edges[contour]]  # (E, 2, 3)
+        to_camera = np.linalg.inv(scene.camera_to_axis)
+        depths = [(e.reshape(-1, 3) @ to_camera[:3, :3].T + to_camera[:3, 3])[:, 2] for e in (ends, border)]
+        if min(d.min() for d in depths if d.size) <= 1.0:  # behind the near plane: no projection, integrate all
             return np.ones((h, w), bool)
-        grow = 0
-        if scene.f_number > 0:  # a point at depth z blurs into a disc of f A |1/z - 1/d| px
-            aperture = camera.focal_length_mm / (2 * scene.f_number)
-            blur = (
-                camera.focal_length_mm
-                / camera.pixel_pitch_mm
-                * aperture
-                * np.abs(1 / depth - 1 / scene.focus_distance_mm)
-            )
-            grow = int(math.ceil(blur.max()))
+        grow, border_grow = (int(math.ceil(self._blur_px(d).max(initial=0.0))) for d in depths)
+        # the backlight fills the view: its border, blurred, reaching the window is not expected
+        reach = border_grow + 1
+        if len(_points_along(camera.project(border), (x0 - reach, y0 - reach, x0 + w + reach, y0 + h + reach))):
+            return np.ones((h, w), bool)
         uv = camera.project(ends)  # (E, 2, 2) px
         marks = np.zeros((h + 2 * grow, w + 2 * grow), bool)
         points = _points_along(uv, (x0 - grow - 1, y0 - grow - 1, x0 + w + grow + 1, y0 + h + grow + 1))
@@ -512,6 +505,18 @@ class MitsubaRenderer:
             for dx in range(2 * grow + 1):
                 out |= marks[dy : dy + h, dx : dx + w]
         return out
+
+    def _blur_px(self, depth_mm: np.ndarray) -> np.ndarray:
+        """Radius of the thin lens's blur disc of points at camera depths ``depth_mm``, px: a point
+        at depth z is seen by the image positions within f A |1/z - 1/d| of its pinhole image
+        (aperture radius A, focus distance d); 0 for a pinhole."""
+        scene = self.description
+        if scene.f_number <= 0:
+            return np.zeros_like(depth_mm)
+        camera = scene.camera
+        aperture = camera.focal_length_mm / (2 * scene.f_number)
+        focal_px = camera.focal_length_mm / camera.pixel_pitch_mm
+        return focal_px * aperture * np.abs(1 / depth_mm - 1 / scene.focus_distance_mm)
 
     def _trace_pixels(self, u_px, v_px, samples, seed: int, reduce: str) -> tuple[np.ndarray, ...]:
         """Trace the given samples (indices into the pixel's pattern) of pixels (u_px, v_px) (n,):
