@@ -43,7 +43,7 @@ from ._sensor import (
     undistort_points,
 )
 from ._trial import TrialDraw, draw_trial, trial_rng
-from ._truth import edge_u_at_row, tangent_points, view_truth
+from ._truth import edge_u_at_row, tangent_points, view_truth, views_truth
 
 __all__ = [
     "Scenario",
@@ -91,5 +91,6 @@ __all__ = [
     "trial_rng",
     "tangent_points",
     "view_truth",
+    "views_truth",
     "edge_u_at_row",
 ]
