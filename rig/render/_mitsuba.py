@@ -289,6 +289,13 @@ def _sensor_dict(scene: SceneDescription, settings: RenderSettings, window=None)
 THIN_LENS_MAX_SUBPIXELS = 4096  # virtual film pixels per pixel: the principal point to 1/16384 px
 
 
+def _aperture_radius_mm(scene: SceneDescription) -> float:
+    """Aperture radius A = f / (2 N) of the thin lens focused at s_f with its sensor at the camera
+    constant F: its focal length is f = F s_f / (F + s_f) (1/f = 1/F + 1/s_f), mm."""
+    f_camera, s_f = scene.camera.focal_length_mm, scene.focus_distance_mm
+    return f_camera * s_f / (f_camera + s_f) / (2 * scene.f_number)
+
+
 def _thin_lens(scene: SceneDescription, settings: RenderSettings, window=None) -> dict:
     """The ``thinlens`` entries of :func:`_sensor_dict`: aperture, focus and a film that puts the
     principal point where the rig's camera has it.
@@ -322,12 +329,11 @@ def _thin_lens(scene: SceneDescription, settings: RenderSettings, window=None) -
         offset.append(lo)
     x0, y0, w, h = window if window is not None else (0, 0, width, height)
     f_camera, s_f = scene.camera.focal_length_mm, scene.focus_distance_mm
-    f_lens = f_camera * s_f / (f_camera + s_f)
     pitch = scene.camera.pixel_pitch_mm
     return {
         "type": "thinlens",
         "fov": math.degrees(2 * math.atan(film[0] / s * pitch / (2 * f_camera))),
-        "aperture_radius": f_lens / (2 * scene.f_number),
+        "aperture_radius": _aperture_radius_mm(scene),
         "focus_distance": s_f,
         "film": {
             "width": film[0],
@@ -560,15 +566,14 @@ class MitsubaRenderer:
 
     def _blur_px(self, depth_mm: np.ndarray) -> np.ndarray:
         """Radius of the thin lens's blur disc of points at camera depths ``depth_mm``, px: a point
-        at depth z is seen by the image positions within f A |1/z - 1/d| of its pinhole image
-        (aperture radius A, focus distance d); 0 for a pinhole."""
+        at depth z is seen by the image positions within F A |1/z - 1/d| of its pinhole image
+        (camera constant F, aperture radius A, focus distance d); 0 for a pinhole."""
         scene = self.description
         if scene.f_number <= 0:
             return np.zeros_like(depth_mm)
         camera = scene.camera
-        aperture = camera.focal_length_mm / (2 * scene.f_number)
         focal_px = camera.focal_length_mm / camera.pixel_pitch_mm
-        return focal_px * aperture * np.abs(1 / depth_mm - 1 / scene.focus_distance_mm)
+        return focal_px * _aperture_radius_mm(scene) * np.abs(1 / depth_mm - 1 / scene.focus_distance_mm)
 
     def _trace_pixels(self, u_px, v_px, samples, seed: int, reduce: str) -> tuple[np.ndarray, ...]:
         """Trace the given samples (indices into the pixel's pattern) of pixels (u_px, v_px) (n,):

@@ -139,7 +139,7 @@ def test_the_committed_regression_set_renders_to_its_pngs_adaptively():
     settings = manifest["settings"]
     component = ComponentSpec.model_validate(settings["component"])
     rig = load_rig(ROOT / "tests/data/regress-4pin.rig.toml")
-    assert rig.model_dump(mode="json") == settings["rig"]
+    assert type(rig).model_validate(settings["rig"]) == rig
     renderer = MitsubaRenderer(describe_scene(component, rig), RenderSettings(64), verbose=False)
     if renderer.variant != settings["render"]["variant"]:
         pytest.skip(f"rendered with {settings['render']['variant']}, this machine renders with {renderer.variant}")
