@@ -27,7 +27,9 @@ from rig.render import ensure_libllvm, mitsuba_variants
 from . import _envelope as cli_envelope
 from . import _estimate as cli_estimate
 from . import _experiment as cli_experiment
+from . import _import as cli_import
 from . import _occlusion as cli_occlusion
+from . import _part as cli_part
 from . import _regress as cli_regress
 from . import _render as cli_render
 from . import _report as cli_report
@@ -174,6 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     cli_sweep.add_commands(sub)
     cli_report.add_commands(sub)
     cli_regress.add_commands(sub)
+    cli_part.add_commands(sub)
+    cli_import.add_commands(sub)
     return parser
 
 

@@ -20,6 +20,7 @@ from ._errors import (
 )
 from ._figures import COLOURS, figure_png, pyplot
 from ._files import atomic_path, folder_lock, is_temporary, remove_temporaries, write_bytes_atomic, write_json_atomic
+from ._kicad import DEFAULT_LEAD_RULE, FootprintPart, component_toml, lead_diameter_mm, read_footprint
 from ._json import json_digest, json_line, json_text, round_trip
 from ._progress import LOG_INTERVAL_S, StderrOfTheMoment, progress_bar
 from ._provenance import machine_info, software_versions
@@ -101,4 +102,9 @@ __all__ = [
     "load_component",
     "load_rig",
     "check_fits",
+    "DEFAULT_LEAD_RULE",
+    "FootprintPart",
+    "lead_diameter_mm",
+    "read_footprint",
+    "component_toml",
 ]

@@ -27,6 +27,7 @@ from ._format import (
     verify_dataset,
     write_exr,
 )
+from ._import import IMAGE_SUFFIXES, find_images, import_images, read_camera_image
 from ._truth import truth_payload
 
 __all__ = [
@@ -52,4 +53,8 @@ __all__ = [
     "completed_views",
     "verify_dataset",
     "truth_payload",
+    "IMAGE_SUFFIXES",
+    "find_images",
+    "read_camera_image",
+    "import_images",
 ]
