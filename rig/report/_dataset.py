@@ -22,6 +22,7 @@ from ._common import Report, failure_section, provenance_section
 from ._html import esc, fmt, image, num, paragraph, section, table, text_cell
 from ._occlusion import load_occlusion, occlusion_section
 from ._plots import pitch_histogram_png, tip_errors_png
+from ._unscored import unscored_report
 
 __all__ = ["POSE_STAGES", "ENVELOPE_STAGES", "OPEN_PINS", "stage_medians", "dataset_report"]
 
@@ -198,13 +199,21 @@ def _timing_section(estimates: dict) -> str:
 
 
 def dataset_report(folder: Path, occlusion: Path | None = None) -> Report:
-    """The report of a scored dataset folder (see the module docstring)."""
+    """The report of a scored dataset folder (see the module docstring); of one without truth.json
+    (``rig import``), the estimates only (rig/report/_unscored.py)."""
     try:
         manifest = load_manifest(folder, verify_images=False)  # the page reads the scores, not the images
         component, rig = manifest_specs(manifest)
     except EstimateError as exc:
         raise ReportError(str(exc)) from None
     score_path = folder / "score.json"
+    if not score_path.is_file() and not (folder / "truth.json").exists():  # camera images (rig import): not scored
+        estimates = {
+            m: json.loads(estimates_path(folder, m).read_text())
+            for m in (*ESTIMATORS, "envelope")
+            if estimates_path(folder, m).is_file()
+        }
+        return unscored_report(folder, manifest, component, rig, estimates)
     if not score_path.is_file():
         raise ReportError(
             f"{score_path} not found: run rig estimate {folder} --method METHOD, then rig score "

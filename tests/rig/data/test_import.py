@@ -2,6 +2,7 @@
 same estimates as the dataset itself; bad images are refused with one line each."""
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -77,6 +78,18 @@ def test_round_trip_gives_the_same_estimates(tmp_path, capsys):
     env_keys = ("trial", "centres_xz_mm", "radii_mm", "status", "correction")
     a, b = estimate_envelope_dataset(base, "exact", "commanded"), estimate_envelope_dataset(out, "exact", "commanded")
     assert fit_fields(a, env_keys) == fit_fields(b, env_keys)
+
+    # the report of the imported set: the estimates, each view's residual, the envelope over the images
+    for method in ("joint", "envelope"):
+        assert main(["estimate", str(out), "--method", method]) == 0
+    assert main(["report", str(out)]) == 0
+    assert "not scored (no truth)" in capsys.readouterr().out
+    page = (out / "report.html").read_text()
+    assert "Nothing is scored" in page and "Envelope regions over the images" in page
+    assert page.count("data:image/png;base64,") == 1
+    residuals = [float(v) for v in re.findall(r'data-key="residuals\.joint\.\d+\.\d+">([0-9.]+)<', page)]
+    assert len(residuals) == 2 * len(MANIFEST["commanded_deg"]) and max(residuals) < 0.5  # px
+    assert 'data-key="estimates.joint.1.3.2"' in page
 
 
 def test_pattern_and_single_folder_layouts(tmp_path):
