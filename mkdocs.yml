@@ -48,5 +48,8 @@ nav:
       - sweep: commands/sweep.md
       - report: commands/report.md
       - regress: commands/regress.md
+      - part: commands/part.md
+      - import: commands/import.md
+  - "Tutorial: validate your own part": tutorial.md
   - Reliability: reliability.md
   - Reproducing the figures: reproduce.md

@@ -193,7 +193,7 @@ def _log_to_stderr() -> None:
 
 
 # the flag that resolves a fault, added to the library's description of it
-_FLAG_HINTS = {FolderOccupiedError: " (rig render --force replaces it, removing only the rig's own files)"}
+_FLAG_HINTS = {FolderOccupiedError: " (--force replaces it, removing only the rig's own files)"}
 
 
 def main(argv: list[str] | None = None) -> int:

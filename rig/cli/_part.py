@@ -38,7 +38,9 @@ def cmd_part_from_kicad(args) -> int:
         origin=args.origin,
     )
     x0, y0 = part.origin_kicad_mm
-    print(f"{part.footprint}: {len(part.spec.pins)} pins; origin at KiCad ({x0:g}, {y0:g}) mm; x = KiCad x, z = KiCad y")
+    print(
+        f"{part.footprint}: {len(part.spec.pins)} pins; origin at KiCad ({x0:g}, {y0:g}) mm; x = KiCad x, z = KiCad y"
+    )
     for note in part.notes:
         print(f"  note: {note}")
     print(f"  {'pin':<6}{'x_mm':>10}{'z_mm':>10}{'diameter_mm':>13}   pad")

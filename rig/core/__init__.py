@@ -20,8 +20,8 @@ from ._errors import (
 )
 from ._figures import COLOURS, figure_png, pyplot
 from ._files import atomic_path, folder_lock, is_temporary, remove_temporaries, write_bytes_atomic, write_json_atomic
-from ._kicad import DEFAULT_LEAD_RULE, FootprintPart, component_toml, lead_diameter_mm, read_footprint
 from ._json import json_digest, json_line, json_text, round_trip
+from ._kicad import DEFAULT_LEAD_RULE, FootprintPart, component_toml, lead_diameter_mm, read_footprint
 from ._progress import LOG_INTERVAL_S, StderrOfTheMoment, progress_bar
 from ._provenance import machine_info, software_versions
 from ._published import PAPER_MAX_ERROR_MM, PAPER_TABLE2_MM, PAPER_TABLE2_MS, PAPER_TABLE3_MS, TABLE2_PINS, TABLE2_VIEWS

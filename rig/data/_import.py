@@ -56,7 +56,11 @@ def _natural(name: str) -> list:
 
 def _images_in(folder: Path) -> list[Path]:
     return sorted(
-        (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")),
+        (
+            p
+            for p in folder.iterdir()
+            if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")
+        ),
         key=lambda p: _natural(p.name),
     )
 
@@ -101,7 +105,9 @@ def find_images(images_dir: str | os.PathLike, views: int, pattern: str | None =
     """
     folder = Path(images_dir)
     if not folder.is_dir():
-        raise DatasetError(f"{folder}: " + ("is a file, not a folder of images" if folder.exists() else "no such folder"))
+        raise DatasetError(
+            f"{folder}: " + ("is a file, not a folder of images" if folder.exists() else "no such folder")
+        )
     if pattern is not None:
         if pattern.count("{trial}") != 1 or pattern.count("{view}") != 1:
             raise DatasetError(f"--pattern {pattern!r}: needs {{trial}} and {{view}} once each")
@@ -273,8 +279,13 @@ def import_images(
         raise DatasetError(f"--angles: needs at least 2 commanded angles (got {len(commanded)})")
     width, height = rig.camera.resolution_px
     window = [int(v) for v in (window_px or (0, 0, width, height))]
-    if window[2] <= 0 or window[3] <= 0 or window[0] < 0 or window[1] < 0 or window[0] + window[2] > width or (
-        window[1] + window[3] > height
+    if (
+        window[2] <= 0
+        or window[3] <= 0
+        or window[0] < 0
+        or window[1] < 0
+        or window[0] + window[2] > width
+        or (window[1] + window[3] > height)
     ):
         raise DatasetError(f"--window-px {window}: must lie on the rig's {width}x{height} sensor")
     trials = find_images(images_dir, len(commanded), pattern)

@@ -58,9 +58,15 @@ def _tips_table(method: str, est: dict, names: list[str]) -> str:
         for p, name in enumerate(names):
             cells = [text_cell(t["trial"] if p == 0 else ""), text_cell(name)]
             if tips is None:
-                cells += [text_cell(f"no estimate: {t.get('reason') or t.get('error')}", bad=True), num(None), num(None)]
+                cells += [
+                    text_cell(f"no estimate: {t.get('reason') or t.get('error')}", bad=True),
+                    num(None),
+                    num(None),
+                ]
             else:
-                cells += [num(v, f"estimates.{method}.{t['trial']}.{p}.{i}", signed=True) for i, v in enumerate(tips[p])]
+                cells += [
+                    num(v, f"estimates.{method}.{t['trial']}.{p}.{i}", signed=True) for i, v in enumerate(tips[p])
+                ]
             rows.append(cells)
     return (
         f"<details{' open' if len(rows) <= 16 else ''}><summary><b>{method}</b>: {len(est['trials'])} trials, "
@@ -127,7 +133,8 @@ def _envelope_png(folder: Path, manifest: dict, calibration, envelope: dict, pos
         ax.set_title(f"view {k}, commanded {manifest['commanded_deg'][k]:g} deg", fontsize=8)
         ax.tick_params(labelsize=6)
     fig.suptitle(
-        "trial 0: envelope intervals on line L (coloured, one per pin" + (f": {', '.join(names)}" if len(names) <= 8 else "")
+        "trial 0: envelope intervals on line L (coloured, one per pin"
+        + (f": {', '.join(names)}" if len(names) <= 8 else "")
         + "), projected tips (+), sensor px",
         fontsize=8,
     )
@@ -155,9 +162,7 @@ def unscored_report(folder: Path, manifest: dict, component, rig, estimates: dic
             section("Estimates", paragraph(f"No estimates yet: run rig estimate {folder} --method METHOD."), "tips")
         )
     if pose:
-        sections.append(
-            section("Estimated tips", "\n".join(_tips_table(m, estimates[m], names) for m in pose), "tips")
-        )
+        sections.append(section("Estimated tips", "\n".join(_tips_table(m, estimates[m], names) for m in pose), "tips"))
         sections.append(
             section(
                 "Fit residuals per view",
@@ -174,7 +179,10 @@ def unscored_report(folder: Path, manifest: dict, component, rig, estimates: dic
                 rows.append(
                     [text_cell(t["trial"] if p == 0 else ""), text_cell(name)]
                     + ([num(c[0], signed=True), num(c[1], signed=True)] if c else [num(None), num(None)])
-                    + [num(t["radii_mm"][p] if t.get("radii_mm") else None), text_cell(t["status"][p] if t.get("status") else "-")]
+                    + [
+                        num(t["radii_mm"][p] if t.get("radii_mm") else None),
+                        text_cell(t["status"][p] if t.get("status") else "-"),
+                    ]
                 )
         body = table(["trial", "pin", "centre x (mm)", "centre z (mm)", "radius (mm)", "status"], rows)
         if env["trials"] and env["trials"][0].get("centres_xz_mm") is not None:
@@ -182,8 +190,11 @@ def unscored_report(folder: Path, manifest: dict, component, rig, estimates: dic
             body += image(_envelope_png(folder, manifest, calibration, env, first_pose, names), "envelope regions")
         sections.append(section("Envelope regions over the images", body, "envelope"))
     failed = {
-        m: [{"trial": t["trial"], "reason": t.get("reason"), "message": t.get("error")} for t in est["trials"]
-            if (t.get("tips_mm") if m != "envelope" else t.get("centres_xz_mm")) is None]
+        m: [
+            {"trial": t["trial"], "reason": t.get("reason"), "message": t.get("error")}
+            for t in est["trials"]
+            if (t.get("tips_mm") if m != "envelope" else t.get("centres_xz_mm")) is None
+        ]
         for m, est in estimates.items()
     }
     degraded = {
@@ -204,5 +215,6 @@ def unscored_report(folder: Path, manifest: dict, component, rig, estimates: dic
         f"rig {rig.name}": rig.model_dump(mode="json"),
     }
     sections.append(provenance_section(facts, specs))
-    summary = f"{component.name} on {rig.name}, {trials} trials, methods {', '.join(estimates) or 'none'}; not scored (no truth)"
+    methods = ", ".join(estimates) or "none"
+    summary = f"{component.name} on {rig.name}, {trials} trials, methods {methods}; not scored (no truth)"
     return Report(f"rig report: {component.name} on {rig.name} (not scored)", subtitle, sections, summary)

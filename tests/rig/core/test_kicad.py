@@ -146,10 +146,22 @@ def test_frame_convention_kicad_x_is_image_right_and_top_row_faces_the_camera(tm
 @pytest.mark.parametrize(
     "text, body, words",
     [
-        ('(module "Old" (layer F.Cu)\n  (pad 1 thru_hole circle (at 0 0) (size 1 1) (drill 0.8)))\n', "courtyard", "KiCad 5"),
+        (
+            '(module "Old" (layer F.Cu)\n  (pad 1 thru_hole circle (at 0 0) (size 1 1) (drill 0.8)))\n',
+            "courtyard",
+            "KiCad 5",
+        ),
         ("hello", "courtyard", "not a KiCad 6+ footprint"),
-        ('(footprint "S" (layer "F.Cu")\n  (pad "1" smd rect (at 0 0) (size 1 1) (layers "F.Cu")))\n', "none", "no through-hole"),
-        ('(footprint "N" (layer "F.Cu")\n' + pad(1, 0, 0) + pad(2, 3, 0) + ")\n", "courtyard", "no graphics on layer F.CrtYd"),
+        (
+            '(footprint "S" (layer "F.Cu")\n  (pad "1" smd rect (at 0 0) (size 1 1) (layers "F.Cu")))\n',
+            "none",
+            "no through-hole",
+        ),
+        (
+            '(footprint "N" (layer "F.Cu")\n' + pad(1, 0, 0) + pad(2, 3, 0) + ")\n",
+            "courtyard",
+            "no graphics on layer F.CrtYd",
+        ),
         ('(footprint "O" (layer "F.Cu")\n' + pad(1, 0, 0) + pad(2, 0.5, 0) + ")\n", "none", "overlaps pin 1"),
         ('(footprint "B" (layer "F.Cu"\n', "courtyard", "not a readable KiCad footprint"),
     ],

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.core import ComponentSpec, json_text, DatasetError, FolderOccupiedError, RigSpec, load_component, load_rig
+from rig.core import ComponentSpec, DatasetError, FolderOccupiedError, RigSpec, json_text, load_component, load_rig
 from rig.data import check_dataset, import_images, read_png
 from rig.evaluate import estimate_dataset, estimate_envelope_dataset, without_timings
 
@@ -233,7 +233,9 @@ def test_an_imported_set_is_not_scored(tmp_path):
     one = tmp_path / "one"
     for k in range(2):
         _write(one / f"v{k}.png", GOOD)
-    out = import_images(one, load_component("table1-2pin"), load_rig("default"), [0, 90], tmp_path / "s", window_px=(0, 0, 4, 3))
+    out = import_images(
+        one, load_component("table1-2pin"), load_rig("default"), [0, 90], tmp_path / "s", window_px=(0, 0, 4, 3)
+    )
     with pytest.raises(DatasetError, match="nothing to score against"):
         from rig.evaluate import score_dataset
 
