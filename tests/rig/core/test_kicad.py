@@ -198,18 +198,25 @@ def test_cli_writes_a_spec_and_refuses_to_overwrite(tmp_path, capsys):
 
 
 @pytest.mark.render
-def test_generated_spec_renders_and_validates(tmp_path, capsys):
-    """The TO-92's spec through render, estimate and score: two trials at spp 4 on the default rig."""
-    spec = tmp_path / "to92.toml"
-    assert main(["part", "from-kicad", str(FOOTPRINTS / "TO-92_Inline.kicad_mod"), "--out", str(spec)]) == 0
+@pytest.mark.parametrize(
+    "footprint, flags",
+    [("TO-92_Inline", ["--angles", "paper"]), ("DIP-8_W7.62mm", ["--angles", "auto"])],
+)
+def test_generated_spec_renders_and_validates(tmp_path, capsys, footprint, flags):
+    """rig validate on the generated spec: two trials at spp 4 on the default rig, every method.
+    (The DIP-8's rows hide each other at k*45 deg: its views are the occlusion-free plan.)"""
+    spec = tmp_path / "part.toml"
+    assert main(["part", "from-kicad", str(FOOTPRINTS / f"{footprint}.kicad_mod"), "--out", str(spec)]) == 0
     data = tmp_path / "set"
-    argv = ["render", "--component", str(spec), "--trials", "2", "--angles", "paper", "--spp", "4"]
-    assert main(argv + ["--out", str(data)]) == 0
-    assert main(["estimate", str(data), "--method", "joint"]) == 0
-    assert main(["score", str(data)]) == 0
+    argv = ["validate", "--component", str(spec), "--trials", "2", "--spp", "4", "--out", str(data)]
+    assert main(argv + flags + ["--json", str(tmp_path / "validate.json")]) == 0
     capsys.readouterr()
-    score = json.loads((data / "score.json").read_text())["methods"]["joint"]
-    assert score["failures"] == 0
-    errors = np.abs(np.asarray(score["errors_mm"], float))
-    assert errors.shape == (2, 3, 3)
-    assert errors[:, :, [0, 2]].max() < 0.05  # the machine's tolerance on every tip, x and z
+    methods = json.loads((tmp_path / "validate.json").read_text())["methods"]
+    truth = np.array([t["tips_mm"] for t in json.loads((data / "truth.json").read_text())["trials"]])
+    n_pins = len(load_component(spec).pins)
+    assert truth.shape == (2, n_pins, 3)
+    for method in ("iterative", "joint", "map"):
+        assert methods[method]["failures"] == 0, method
+        est = json.loads((data / f"estimates-{method}.json").read_text())
+        errors = np.abs(np.array([t["tips_mm"] for t in est["trials"]]) - truth)
+        assert errors[:, :, [0, 2]].max() < 0.05, method  # the machine's tolerance on every tip, x and z
