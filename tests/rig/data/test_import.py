@@ -13,7 +13,7 @@ import pytest
 from rig.cli import main
 from rig.core import ComponentSpec, DatasetError, FolderOccupiedError, RigSpec, json_text, load_component, load_rig
 from rig.data import check_dataset, import_images, read_png
-from rig.evaluate import estimate_dataset, estimate_envelope_dataset, without_timings
+from rig.evaluate import estimate_dataset, estimate_envelope_dataset, score_dataset, without_timings
 
 RENDERED = Path(__file__).resolve().parents[2] / "data" / "regress-4pin"  # rendered by rig render
 RIG = RENDERED.parent / "regress-4pin.rig.toml"
@@ -237,6 +237,4 @@ def test_an_imported_set_is_not_scored(tmp_path):
         one, load_component("table1-2pin"), load_rig("default"), [0, 90], tmp_path / "s", window_px=(0, 0, 4, 3)
     )
     with pytest.raises(DatasetError, match="nothing to score against"):
-        from rig.evaluate import score_dataset
-
         score_dataset(out.parent)
