@@ -184,55 +184,191 @@ class AnglePrior:
     obs_sigma_px: float
 
 
-# --------------------------------------------------------------------------- input checks
+# --------------------------------------------------------------------------- batches and input checks
 
 
-def _prepare(observations_uv, commanded_rad, valid, unknowns_per_pin: int, rows_per_obs: int, angle_unknowns: bool):
+@dataclass(frozen=True)
+class PoseFits:
+    """Results of one estimator on a batch of T trials of the same shape (one ``PoseFit`` each).
+
+    Attributes
+    ----------
+    tips_mm : ndarray (T, N, 3)
+        Pin tips of each trial in frame R at its first view's pose, mm; NaN for a failed trial.
+    view_angles_rad : ndarray (T, K)
+        Shaft angle of each view from the first, rad; NaN for a failed trial.
+    residuals_px : ndarray (T, K, N, 2)
+        Observed minus predicted (u, v), px; NaN where withheld and for a failed trial.
+    converged : ndarray (T,) of bool
+        Whether each fit met its stopping rule (False for a failed trial).
+    iterations : ndarray (T,) of int
+        Iterations each fit took.
+    method : str
+        Estimator name.
+    failures : tuple of str
+        Why each trial failed, the message a single fit raises; ``""`` where it succeeded.
+
+    Examples
+    --------
+    Indexing gives one trial's :class:`PoseFit`, or raises ValueError with its failure:
+
+    >>> import numpy as np
+    >>> from pipeline.pose import PoseFits
+    >>> fits = PoseFits(np.zeros((2, 1, 3)), np.zeros((2, 2)), np.zeros((2, 2, 1, 2)), np.array([True, False]),
+    ...                 np.array([3, 0]), "joint", ("", "joint fit diverged"))
+    >>> len(fits), fits.ok.tolist(), fits[0].iterations
+    (2, [True, False], 3)
+    >>> fits[1]
+    Traceback (most recent call last):
+        ...
+    ValueError: joint fit diverged
+    """
+
+    tips_mm: np.ndarray
+    view_angles_rad: np.ndarray
+    residuals_px: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+    method: str
+    failures: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.failures)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """(T,) bool: which trials have a fit."""
+        return np.array([not f for f in self.failures], bool)
+
+    def __getitem__(self, t: int) -> PoseFit:
+        if self.failures[t]:
+            raise ValueError(self.failures[t])
+        return PoseFit(
+            self.tips_mm[t],
+            self.view_angles_rad[t],
+            self.residuals_px[t],
+            bool(self.converged[t]),
+            int(self.iterations[t]),
+            self.method,
+        )
+
+
+def _inputs(observations_uv, commanded_rad, valid):
+    """Shapes checked and made batches: obs (T, K, N, 2), angles (T, K) from the first view, mask
+    (T, K, N), and whether the call was a single trial.  Malformed shapes raise for the whole call."""
     obs = np.asarray(observations_uv, dtype=float)
-    if obs.ndim != 3 or obs.shape[2] != 2:
-        raise ValueError(f"observations must be a (K, N, 2) array of (u, v) px, got shape {obs.shape}")
-    n_views, n_pins = obs.shape[:2]
+    single = obs.ndim == 3
+    if obs.ndim not in (3, 4) or obs.shape[-1] != 2:
+        raise ValueError(
+            f"observations must be a (K, N, 2) array of (u, v) px (or (T, K, N, 2), a batch), got shape {obs.shape}"
+        )
+    if single:
+        obs = obs[None]
+    n_trials, n_views, n_pins = obs.shape[:3]
     if n_views < 2:
         raise ValueError(f"need at least 2 views to locate pins, got {n_views}")
     if n_pins < 1:
         raise ValueError("need at least one pin")
     cmd = np.asarray(commanded_rad, dtype=float)
-    if cmd.shape != (n_views,):
+    if cmd.shape not in ((n_views,), (n_trials, n_views)):
         raise ValueError(f"commanded angles must have shape ({n_views},), got {cmd.shape}")
     if not np.all(np.isfinite(cmd)):
         raise ValueError("commanded angles contain NaN or inf")
-    mask = np.ones((n_views, n_pins), bool) if valid is None else np.asarray(valid, bool)
-    if mask.shape != (n_views, n_pins):
-        raise ValueError(f"valid must have shape ({n_views}, {n_pins}), got {mask.shape}")
-    bad = mask & ~np.all(np.isfinite(obs), axis=2)
-    if bad.any():
-        k, i = np.argwhere(bad)[0]
-        raise ValueError(f"observation of pin {i} in view {k} is NaN or inf; withhold it with valid=False")
-    per_pin = mask.sum(axis=0)
-    if per_pin.min() < 2:
-        raise ValueError(f"pin {int(np.argmin(per_pin))} is observed in {per_pin.min()} view(s); need at least 2")
-    if angle_unknowns:
-        per_view = mask[1:].sum(axis=1)
-        if per_view.size and per_view.min() < 1:
-            raise ValueError(
-                f"view {int(np.argmin(per_view)) + 1} has no valid observation; its angle cannot be fitted"
-            )
+    cmd = np.broadcast_to(cmd, (n_trials, n_views))
+    if valid is None:
+        mask = np.ones((n_trials, n_views, n_pins), bool)
+    else:
+        mask = np.asarray(valid, bool)
+        if mask.shape not in ((n_views, n_pins), (n_trials, n_views, n_pins)):
+            raise ValueError(f"valid must have shape ({n_views}, {n_pins}), got {mask.shape}")
+        mask = np.broadcast_to(mask, (n_trials, n_views, n_pins))
+    return obs, cmd - cmd[:, :1], mask, single
+
+
+def _input_failures(obs, mask, unknowns_per_pin: int, rows_per_obs: int, angle_unknowns: bool) -> list[str]:
+    """Why each trial's observations cannot be fitted (``""`` where they can), in the order checked."""
+    n_trials, n_views, n_pins = mask.shape
+    bad = mask & ~np.isfinite(obs).all(axis=3)
+    per_pin = mask.sum(axis=1)  # (T, N)
+    per_view = mask[:, 1:].sum(axis=2)  # (T, K - 1)
     unknowns = unknowns_per_pin * n_pins + (n_views - 1 if angle_unknowns else 0)
-    equations = rows_per_obs * int(mask.sum())
-    if equations < unknowns:
-        raise ValueError(f"{equations} equations for {unknowns} unknowns: too few observations")
-    return obs, cmd - cmd[0], mask
+    equations = rows_per_obs * mask.sum(axis=(1, 2))
+    flagged = bad.any(axis=(1, 2)) | (per_pin.min(axis=1) < 2) | (equations < unknowns)
+    if angle_unknowns:
+        flagged |= per_view.min(axis=1) < 1
+    failures = [""] * n_trials
+    for t in np.flatnonzero(flagged):
+        if bad[t].any():
+            k, i = np.argwhere(bad[t])[0]
+            failures[t] = f"observation of pin {i} in view {k} is NaN or inf; withhold it with valid=False"
+        elif per_pin[t].min() < 2:
+            i = int(np.argmin(per_pin[t]))
+            failures[t] = f"pin {i} is observed in {per_pin[t, i]} view(s); need at least 2"
+        elif angle_unknowns and per_view[t].min() < 1:
+            failures[t] = f"view {int(np.argmin(per_view[t])) + 1} has no valid observation; its angle cannot be fitted"
+        else:
+            failures[t] = f"{equations[t]} equations for {unknowns} unknowns: too few observations"
+    return failures
 
 
-def _checked(fit: PoseFit) -> PoseFit:
-    """A fit is returned only when finite: one that diverged (on a wild observation, say) is refused."""
-    if not (np.all(np.isfinite(fit.tips_mm)) and np.all(np.isfinite(fit.view_angles_rad)) and np.isfinite(fit.rms_px)):
-        raise ValueError(f"{fit.method} fit diverged: non-finite tips, angles or residuals (an outlying observation?)")
-    return fit
+def _solve(normal: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve a stack of T normal equations (T, ..., P, P) x = (T, ..., P); a singular one gives NaN
+    and True in the (T,) second result, the others their solutions."""
+    try:
+        return np.linalg.solve(normal, rhs[..., None])[..., 0], np.zeros(len(normal), bool)
+    except np.linalg.LinAlgError:
+        x, singular = np.full(rhs.shape, np.nan), np.zeros(len(normal), bool)
+        for t in range(len(normal)):
+            try:
+                x[t] = np.linalg.solve(normal[t], rhs[t][..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                singular[t] = True
+        return x, singular
+
+
+def _fit_batch(method, calibration, observations_uv, commanded_rad, valid, checks, solve):
+    """Check the inputs, run ``solve`` on the trials that pass, and gather the results.
+
+    ``checks`` are the arguments of :func:`_input_failures`; ``solve(obs, angles, mask)`` works on a
+    batch and returns tips (T, N, 3), angles (T, K), converged (T,), iterations (T,) and failures
+    (T strings).  A single trial's failure is raised; a batch records it per trial."""
+    obs, angles, mask, single = _inputs(observations_uv, commanded_rad, valid)
+    n_trials, n_views, n_pins = mask.shape
+    failures = _input_failures(obs, mask, *checks)
+    tips = np.full((n_trials, n_pins, 3), np.nan)
+    fitted = np.full((n_trials, n_views), np.nan)
+    converged = np.zeros(n_trials, bool)
+    iterations = np.zeros(n_trials, int)
+    live = np.array([not f for f in failures], bool)
+    if live.all():
+        tips, fitted, converged, iterations, failures = solve(obs, angles, mask)
+        failures = list(failures)
+    elif live.any():
+        idx = np.flatnonzero(live)
+        got = solve(obs[idx], angles[idx], mask[idx])
+        tips[idx], fitted[idx], converged[idx], iterations[idx] = got[:4]
+        for j, t in enumerate(idx):
+            failures[t] = got[4][j]
+    residuals = _residuals(calibration, obs, tips, fitted, mask)
+    used = ~np.isnan(residuals.reshape(n_trials, -1))
+    rms = np.sqrt(
+        np.sum(np.where(used, residuals.reshape(n_trials, -1), 0.0) ** 2, axis=1) / np.maximum(used.sum(1), 1)
+    )
+    finite = np.isfinite(tips).all(axis=(1, 2)) & np.isfinite(fitted).all(axis=1) & np.isfinite(rms)
+    for t in np.flatnonzero(~finite):
+        if not failures[t]:  # a fit that diverged (on a wild observation, say) is refused
+            failures[t] = f"{method} fit diverged: non-finite tips, angles or residuals (an outlying observation?)"
+    failed = np.array([bool(f) for f in failures])
+    if failed.any():
+        tips, fitted, residuals = tips.copy(), fitted.copy(), residuals.copy()
+        tips[failed], fitted[failed], residuals[failed] = np.nan, np.nan, np.nan
+        converged = converged & ~failed
+    fits = PoseFits(tips, fitted, residuals, converged, iterations, method, tuple(failures))
+    return fits[0] if single else fits
 
 
 def _residuals(calibration, obs, tips, angles, mask):
-    predicted = project(calibration, rotate_about_axis(tips[None, :, :], angles[:, None]))
+    predicted = project(calibration, rotate_about_axis(tips[:, None, :, :], angles[:, :, None]))
     res = obs - predicted
     res[~mask] = np.nan
     return res
@@ -242,7 +378,7 @@ def _residuals(calibration, obs, tips, angles, mask):
 
 
 class _Triangulator:
-    """Linear triangulation (paper 000, eq. 4) with the angle-independent rows computed once.
+    """Linear triangulation (paper 000, eq. 4) of a batch, with the angle-independent rows computed once.
 
     Each view gives x_C - a z_C = 0 and y_C - b z_C = 0, linear in the tip P:
     g . (Ry(theta) P) = -Lz g_z with g = T[0] - a T[2] or T[1] - b T[2].
@@ -251,18 +387,23 @@ class _Triangulator:
     def __init__(self, calibration: Calibration, obs: np.ndarray, mask: np.ndarray):
         rot = calibration.rotation
         ab = normalized_coordinates(calibration, np.where(mask[..., None], obs, 0.0))
-        self.rows = rot[None, None, :2, :] - ab[..., None] * rot[2]  # (K, N, 2, 3)
+        self.rows = rot[:2, :] - ab[..., None] * rot[2]  # (T, K, N, 2, 3)
         self.rows *= mask[..., None, None]
-        self.rhs = -calibration.axis_distance_mm * self.rows[..., 2]  # (K, N, 2)
+        self.rhs = -calibration.axis_distance_mm * self.rows[..., 2]  # (T, K, N, 2)
 
-    def __call__(self, view_angles_rad: np.ndarray) -> np.ndarray:
-        turned = self.rows @ shaft_rotation_matrix(view_angles_rad)[:, None, :, :]
-        normal = np.einsum("kijm,kijn->imn", turned, turned)
-        rhs = np.einsum("kijm,kij->im", turned, self.rhs)
-        try:
-            return np.linalg.solve(normal, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            raise ValueError("triangulation is degenerate: the views do not constrain every pin") from None
+    def __call__(self, view_angles_rad: np.ndarray, index=slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """Tips (T, N, 3) of the trials ``index`` at their view angles (T, K), and which were singular."""
+        rows = self.rows[index]
+        n_trials, n_views, n_pins = rows.shape[:3]
+        turned = rows @ shaft_rotation_matrix(view_angles_rad)[:, :, None, :, :]
+        # sum over views and both rows of each observation: (T, N, 2K, 3)
+        stacked = turned.transpose(0, 2, 1, 3, 4).reshape(n_trials, n_pins, 2 * n_views, 3)
+        normal = np.swapaxes(stacked, -1, -2) @ stacked
+        rhs = np.einsum("tkijm,tkij->tim", turned, self.rhs[index])
+        return _solve(normal, rhs)
+
+
+_DEGENERATE_TRIANGULATION = "triangulation is degenerate: the views do not constrain every pin"
 
 
 def triangulate(
@@ -315,7 +456,10 @@ def triangulate(
     """
     obs = np.asarray(observations_uv, dtype=float)
     mask = np.ones(obs.shape[:2], bool) if valid is None else np.asarray(valid, bool)
-    return _Triangulator(calibration, obs, mask)(np.asarray(view_angles_rad, float))
+    tips, singular = _Triangulator(calibration, obs[None], mask[None])(np.asarray(view_angles_rad, float)[None])
+    if singular[0]:
+        raise ValueError(_DEGENERATE_TRIANGULATION)
+    return tips[0]
 
 
 def fit_noniterative(calibration: Calibration, observations_uv, commanded_rad, valid=None) -> PoseFit:
@@ -365,9 +509,13 @@ def fit_noniterative(calibration: Calibration, observations_uv, commanded_rad, v
     >>> np.allclose(exact.tips_mm, tips, atol=1e-9)
     True
     """
-    obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 3, 2, angle_unknowns=False)
-    tips = triangulate(calibration, obs, angles, mask)
-    return _checked(PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), True, 1, "noniterative"))
+
+    def solve(obs, angles, mask):
+        tips, singular = _Triangulator(calibration, obs, mask)(angles)
+        failures = [_DEGENERATE_TRIANGULATION if s else "" for s in singular]
+        return tips, angles, np.ones(len(obs), bool), np.ones(len(obs), int), failures
+
+    return _fit_batch("noniterative", calibration, observations_uv, commanded_rad, valid, (3, 2, False), solve)
 
 
 # --------------------------------------------------------------------------- paper 000, Fig. 3
@@ -413,26 +561,151 @@ def fit_shared_centre_circles(points_xz: np.ndarray, weights: np.ndarray):
     >>> np.round(centre, 9) + 0.0, np.round(radii, 6)
     (array([ 0.5, -0.2]), array([10.      ,  9.17878 ,  9.848858]))
     """
-    n_pins = points_xz.shape[1]
+    centre, radii, failures = _circles(np.asarray(points_xz, float)[None], np.asarray(weights, float)[None])
+    if failures[0]:
+        raise ValueError(failures[0])
+    return centre[0], radii[0]
+
+
+def _circles(points_xz: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """:func:`fit_shared_centre_circles` of a batch: points (T, K, N, 2), weights (T, K, N) ->
+    centres (T, 2), radii (T, N) and why each trial failed (``""`` where it did not)."""
+    n_trials, _, n_pins = weights.shape
     w = weights[..., None]
-    target = np.sum(points_xz**2, axis=2)  # (K, N)
+    target = np.sum(points_xz**2, axis=3)  # (T, K, N)
     # normal equations of eq. 11, unknowns (b1, b2, beta_1..beta_N) with beta_i = -b_r,i
-    normal = np.zeros((2 + n_pins, 2 + n_pins))
-    normal[:2, :2] = np.einsum("kia,kib->ab", points_xz * w, points_xz)
-    cross = np.sum(points_xz * w, axis=0)  # (N, 2)
-    normal[:2, 2:] = cross.T
-    normal[2:, :2] = cross
-    normal[2:, 2:] = np.diag(weights.sum(axis=0))
-    rhs = np.concatenate((np.einsum("kia,ki->a", points_xz * w, target), np.sum(weights * target, axis=0)))
-    try:
-        sol = np.linalg.solve(normal, rhs)
-    except np.linalg.LinAlgError:
-        raise ValueError("circle fit is degenerate: the pins' positions do not span a circle") from None
-    centre = sol[:2] / 2
-    radii_sq = centre @ centre + sol[2:]
-    if np.any(radii_sq <= 0):
-        raise ValueError("circle fit failed: a pin's trajectory has no positive radius")
-    return centre, np.sqrt(radii_sq)
+    normal = np.zeros((n_trials, 2 + n_pins, 2 + n_pins))
+    normal[:, :2, :2] = np.einsum("tkia,tkib->tab", points_xz * w, points_xz)
+    cross = np.sum(points_xz * w, axis=1)  # (T, N, 2)
+    normal[:, :2, 2:] = np.swapaxes(cross, 1, 2)
+    normal[:, 2:, :2] = cross
+    diag = 2 + np.arange(n_pins)
+    normal[:, diag, diag] = weights.sum(axis=1)
+    rhs = np.concatenate((np.einsum("tkia,tki->ta", points_xz * w, target), np.sum(weights * target, axis=1)), axis=1)
+    sol, singular = _solve(normal, rhs)
+    centre = sol[:, :2] / 2
+    radii_sq = np.sum(centre**2, axis=1)[:, None] + sol[:, 2:]
+    with np.errstate(invalid="ignore"):
+        flat = ~singular & np.any(radii_sq <= 0, axis=1)
+        radii = np.sqrt(radii_sq)
+    failures = [
+        "circle fit is degenerate: the pins' positions do not span a circle"
+        if s
+        else "circle fit failed: a pin's trajectory has no positive radius"
+        if f
+        else ""
+        for s, f in zip(singular, flat)
+    ]
+    return centre, radii, failures
+
+
+def _iterative(calibration: Calibration, options: IterativeOptions):
+    """The batched solver of :func:`fit_iterative`: each trial runs its own loop (its own stopping
+    points), the arithmetic of every trial still in its loop done together."""
+    lz = calibration.axis_distance_mm
+    origin = np.array([0.0, 0.0, -lz])
+    fx = calibration.focal_length_px
+    cx = calibration.principal_point_px[0]
+    (r00, r01, r02), _, (r20, r21, r22) = calibration.rotation
+
+    def solve(obs, angles, mask):
+        n_trials, n_views, n_pins = mask.shape
+        failures = [""] * n_trials
+        # a later view of one pin has one x-equation for its angle, met by two angles (the pin on the
+        # near or the far side of its circle, a mirror solution): the x-only fit cannot choose
+        lone = mask[:, 1:].sum(axis=2) == 1
+        for t in np.flatnonzero(lone.any(axis=1)):
+            failures[t] = (
+                f"view {int(np.argmax(lone[t])) + 1} has one valid pin: its x-coordinate fits two view angles "
+                "(the pin on the near or the far side of its circle), which the iterative fit cannot tell apart"
+            )
+        angles = angles.copy()
+        triangulator = _Triangulator(calibration, obs, mask)
+        tips, singular = triangulator(angles)
+        for t in np.flatnonzero(singular):
+            failures[t] = failures[t] or _DEGENERATE_TRIANGULATION
+        rays = ray_directions(calibration, np.where(mask[..., None], obs, 0.0))
+        weights = mask.astype(float)
+        row_weight = weights * options.weight_other_views  # W of eq. 15 weights residual rows
+        row_weight[:, 0] = weights[:, 0] * options.weight_first_view
+        u_obs = np.where(mask, obs[..., 0], 0.0)
+        n_par = n_pins + n_views - 1
+        pin_diag = np.arange(n_pins)
+        view_diag = np.arange(n_pins, n_par)
+        converged = np.full(n_trials, options.outer_iterations == 1)
+        iterations = np.ones(n_trials, int)
+        active = np.array([not f for f in failures]) & ~converged
+
+        def fail(index, message):
+            for t in index:
+                failures[t] = failures[t] or message
+            active[index] = False
+
+        for outer in range(2, options.outer_iterations + 1):
+            idx = np.flatnonzero(active)
+            if not idx.size:
+                break
+            tips_a, angles_a, rays_a = tips[idx], angles[idx], rays[idx]
+            turned = rotate_about_axis(tips_a[:, None, :, :], angles_a[:, :, None])
+            along = np.einsum("tkij,tkij->tki", turned - origin, rays_a)
+            on_ray = origin + rays_a * along[..., None]
+            centre, radii, circle_failures = _circles(on_ray[..., [0, 2]], weights[idx])
+            bad = np.array([bool(f) for f in circle_failures])
+            for t, message in zip(idx[bad], np.array(circle_failures, object)[bad]):
+                fail([t], message)
+            keep = ~bad
+            idx, tips_a, angles_a, centre, radii = idx[keep], tips_a[keep], angles_a[keep], centre[keep], radii[keep]
+            # the angle-independent parts of the camera-frame coordinates
+            x_fixed = r01 * tips_a[:, :, 1] + r02 * (centre[:, 1:] + lz) + r00 * centre[:, :1]  # (T, N)
+            z_fixed = r21 * tips_a[:, :, 1] + r22 * (centre[:, 1:] + lz) + r20 * centre[:, :1]
+            theta0 = np.arctan2(tips_a[:, :, 0] - centre[:, :1], tips_a[:, :, 2] - centre[:, 1:])
+            theta_k = angles_a.copy()
+            u_a, w_a = u_obs[idx], row_weight[idx]
+            residual = np.zeros(u_a.shape)
+            inner = np.ones(len(idx), bool)
+            singular = np.zeros(len(idx), bool)
+            for _ in range(options.inner_iterations):
+                b = np.flatnonzero(inner)
+                if not b.size:
+                    break
+                s = theta0[b, None, :] + theta_k[b, :, None]  # (T, K, N)
+                rs, rc = radii[b, None, :] * np.sin(s), radii[b, None, :] * np.cos(s)
+                xc = x_fixed[b, None, :] + r00 * rs + r02 * rc
+                zc = z_fixed[b, None, :] + r20 * rs + r22 * rc
+                du = fx * ((r00 * rc - r02 * rs) * zc - xc * (r20 * rc - r22 * rs)) / zc**2
+                res = u_a[b] - (cx + fx * xc / zc)
+                residual[b] = res
+                wdu = w_a[b] * du
+                block = wdu * du  # J^T W J of eq. 15 in blocks: pins x pins and views x views are diagonal
+                normal = np.zeros((len(b), n_par, n_par))
+                normal[:, pin_diag, pin_diag] = block.sum(axis=1)
+                normal[:, view_diag, view_diag] = block[:, 1:].sum(axis=2)
+                normal[:, :n_pins, n_pins:] = np.swapaxes(block[:, 1:], 1, 2)
+                normal[:, n_pins:, :n_pins] = block[:, 1:]
+                grad = wdu * res
+                step, sing = _solve(normal, np.concatenate((grad.sum(axis=1), grad[:, 1:].sum(axis=2)), axis=1))
+                singular[b[sing]] = True
+                inner[b[sing]] = False
+                ok = b[~sing]
+                step = step[~sing]
+                theta0[ok] += step[:, :n_pins]
+                theta_k[ok, 1:] += step[:, n_pins:]
+                inner[ok[np.max(np.abs(step), axis=1) < options.angle_tol_rad]] = False
+            fail(idx[singular], "angle fit is degenerate: the views do not constrain the angles")
+            keep = ~singular
+            idx, theta_k, angles_a, residual = idx[keep], theta_k[keep], angles_a[keep], residual[keep]
+            moved = np.max(np.abs(theta_k - angles_a), axis=1)
+            angles[idx] = theta_k
+            tips[idx], singular = triangulator(theta_k, idx)
+            fail(idx[singular], _DEGENERATE_TRIANGULATION)
+            iterations[idx] = outer
+            cost = np.sum(row_weight[idx] * residual**2, axis=(1, 2))
+            done = ~singular & ((moved < options.angle_tol_rad) | (cost < options.residual_tol_px2))
+            converged[idx[done]] = True
+            active[idx[done]] = False
+        return tips, angles, converged, iterations, failures
+
+    return solve
 
 
 def fit_iterative(
@@ -492,186 +765,169 @@ def fit_iterative(
     >>> bool(np.abs(fit.tips_mm - tips).max() < 1e-6), bool(np.abs(fit.view_angles_rad - true).max() < 1e-6)
     (True, True)
     """
-    obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 2, 1, angle_unknowns=True)
-    n_views, n_pins = mask.shape
     if options.outer_iterations < 1:
         raise ValueError("outer_iterations must be >= 1")
-    triangulator = _Triangulator(calibration, obs, mask)
-    tips = triangulator(angles)
-    rays = ray_directions(calibration, np.where(mask[..., None], obs, 0.0))
-    lz = calibration.axis_distance_mm
-    origin = np.array([0.0, 0.0, -lz])
-    weights = mask.astype(float)
-    row_weight = weights * options.weight_other_views  # W of eq. 15 weights residual rows
-    row_weight[0] = weights[0] * options.weight_first_view
-    u_obs = np.where(mask, obs[..., 0], 0.0)
-    fx = calibration.focal_length_px
-    cx = calibration.principal_point_px[0]
-    (r00, r01, r02), _, (r20, r21, r22) = calibration.rotation
-    n_par = n_pins + n_views - 1
-    normal = np.zeros((n_par, n_par))
-    pin_diag = np.arange(n_pins)
-    view_diag = np.arange(n_pins, n_par)
-    converged = options.outer_iterations == 1
-    outer = 1
-    for outer in range(2, options.outer_iterations + 1):  # noqa: B007 - the count is reported after the loop
-        turned = rotate_about_axis(tips[None, :, :], angles[:, None])
-        along = np.einsum("kij,kij->ki", turned - origin, rays)
-        on_ray = origin + rays * along[..., None]
-        centre, radii = fit_shared_centre_circles(on_ray[..., [0, 2]], weights)
-        # the angle-independent parts of the camera-frame coordinates
-        x_fixed = r01 * tips[:, 1] + r02 * (centre[1] + lz) + r00 * centre[0]
-        z_fixed = r21 * tips[:, 1] + r22 * (centre[1] + lz) + r20 * centre[0]
-        theta0 = np.arctan2(tips[:, 0] - centre[0], tips[:, 2] - centre[1])
-        theta_k = angles.copy()
-        for _ in range(options.inner_iterations):
-            s = theta0[None, :] + theta_k[:, None]  # (K, N)
-            rs, rc = radii * np.sin(s), radii * np.cos(s)
-            xc = x_fixed + r00 * rs + r02 * rc
-            zc = z_fixed + r20 * rs + r22 * rc
-            du = fx * ((r00 * rc - r02 * rs) * zc - xc * (r20 * rc - r22 * rs)) / zc**2
-            residual = u_obs - (cx + fx * xc / zc)
-            wdu = row_weight * du
-            block = wdu * du  # J^T W J of eq. 15 in blocks: pins x pins and views x views are diagonal
-            normal[pin_diag, pin_diag] = block.sum(axis=0)
-            normal[view_diag, view_diag] = block[1:].sum(axis=1)
-            normal[:n_pins, n_pins:] = block[1:].T
-            normal[n_pins:, :n_pins] = block[1:]
-            grad = wdu * residual
-            try:
-                step = np.linalg.solve(normal, np.concatenate((grad.sum(axis=0), grad[1:].sum(axis=1))))
-            except np.linalg.LinAlgError:
-                raise ValueError("angle fit is degenerate: the views do not constrain the angles") from None
-            theta0 += step[:n_pins]
-            theta_k[1:] += step[n_pins:]
-            if np.max(np.abs(step)) < options.angle_tol_rad:
-                break
-        moved = np.max(np.abs(theta_k - angles))
-        angles = theta_k
-        tips = triangulator(angles)
-        if moved < options.angle_tol_rad or float(np.sum(row_weight * residual**2)) < options.residual_tol_px2:
-            converged = True
-            break
-    return _checked(
-        PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, outer, "iterative")
+    return _fit_batch(
+        "iterative", calibration, observations_uv, commanded_rad, valid, (2, 1, True), _iterative(calibration, options)
     )
 
 
 # --------------------------------------------------------------------------- joint and MAP
 
 
-def _bundle_adjust(
-    calibration, obs, angles, mask, prior: AnglePrior | None, options: JointOptions, method: str
-) -> PoseFit:
-    """Gauss-Newton over tips (3N), view angles k >= 2 and optionally the runout (x, z) of every view,
-    the normal equations built in blocks."""
-    n_views, n_pins = mask.shape
-    tips = _Triangulator(calibration, obs, mask)(angles)
-    with_runout = options.runout_sigma_mm > 0 and options.obs_sigma_px > 0
-    n_geo = 3 * n_pins + n_views - 1
-    n_par = n_geo + (2 * n_views if with_runout else 0)
-    runout = np.zeros((n_views, 2))
-    runout_weight_sq = (options.obs_sigma_px / options.runout_sigma_mm) ** 2 if with_runout else 0.0
+def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: JointOptions, method: str):
+    """The batched solver of :func:`fit_joint` and :func:`fit_map`: Gauss-Newton over tips (3N), view
+    angles k >= 2 and optionally the runout (x, z) of every view, the normal equations built in
+    blocks, one block per trial; each trial stops and halves its steps on its own."""
     rot = calibration.rotation
     fx = calibration.focal_length_px
     cx, cy = calibration.principal_point_px
     lz = calibration.axis_distance_mm
-    weights = mask.astype(float)
-    measured = np.where(mask[..., None], obs, 0.0)
-    if prior is not None:
-        mean = np.asarray(prior.mean_offset_rad, float)
-        sigma = np.asarray(prior.sigma_rad, float)
-        if mean.shape != (n_views,) or sigma.shape != (n_views,):
-            raise ValueError(f"angle prior must have shape ({n_views},)")
-        if np.any(sigma[1:] <= 0) or not prior.obs_sigma_px > 0:
-            raise ValueError("angle prior widths and obs_sigma_px must be positive")
-        prior_weight_sq = (prior.obs_sigma_px / sigma[1:]) ** 2
-        prior_target = angles[1:] + mean[1:] - mean[0]
-    pin_idx = 3 * np.arange(n_pins)[:, None] + np.arange(3)
-    view_idx = np.arange(3 * n_pins, n_geo)
-    run_idx = n_geo + 2 * np.arange(n_views)[:, None] + np.arange(2)  # (K, 2)
+    with_runout = options.runout_sigma_mm > 0 and options.obs_sigma_px > 0
+    runout_weight_sq = (options.obs_sigma_px / options.runout_sigma_mm) ** 2 if with_runout else 0.0
 
-    def evaluate(tips, angles, runout):
-        mats = shaft_rotation_matrix(angles)
-        q = np.einsum("kmn,in->kim", mats, tips)  # (K, N, 3) turned tips, runout excluded
-        shift = np.stack((runout[:, 0], np.zeros(n_views), runout[:, 1]), axis=1)[:, None, :]
-        p_c = (q + shift + np.array([0.0, 0.0, lz])) @ rot.T
-        inv_z = 1.0 / p_c[..., 2]
-        res = np.empty((n_views, n_pins, 2))
-        res[..., 0] = measured[..., 0] - (cx + fx * p_c[..., 0] * inv_z)
-        res[..., 1] = measured[..., 1] - (cy - fx * p_c[..., 1] * inv_z)
-        res *= weights[..., None]
-        cost = float(np.sum(res**2))
+    def solve(obs, angles, mask):
+        n_trials, n_views, n_pins = mask.shape
+        failures = [""] * n_trials
+        tips, singular = _Triangulator(calibration, obs, mask)(angles)
+        for t in np.flatnonzero(singular):
+            failures[t] = _DEGENERATE_TRIANGULATION
+        n_tip = 3 * n_pins
+        n_geo = n_tip + n_views - 1
+        n_par = n_geo + (2 * n_views if with_runout else 0)
+        angles = angles.copy()
+        runout = np.zeros((n_trials, n_views, 2))
+        weights = mask.astype(float)
+        measured = np.where(mask[..., None], obs, 0.0)
+        prior_weight_sq, prior_target = 0.0, None
         if prior is not None:
-            cost += float(np.sum(prior_weight_sq * (prior_target - angles[1:]) ** 2))
-        cost += runout_weight_sq * float(np.sum(runout**2))
-        return cost, res, q, p_c, inv_z, mats
+            mean = np.asarray(prior.mean_offset_rad, float)
+            sigma = np.asarray(prior.sigma_rad, float)
+            if mean.shape != (n_views,) or sigma.shape != (n_views,):
+                raise ValueError(f"angle prior must have shape ({n_views},)")
+            if np.any(sigma[1:] <= 0) or not prior.obs_sigma_px > 0:
+                raise ValueError("angle prior widths and obs_sigma_px must be positive")
+            prior_weight_sq = (prior.obs_sigma_px / sigma[1:]) ** 2
+            prior_target = angles[:, 1:] + mean[1:] - mean[0]
+        pin_idx = 3 * np.arange(n_pins)[:, None] + np.arange(3)
+        view_idx = np.arange(n_tip, n_geo)
+        run_idx = n_geo + 2 * np.arange(n_views)[:, None] + np.arange(2)  # (K, 2)
+        offset = np.array([0.0, 0.0, lz])
 
-    cost, res, q, p_c, inv_z, mats = evaluate(tips, angles, runout)
-    normal = np.zeros((n_par, n_par))
-    converged = False
-    iteration = 0
-    for iteration in range(1, options.max_iterations + 1):  # noqa: B007 - the count is reported after the loop
-        d_proj = np.zeros((n_views, n_pins, 2, 3))  # d(u, v) / d p_C
-        d_proj[..., 0, 0] = fx * inv_z
-        d_proj[..., 0, 2] = -fx * p_c[..., 0] * inv_z**2
-        d_proj[..., 1, 1] = -fx * inv_z
-        d_proj[..., 1, 2] = fx * p_c[..., 1] * inv_z**2
-        d_proj *= weights[..., None, None]
-        d_q = d_proj @ rot  # d(u, v) / dq
-        d_tip = d_q @ mats[:, None, :, :]  # dq/dP = Ry
-        d_angle = np.einsum("kiam,kim->kia", d_q, np.stack((q[..., 2], np.zeros_like(inv_z), -q[..., 0]), -1))
-        normal[pin_idx[:, :, None], pin_idx[:, None, :]] = np.einsum("kiam,kian->imn", d_tip, d_tip)
-        cross = np.einsum("kiam,kia->imk", d_tip[1:], d_angle[1:])  # (N, 3, K-1)
-        normal[: 3 * n_pins, 3 * n_pins : n_geo] = cross.reshape(3 * n_pins, n_views - 1)
-        normal[3 * n_pins : n_geo, : 3 * n_pins] = normal[: 3 * n_pins, 3 * n_pins : n_geo].T
-        normal[view_idx, view_idx] = np.einsum("kia,kia->k", d_angle[1:], d_angle[1:])
-        grad = np.concatenate(
-            (np.einsum("kiam,kia->im", d_tip, res).reshape(-1), np.einsum("kia,kia->k", d_angle[1:], res[1:]))
-        )
-        if prior is not None:
-            normal[view_idx, view_idx] += prior_weight_sq
-            grad[3 * n_pins : n_geo] += prior_weight_sq * (prior_target - angles[1:])
-        if with_runout:
-            d_run = d_q[..., [0, 2]]  # (K, N, 2, 2): runout moves q along x and z
-            normal[run_idx[:, :, None], run_idx[:, None, :]] = np.einsum(
-                "kiar,kias->krs", d_run, d_run
-            ) + runout_weight_sq * np.eye(2)
-            tip_run = np.einsum("kiam,kiar->imkr", d_tip, d_run).reshape(3 * n_pins, 2 * n_views)
-            normal[: 3 * n_pins, n_geo:] = tip_run
-            normal[n_geo:, : 3 * n_pins] = tip_run.T
-            angle_run = np.einsum("kia,kiar->kr", d_angle[1:], d_run[1:])  # (K-1, 2), view k's own runout
-            normal[view_idx[:, None], run_idx[1:]] = angle_run
-            normal[run_idx[1:], view_idx[:, None]] = angle_run
+        def evaluate(idx, tips, angles, runout):
+            mats = shaft_rotation_matrix(angles)  # (T, K, 3, 3)
+            q = tips[:, None, :, :] @ np.swapaxes(mats, -1, -2)  # (T, K, N, 3) turned tips, runout excluded
+            shifted = q + offset
+            if with_runout:
+                shifted[..., 0] += runout[:, :, None, 0]
+                shifted[..., 2] += runout[:, :, None, 1]
+            p_c = shifted @ rot.T
+            inv_z = 1.0 / p_c[..., 2]
+            res = np.empty(p_c.shape[:-1] + (2,))
+            res[..., 0] = measured[idx, ..., 0] - (cx + fx * p_c[..., 0] * inv_z)
+            res[..., 1] = measured[idx, ..., 1] - (cy - fx * p_c[..., 1] * inv_z)
+            res *= weights[idx, ..., None]
+            cost = np.sum(res.reshape(len(res), -1) ** 2, axis=1)
+            if prior is not None:
+                cost += np.sum(prior_weight_sq * (prior_target[idx] - angles[:, 1:]) ** 2, axis=1)
+            if with_runout:
+                cost += runout_weight_sq * np.sum(runout.reshape(len(runout), -1) ** 2, axis=1)
+            return cost, res, q, p_c, inv_z, mats
+
+        def stepped(tips, angles, runout, idx, step, scale, p):
+            """Tips, angles and runout of the trials ``idx[p]`` after their steps times their scales."""
+            part, k = step[p], scale[p, None]
+            new_tips = tips[idx[p]] + k[..., None] * part[:, :n_tip].reshape(-1, n_pins, 3)
+            new_angles = angles[idx[p]].copy()
+            new_angles[:, 1:] += k * part[:, n_tip:n_geo]
+            new_runout = runout[idx[p]]
+            if with_runout:
+                new_runout = new_runout + k[..., None] * part[:, n_geo:].reshape(-1, n_views, 2)
+            return new_tips, new_angles, new_runout
+
+        everyone = np.arange(n_trials)
+        cost, res, q, p_c, inv_z, mats = evaluate(everyone, tips, angles, runout)
+        converged = np.zeros(n_trials, bool)
+        iterations = np.zeros(n_trials, int)
+        active = ~singular
+        for iteration in range(1, options.max_iterations + 1):
+            idx = np.flatnonzero(active)
+            if not idx.size:
+                break
+            iterations[idx] = iteration
+            n_a = len(idx)
+            c_res, c_q, c_pc, c_iz, c_mats = res[idx], q[idx], p_c[idx], inv_z[idx], mats[idx]
+            w = weights[idx]
+            d_proj = np.zeros(c_pc.shape[:-1] + (2, 3))  # d(u, v) / d p_C
+            d_proj[..., 0, 0] = fx * c_iz
+            d_proj[..., 0, 2] = -fx * c_pc[..., 0] * c_iz**2
+            d_proj[..., 1, 1] = -fx * c_iz
+            d_proj[..., 1, 2] = fx * c_pc[..., 1] * c_iz**2
+            d_proj *= w[..., None, None]
+            d_q = d_proj @ rot  # d(u, v) / dq
+            d_tip = d_q @ c_mats[:, :, None, :, :]  # dq/dP = Ry, (T, K, N, 2, 3)
+            dq_dtheta = np.stack((c_q[..., 2], np.zeros_like(c_iz), -c_q[..., 0]), -1)
+            d_angle = np.einsum("tkiam,tkim->tkia", d_q, dq_dtheta)  # (T, K, N, 2)
+            normal = np.zeros((n_a, n_par, n_par))
+            stacked = d_tip.transpose(0, 2, 1, 3, 4).reshape(n_a, n_pins, 2 * n_views, 3)
+            normal[:, pin_idx[:, :, None], pin_idx[:, None, :]] = np.swapaxes(stacked, -1, -2) @ stacked
+            cross = np.einsum("tkiam,tkia->timk", d_tip[:, 1:], d_angle[:, 1:]).reshape(n_a, n_tip, n_views - 1)
+            normal[:, :n_tip, n_tip:n_geo] = cross
+            normal[:, n_tip:n_geo, :n_tip] = np.swapaxes(cross, 1, 2)
+            normal[:, view_idx, view_idx] = np.einsum("tkia,tkia->tk", d_angle[:, 1:], d_angle[:, 1:])
             grad = np.concatenate(
-                (grad, (np.einsum("kiar,kia->kr", d_run, res) - runout_weight_sq * runout).reshape(-1))
+                (
+                    np.einsum("tkiam,tkia->tim", d_tip, c_res).reshape(n_a, n_tip),
+                    np.einsum("tkia,tkia->tk", d_angle[:, 1:], c_res[:, 1:]),
+                ),
+                axis=1,
             )
-        try:
-            step = np.linalg.solve(normal, grad)
-        except np.linalg.LinAlgError:
-            raise ValueError(f"{method} fit is degenerate: the views do not constrain every unknown") from None
-        # a step this small is at the optimum: the cost no longer resolves it, so take it as it is
-        small = np.max(np.abs(step)) < options.step_tol
-        scale = 1.0
-        while True:
-            new_tips = tips + scale * step[: 3 * n_pins].reshape(n_pins, 3)
-            new_angles = angles.copy()
-            new_angles[1:] += scale * step[3 * n_pins : n_geo]
-            new_runout = runout + scale * step[n_geo:].reshape(-1, 2) if with_runout else runout
-            if small:
-                break
-            new = evaluate(new_tips, new_angles, new_runout)
-            if new[0] <= cost * (1 + 1e-10) or scale < 1e-3:  # round-off margin near the optimum
-                break
-            scale /= 2
-        tips, angles, runout = new_tips, new_angles, new_runout
-        if small:
-            converged = True
-            break
-        cost, res, q, p_c, inv_z, mats = new
-    return _checked(
-        PoseFit(tips, angles, _residuals(calibration, obs, tips, angles, mask), converged, iteration, method)
-    )
+            if prior is not None:
+                normal[:, view_idx, view_idx] += prior_weight_sq
+                grad[:, n_tip:n_geo] += prior_weight_sq * (prior_target[idx] - angles[idx, 1:])
+            if with_runout:
+                d_run = d_q[..., [0, 2]]  # (T, K, N, 2, 2): runout moves q along x and z
+                normal[:, run_idx[:, :, None], run_idx[:, None, :]] = np.einsum(
+                    "tkiar,tkias->tkrs", d_run, d_run
+                ) + runout_weight_sq * np.eye(2)
+                tip_run = np.einsum("tkiam,tkiar->timkr", d_tip, d_run).reshape(n_a, n_tip, 2 * n_views)
+                normal[:, :n_tip, n_geo:] = tip_run
+                normal[:, n_geo:, :n_tip] = np.swapaxes(tip_run, 1, 2)
+                angle_run = np.einsum("tkia,tkiar->tkr", d_angle[:, 1:], d_run[:, 1:])  # view k's own runout
+                normal[:, view_idx[:, None], run_idx[1:]] = angle_run
+                normal[:, run_idx[1:], view_idx[:, None]] = angle_run
+                grad = np.concatenate(
+                    (
+                        grad,
+                        (np.einsum("tkiar,tkia->tkr", d_run, c_res) - runout_weight_sq * runout[idx]).reshape(n_a, -1),
+                    ),
+                    axis=1,
+                )
+            step, singular = _solve(normal, grad)
+            for t in idx[singular]:
+                failures[t] = f"{method} fit is degenerate: the views do not constrain every unknown"
+            active[idx[singular]] = False
+            idx, step = idx[~singular], step[~singular]
+            # a step this small is at the optimum: the cost no longer resolves it, so take it as it is
+            small = np.max(np.abs(step), axis=1) < options.step_tol
+            scale = np.ones(len(idx))
+
+            new_tips, new_angles, new_runout = stepped(tips, angles, runout, idx, step, scale, np.arange(len(idx)))
+            p = np.flatnonzero(~small)
+            while p.size:
+                new = evaluate(idx[p], new_tips[p], new_angles[p], new_runout[p])
+                accept = (new[0] <= cost[idx[p]] * (1 + 1e-10)) | (scale[p] < 1e-3)  # round-off margin near the optimum
+                g = idx[p[accept]]
+                cost[g], res[g], q[g], p_c[g], inv_z[g], mats[g] = (part[accept] for part in new)
+                p = p[~accept]
+                scale[p] /= 2
+                new_tips[p], new_angles[p], new_runout[p] = stepped(tips, angles, runout, idx, step, scale, p)
+            tips[idx], angles[idx], runout[idx] = new_tips, new_angles, new_runout
+            converged[idx[small]] = True
+            active[idx[small]] = False
+        return tips, angles, converged, iterations, failures
+
+    return solve
 
 
 def fit_joint(
@@ -741,8 +997,15 @@ def fit_joint(
         ...
     ValueError: observation of pin 1 in view 3 is NaN or inf; withhold it with valid=False
     """
-    obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 3, 2, angle_unknowns=True)
-    return _bundle_adjust(calibration, obs, angles, mask, None, options, "joint")
+    return _fit_batch(
+        "joint",
+        calibration,
+        observations_uv,
+        commanded_rad,
+        valid,
+        (3, 2, True),
+        _bundle_adjust(calibration, None, options, "joint"),
+    )
 
 
 def fit_map(
@@ -807,5 +1070,12 @@ def fit_map(
     >>> np.allclose(fit_map(cal, observations, true, prior).tips_mm, tips, atol=1e-9)
     True
     """
-    obs, angles, mask = _prepare(observations_uv, commanded_rad, valid, 3, 2, angle_unknowns=False)
-    return _bundle_adjust(calibration, obs, angles, mask, prior, options, "map")
+    return _fit_batch(
+        "map",
+        calibration,
+        observations_uv,
+        commanded_rad,
+        valid,
+        (3, 2, False),
+        _bundle_adjust(calibration, prior, options, "map"),
+    )
