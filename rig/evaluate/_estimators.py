@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
-from pipeline.pose import IterativeOptions, JointOptions, PoseFit, fit_iterative, fit_joint, fit_map, fit_noniterative
+from pipeline.pose import (
+    IterativeOptions,
+    JointOptions,
+    PoseFit,
+    PoseFits,
+    fit_iterative,
+    fit_joint,
+    fit_map,
+    fit_noniterative,
+)
 from rig.core import UsageError
 from rig.sim import Scenario
 
@@ -20,7 +29,7 @@ def run_estimator(
     outer_iterations: int = 10,
     valid=None,
     model_runout: bool = False,
-) -> PoseFit:
+) -> PoseFit | PoseFits:
     """Run one of :data:`ESTIMATORS` with the settings the scenario implies.
 
     ``model_runout``: the joint and MAP fits estimate each view's runout as a nuisance with the
@@ -35,25 +44,27 @@ def run_estimator(
     scenario : rig.sim.Scenario
         The component on the rig (:meth:`rig.sim.Scenario.from_specs`): the MAP prior's angle-error
         model and, with ``model_runout``, the runout spread (mm) and image noise (px).
-    observations_uv : array_like, shape (K, N, 2)
-        Tip image coordinates (u, v) of N pins in K views, px.
-    commanded_rad : array_like, shape (K,)
+    observations_uv : array_like, shape (K, N, 2) or (T, K, N, 2)
+        Tip image coordinates (u, v) of N pins in K views, px; with a leading axis, a batch of T
+        trials solved together (:class:`pipeline.pose.PoseFits`).
+    commanded_rad : array_like, shape (K,) or (T, K)
         Commanded shaft angle of each view, rad.
     calibration : pipeline.camera.Calibration
         What the machine knows of its camera and axis (:func:`rig.sim.rig_calibration`).
     outer_iterations : int, optional
         Outer iterations M of the ``iterative`` fit (default 10; the other estimators ignore it).
-    valid : array_like of bool, shape (K, N), optional
+    valid : array_like of bool, shape (K, N) or (T, K, N), optional
         Observations that may enter the fit (default: all).
     model_runout : bool, optional
         ``joint`` and ``map`` only: estimate each view's runout as a nuisance (see above).
 
     Returns
     -------
-    pipeline.pose.PoseFit
+    pipeline.pose.PoseFit or pipeline.pose.PoseFits
         ``tips_mm`` (N, 3): the pin tips in frame R at the first view's pose, mm;
         ``view_angles_rad`` (K,): each view's shaft angle from the first, rad; ``residuals_px``
-        (K, N, 2); ``converged``, ``iterations`` and ``method``.
+        (K, N, 2); ``converged``, ``iterations`` and ``method``.  For a batch, the same with a
+        leading T axis, and ``failures`` (why each trial failed, ``""`` where it did not).
 
     Raises
     ------
@@ -61,7 +72,8 @@ def run_estimator(
         ``name`` is not one of :data:`ESTIMATORS`.
     ValueError
         The observations cannot be fitted (a pin seen in fewer than 2 views, too few equations,
-        non-finite values where ``valid`` is true; :mod:`pipeline.pose`).
+        non-finite values where ``valid`` is true; :mod:`pipeline.pose`); for a batch, only
+        malformed shapes raise, each trial's failure is recorded in ``failures``.
 
     Examples
     --------
@@ -81,6 +93,14 @@ def run_estimator(
     (2, 3)
     >>> bool(np.abs(fit.tips_mm - trial.tips_mm).max() < 0.05)  # within 50 um of the truth
     True
+
+    A batch of trials is solved together, with the same answers as one at a time:
+
+    >>> trials = [simulate_trial(scenario, trial_rng(0, t)) for t in range(3)]
+    >>> fits = run_estimator("map", scenario, np.stack([t.observations_uv for t in trials]),
+    ...                      trials[0].commanded_rad, rig_calibration(scenario.rig))
+    >>> fits.tips_mm.shape, bool(np.allclose(fits.tips_mm[0], fit.tips_mm, atol=1e-12, rtol=0))
+    ((3, 2, 3), True)
 
     An unknown name is refused:
 

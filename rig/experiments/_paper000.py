@@ -30,7 +30,7 @@ from multiprocessing import get_context
 import numpy as np
 
 from pipeline.bounds import tip_crb
-from pipeline.pose import PoseFit
+from pipeline.pose import PoseFit, PoseFits
 from rig.core import TABLE2_PINS, TABLE2_VIEWS, load_component, load_rig, progress_bar
 from rig.evaluate import max_error_statistic, run_estimator
 from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
@@ -76,6 +76,9 @@ BOUNDS = ("crb-joint", "crb-map", "crb-known")
 
 
 BOUND_TRIALS = 64  # trial geometries the bounds are averaged over
+
+
+BATCH_TRIALS = 250  # trials each estimator solves together (pipeline.pose batches)
 
 
 @dataclass(frozen=True)
@@ -236,9 +239,10 @@ def scenario_of(cell: CellSpec, rig_name: str = "default") -> Scenario:
     )
 
 
-def run_series(label: str, scenario: Scenario, observations_uv, commanded_rad, calibration) -> PoseFit:
-    """The estimator of a series label on one trial: ``iterative-M<m>`` is the paper's loop with M = m,
-    any other label :func:`rig.evaluate.run_estimator`'s estimator of that name with the runout modelled."""
+def run_series(label: str, scenario: Scenario, observations_uv, commanded_rad, calibration) -> PoseFit | PoseFits:
+    """The estimator of a series label on one trial, or on a batch (``(T, K, N, 2)`` observations):
+    ``iterative-M<m>`` is the paper's loop with M = m, any other label
+    :func:`rig.evaluate.run_estimator`'s estimator of that name with the runout modelled."""
     if label.startswith("iterative-M"):
         m = int(label.removeprefix("iterative-M"))
         return run_estimator("iterative", scenario, observations_uv, commanded_rad, calibration, outer_iterations=m)
@@ -264,6 +268,9 @@ def run_study_cell(
 ) -> dict:
     """Run every estimator on the same ``trials`` trials of a cell and compute its bounds.
 
+    The trials are simulated and solved :data:`BATCH_TRIALS` at a time (each estimator's batched
+    solve gives every trial the answer it gets alone, to round-off).
+
     Returns
     -------
     dict with ``estimators`` (label -> error statistics, mm) and ``bounds`` (name -> per-pin sigma
@@ -278,16 +285,23 @@ def run_study_cell(
     prior_sigma = scenario.angle_prior().sigma_rad
     covariances = {name: np.zeros((n_pins, 3, 3)) for name in BOUNDS}
     n_bound = min(trials, BOUND_TRIALS)
-    for t in range(trials):
-        trial = simulate_trial(scenario, trial_rng(seed, t))
+    for start in range(0, trials, BATCH_TRIALS):
+        batch = range(start, min(start + BATCH_TRIALS, trials))
+        sims = [simulate_trial(scenario, trial_rng(seed, t)) for t in batch]
+        observations = np.stack([sim.observations_uv for sim in sims])
+        commanded = np.stack([sim.commanded_rad for sim in sims])
+        true_tips = np.stack([sim.tips_mm for sim in sims])
         for label in estimators:
-            fit = run_series(label, scenario, trial.observations_uv, trial.commanded_rad, calibration)
-            errors[label][t] = fit.tips_mm - trial.tips_mm
-        if t < n_bound:
-            geometry = (calibration, trial.tips_mm, trial.true_view_angles_rad, sigma_px)
-            covariances["crb-joint"] += tip_crb(*geometry, None, runout_mm)
-            covariances["crb-map"] += tip_crb(*geometry, prior_sigma, runout_mm)
-            covariances["crb-known"] += tip_crb(*geometry, 0.0, runout_mm)
+            fits = run_series(label, scenario, observations, commanded, calibration)
+            if not fits.ok.all():
+                fits[int(np.argmin(fits.ok))]  # raises that trial's ValueError
+            errors[label][batch] = fits.tips_mm - true_tips
+        for t, sim in zip(batch, sims):
+            if t < n_bound:
+                geometry = (calibration, sim.tips_mm, sim.true_view_angles_rad, sigma_px)
+                covariances["crb-joint"] += tip_crb(*geometry, None, runout_mm)
+                covariances["crb-map"] += tip_crb(*geometry, prior_sigma, runout_mm)
+                covariances["crb-known"] += tip_crb(*geometry, 0.0, runout_mm)
     bounds = {}
     for name, cov in covariances.items():
         sigma = np.sqrt(np.diagonal(cov / n_bound, axis1=1, axis2=2))

@@ -1,4 +1,4 @@
-"""Analytic Monte-Carlo cells: many simulated trials, one estimator run and timed on each."""
+"""Analytic Monte-Carlo cells: many simulated trials, one estimator run on batches of them and timed."""
 
 from __future__ import annotations
 
@@ -13,18 +13,20 @@ from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
 __all__ = ["CellResult", "run_cell", "simulate_payload"]
 
+BATCH_TRIALS = 250  # trials solved together: large enough to amortise numpy's per-call overhead
+
 
 @dataclass
 class CellResult:
     """The trials of one cell: each trial's tip errors, solve time and convergence."""
 
     errors_mm: np.ndarray  # (T, N, 3)
-    solve_ms: np.ndarray  # (T,)
+    solve_ms: np.ndarray  # (T,) the wall time of each trial's batch over its trials
     converged: np.ndarray  # (T,) bool
 
     def summary(self, pin_names) -> dict:
         """The papers' statistic (:func:`rig.evaluate.max_error_statistic`), the median solve time
-        and the fraction of converged fits."""
+        per trial (batched) and the fraction of converged fits."""
         out = max_error_statistic(self.errors_mm, pin_names)
         out["ms_per_solve"] = float(np.median(self.solve_ms))
         out["converged_fraction"] = float(self.converged.mean())
@@ -34,12 +36,14 @@ class CellResult:
 def run_cell(
     scenario: Scenario, estimator: str, trials: int, seed: int, outer_iterations: int = 10, progress=None
 ) -> CellResult:
-    """Monte-Carlo cell: ``trials`` independent trials, the estimator timed on each.
+    """Monte-Carlo cell: ``trials`` independent trials, the estimator solving :data:`BATCH_TRIALS` at a time.
 
     ``progress`` is called with the number of trials completed since its last call.  Trial t is
     :func:`rig.sim.simulate_trial` of ``trial_rng(seed, t)``, so a cell's errors do not depend on
-    the process or the order it runs in; the estimator runs once on trial 0 before the timed runs,
-    to warm its caches.
+    the process or the order it runs in; a batched solve gives each trial the answer it gets alone
+    (to round-off).  The estimator runs once on trial 0 before the timed runs, to warm its caches;
+    each trial's solve time is its batch's wall time over the batch's trials (the single-solve
+    latency is ``rig bench``'s).
 
     Parameters
     ----------
@@ -54,20 +58,22 @@ def run_cell(
     outer_iterations : int, optional
         Outer iterations M of the ``iterative`` fit (default 10).
     progress : callable, optional
-        ``progress(n)``, called with the number of trials finished since its last call (every 50
-        trials and at the end).
+        ``progress(n)``, called with the number of trials finished since its last call (after each
+        batch).
 
     Returns
     -------
     CellResult
-        ``errors_mm`` (T, N, 3): estimated minus true tips, mm; ``solve_ms`` (T,): each solve's
-        wall time, ms; ``converged`` (T,) bool.  ``summary(pin_names)`` gives the papers' statistic
+        ``errors_mm`` (T, N, 3): estimated minus true tips, mm; ``solve_ms`` (T,): each trial's
+        share of its batch's wall time, ms; ``converged`` (T,) bool.  ``summary(pin_names)`` gives the papers' statistic
         (:func:`rig.evaluate.max_error_statistic`), ``ms_per_solve`` and ``converged_fraction``.
 
     Raises
     ------
     rig.core.UsageError
         Fewer than 2 trials (the statistic needs a spread), or an unknown estimator.
+    ValueError
+        A trial that cannot be fitted (:mod:`pipeline.pose`).
 
     Examples
     --------
@@ -88,27 +94,29 @@ def run_cell(
     errors = np.empty((trials, n_pins, 3))
     solve_ms = np.empty(trials)
     converged = np.empty(trials, bool)
+    first = simulate_trial(scenario, trial_rng(seed, 0))
     run_estimator(
-        estimator,
-        scenario,
-        simulate_trial(scenario, trial_rng(seed, 0)).observations_uv,
-        scenario.commanded_rad,
-        calibration,
-        outer_iterations,
+        estimator, scenario, first.observations_uv, scenario.commanded_rad, calibration, outer_iterations
     )  # warm caches before timing
-    for t in range(trials):
-        trial = simulate_trial(scenario, trial_rng(seed, t))
-        start = time.perf_counter()
-        fit = run_estimator(
-            estimator, scenario, trial.observations_uv, trial.commanded_rad, calibration, outer_iterations
+    for start in range(0, trials, BATCH_TRIALS):
+        batch = range(start, min(start + BATCH_TRIALS, trials))
+        sims = [simulate_trial(scenario, trial_rng(seed, t)) for t in batch]
+        tic = time.perf_counter()
+        fits = run_estimator(
+            estimator,
+            scenario,
+            np.stack([sim.observations_uv for sim in sims]),
+            np.stack([sim.commanded_rad for sim in sims]),
+            calibration,
+            outer_iterations,
         )
-        solve_ms[t] = (time.perf_counter() - start) * 1e3
-        errors[t] = fit.tips_mm - trial.tips_mm
-        converged[t] = fit.converged
-        if progress is not None and (t + 1) % 50 == 0:
-            progress(50)
-    if progress is not None and trials % 50:
-        progress(trials % 50)
+        solve_ms[batch] = (time.perf_counter() - tic) * 1e3 / len(batch)
+        if not fits.ok.all():
+            fits[int(np.argmin(fits.ok))]  # raises that trial's ValueError
+        errors[batch] = fits.tips_mm - np.stack([sim.tips_mm for sim in sims])
+        converged[batch] = fits.converged
+        if progress is not None:
+            progress(len(batch))
     return CellResult(errors, solve_ms, converged)
 
 
