@@ -146,3 +146,33 @@ def test_first_view_at_a_nonzero_angle(quiet_rig):
     assert trial.exact_uv[0] == pytest.approx(first_view, abs=1e-9)
     fit = fit_noniterative(rig_calibration(rig), trial.exact_uv, trial.commanded_rad)
     assert np.abs(fit.tips_mm - trial.tips_mm).max() < EXACT_MM
+
+
+@pytest.mark.parametrize("slip_deg", [1.0, 3.5])
+def test_a_view_of_one_pin_has_a_mirror_angle_the_iterative_fit_refuses(slip_deg):
+    """Issue 17's slipped shaft, constructed: the 2-pin part in 5 views, view 3 slipped by slip_deg
+    with its second pin hidden.  Its one u-coordinate is met by two view angles (the pin on the near
+    or the far side of its circle, either side of where its ray is tangent to the circle), so the
+    x-only iterative fit cannot choose; it refuses, and the joint fit, which also sees v, finds the slip.
+    (Before the refusal it returned -0.83 deg for the +3.5 deg slip and -1.39 deg for +1 deg.)"""
+    from pipeline.camera import Calibration, project, rotate_about_axis
+
+    cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.0, 8.0]])
+    commanded = np.deg2rad([0.0, 45.0, 135.0, 225.0, 315.0])
+    true = commanded + np.deg2rad([0.0, 3.0, -2.5, slip_deg, 2.0])
+    obs = project(cal, rotate_about_axis(tips[None], true[:, None]))
+    valid = np.ones((5, 2), bool)
+    valid[3, 1] = False
+    obs[3, 1] = np.nan
+    # the mirror exists: scan view 3's angle for where pin 0's predicted u meets the observed u
+    scan = commanded[3] + np.deg2rad(np.linspace(-10.0, 10.0, 20001) + 5e-4)  # no sample on a root
+    u = project(cal, rotate_about_axis(tips[0], scan))[:, 0]
+    roots_deg = np.rad2deg(scan[np.flatnonzero(np.diff(np.sign(u - obs[3, 0, 0])))] - commanded[3])
+    assert len(roots_deg) == 2 and np.min(np.abs(roots_deg - slip_deg)) < 2e-3
+    assert np.max(np.abs(roots_deg - slip_deg)) > 0.1  # the mirror angle, deg
+    with pytest.raises(ValueError, match="view 3 has one valid pin"):
+        fit_iterative(cal, obs, commanded, valid)
+    joint = fit_joint(cal, obs, commanded, valid)
+    assert np.rad2deg(joint.view_angles_rad[3] - commanded[3]) == pytest.approx(slip_deg, abs=1e-9)
+    assert np.abs(joint.tips_mm - tips).max() < EXACT_MM
