@@ -601,7 +601,7 @@ def _circles(points_xz: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np
 
 def _iterative(calibration: Calibration, options: IterativeOptions):
     """The batched solver of :func:`fit_iterative`: each trial runs its own loop (its own stopping
-    points), the arithmetic of every trial still in its loop done together."""
+    points); the trials still in a loop are kept in compact working arrays, computed together."""
     lz = calibration.axis_distance_mm
     origin = np.array([0.0, 0.0, -lz])
     fx = calibration.focal_length_px
@@ -624,85 +624,88 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
         tips, singular = triangulator(angles)
         for t in np.flatnonzero(singular):
             failures[t] = failures[t] or _DEGENERATE_TRIANGULATION
-        rays = ray_directions(calibration, np.where(mask[..., None], obs, 0.0))
-        weights = mask.astype(float)
+        converged = np.full(n_trials, options.outer_iterations == 1)
+        iterations = np.ones(n_trials, int)
+        work = np.flatnonzero(np.array([not f for f in failures]) & ~converged)
+        if not work.size:
+            return tips, angles, converged, iterations, failures
+        weights = mask[work].astype(float)
+        rays = ray_directions(calibration, np.where(mask[work, ..., None], obs[work], 0.0))
         row_weight = weights * options.weight_other_views  # W of eq. 15 weights residual rows
         row_weight[:, 0] = weights[:, 0] * options.weight_first_view
-        u_obs = np.where(mask, obs[..., 0], 0.0)
+        u_obs = np.where(mask[work], obs[work, ..., 0], 0.0)
+        tips_w, angles_w = tips[work], angles[work]
         n_par = n_pins + n_views - 1
         pin_diag = np.arange(n_pins)
         view_diag = np.arange(n_pins, n_par)
-        converged = np.full(n_trials, options.outer_iterations == 1)
-        iterations = np.ones(n_trials, int)
-        active = np.array([not f for f in failures]) & ~converged
-
-        def fail(index, message):
-            for t in index:
-                failures[t] = failures[t] or message
-            active[index] = False
 
         for outer in range(2, options.outer_iterations + 1):
-            idx = np.flatnonzero(active)
-            if not idx.size:
+            if not work.size:
                 break
-            tips_a, angles_a, rays_a = tips[idx], angles[idx], rays[idx]
-            turned = rotate_about_axis(tips_a[:, None, :, :], angles_a[:, :, None])
-            along = np.einsum("tkij,tkij->tki", turned - origin, rays_a)
-            on_ray = origin + rays_a * along[..., None]
-            centre, radii, circle_failures = _circles(on_ray[..., [0, 2]], weights[idx])
-            bad = np.array([bool(f) for f in circle_failures])
-            for t, message in zip(idx[bad], np.array(circle_failures, object)[bad]):
-                fail([t], message)
-            keep = ~bad
-            idx, tips_a, angles_a, centre, radii = idx[keep], tips_a[keep], angles_a[keep], centre[keep], radii[keep]
+            iterations[work] = outer
+            turned = rotate_about_axis(tips_w[:, None, :, :], angles_w[:, :, None])
+            along = np.einsum("tkij,tkij->tki", turned - origin, rays)
+            centre, radii, circle_failures = _circles((origin + rays * along[..., None])[..., [0, 2]], weights)
+            failed = np.array([bool(f) for f in circle_failures])
             # the angle-independent parts of the camera-frame coordinates
-            x_fixed = r01 * tips_a[:, :, 1] + r02 * (centre[:, 1:] + lz) + r00 * centre[:, :1]  # (T, N)
-            z_fixed = r21 * tips_a[:, :, 1] + r22 * (centre[:, 1:] + lz) + r20 * centre[:, :1]
-            theta0 = np.arctan2(tips_a[:, :, 0] - centre[:, :1], tips_a[:, :, 2] - centre[:, 1:])
-            theta_k = angles_a.copy()
-            u_a, w_a = u_obs[idx], row_weight[idx]
-            residual = np.zeros(u_a.shape)
-            inner = np.ones(len(idx), bool)
-            singular = np.zeros(len(idx), bool)
+            x_fixed = r01 * tips_w[:, :, 1] + r02 * (centre[:, 1:] + lz) + r00 * centre[:, :1]  # (T, N)
+            z_fixed = r21 * tips_w[:, :, 1] + r22 * (centre[:, 1:] + lz) + r20 * centre[:, :1]
+            theta0 = np.arctan2(tips_w[:, :, 0] - centre[:, :1], tips_w[:, :, 2] - centre[:, 1:])
+            theta_k = angles_w.copy()
+            residual = np.zeros(u_obs.shape)
+            # the inner loop's working set: positions in the outer one and compact copies
+            inner = np.flatnonzero(~failed)
+            i_theta0, i_theta_k, i_radii = theta0[inner], theta_k[inner], radii[inner]
+            i_x, i_z, i_u, i_w = x_fixed[inner], z_fixed[inner], u_obs[inner], row_weight[inner]
             for _ in range(options.inner_iterations):
-                b = np.flatnonzero(inner)
-                if not b.size:
+                if not inner.size:
                     break
-                s = theta0[b, None, :] + theta_k[b, :, None]  # (T, K, N)
-                rs, rc = radii[b, None, :] * np.sin(s), radii[b, None, :] * np.cos(s)
-                xc = x_fixed[b, None, :] + r00 * rs + r02 * rc
-                zc = z_fixed[b, None, :] + r20 * rs + r22 * rc
+                s = i_theta0[:, None, :] + i_theta_k[:, :, None]  # (T, K, N)
+                rs, rc = i_radii[:, None, :] * np.sin(s), i_radii[:, None, :] * np.cos(s)
+                xc = i_x[:, None, :] + r00 * rs + r02 * rc
+                zc = i_z[:, None, :] + r20 * rs + r22 * rc
                 du = fx * ((r00 * rc - r02 * rs) * zc - xc * (r20 * rc - r22 * rs)) / zc**2
-                res = u_a[b] - (cx + fx * xc / zc)
-                residual[b] = res
-                wdu = w_a[b] * du
+                res = i_u - (cx + fx * xc / zc)
+                wdu = i_w * du
                 block = wdu * du  # J^T W J of eq. 15 in blocks: pins x pins and views x views are diagonal
-                normal = np.zeros((len(b), n_par, n_par))
+                normal = np.zeros((len(inner), n_par, n_par))
                 normal[:, pin_diag, pin_diag] = block.sum(axis=1)
                 normal[:, view_diag, view_diag] = block[:, 1:].sum(axis=2)
                 normal[:, :n_pins, n_pins:] = np.swapaxes(block[:, 1:], 1, 2)
                 normal[:, n_pins:, :n_pins] = block[:, 1:]
                 grad = wdu * res
                 step, sing = _solve(normal, np.concatenate((grad.sum(axis=1), grad[:, 1:].sum(axis=2)), axis=1))
-                singular[b[sing]] = True
-                inner[b[sing]] = False
-                ok = b[~sing]
-                step = step[~sing]
-                theta0[ok] += step[:, :n_pins]
-                theta_k[ok, 1:] += step[:, n_pins:]
-                inner[ok[np.max(np.abs(step), axis=1) < options.angle_tol_rad]] = False
-            fail(idx[singular], "angle fit is degenerate: the views do not constrain the angles")
-            keep = ~singular
-            idx, theta_k, angles_a, residual = idx[keep], theta_k[keep], angles_a[keep], residual[keep]
-            moved = np.max(np.abs(theta_k - angles_a), axis=1)
-            angles[idx] = theta_k
-            tips[idx], singular = triangulator(theta_k, idx)
-            fail(idx[singular], _DEGENERATE_TRIANGULATION)
-            iterations[idx] = outer
-            cost = np.sum(row_weight[idx] * residual**2, axis=(1, 2))
-            done = ~singular & ((moved < options.angle_tol_rad) | (cost < options.residual_tol_px2))
-            converged[idx[done]] = True
-            active[idx[done]] = False
+                i_theta0 += step[:, :n_pins]
+                i_theta_k[:, 1:] += step[:, n_pins:]
+                done = sing | (np.max(np.abs(step), axis=1) < options.angle_tol_rad)
+                failed[inner[sing]] = True
+                if done.any():
+                    stop = inner[done]
+                    theta0[stop], theta_k[stop], residual[stop] = i_theta0[done], i_theta_k[done], res[done]
+                    keep = ~done
+                    inner, i_theta0, i_theta_k, i_radii = inner[keep], i_theta0[keep], i_theta_k[keep], i_radii[keep]
+                    i_x, i_z, i_u, i_w, res = i_x[keep], i_z[keep], i_u[keep], i_w[keep], res[keep]
+                residual_inner = res
+            if inner.size:
+                theta0[inner], theta_k[inner], residual[inner] = i_theta0, i_theta_k, residual_inner
+            for t, message in zip(work[failed], np.array(circle_failures, object)[failed]):
+                failures[t] = message or "angle fit is degenerate: the views do not constrain the angles"
+            moved = np.max(np.abs(theta_k - angles_w), axis=1)
+            angles_w = theta_k
+            tips_w, singular = triangulator(angles_w, work if len(work) < n_trials else slice(None))
+            for t in work[singular & ~failed]:
+                failures[t] = _DEGENERATE_TRIANGULATION
+            failed |= singular
+            cost = np.sum(row_weight * residual**2, axis=(1, 2))
+            done = (moved < options.angle_tol_rad) | (cost < options.residual_tol_px2)
+            converged[work[done & ~failed]] = True
+            finished = done | failed
+            if finished.any():
+                tips[work[finished]], angles[work[finished]] = tips_w[finished], angles_w[finished]
+                keep = ~finished
+                work, tips_w, angles_w, rays = work[keep], tips_w[keep], angles_w[keep], rays[keep]
+                weights, row_weight, u_obs = weights[keep], row_weight[keep], u_obs[keep]
+        tips[work], angles[work] = tips_w, angles_w
         return tips, angles, converged, iterations, failures
 
     return solve
@@ -777,12 +780,13 @@ def fit_iterative(
 
 def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: JointOptions, method: str):
     """The batched solver of :func:`fit_joint` and :func:`fit_map`: Gauss-Newton over tips (3N), view
-    angles k >= 2 and optionally the runout (x, z) of every view, the normal equations built in
-    blocks, one block per trial; each trial stops and halves its steps on its own."""
+    angles k >= 2 and optionally the runout (x, z) of every view, on the dense Jacobian of each trial;
+    each trial stops and halves its steps on its own, the trials still iterating kept in compact
+    working arrays."""
     rot = calibration.rotation
     fx = calibration.focal_length_px
     cx, cy = calibration.principal_point_px
-    lz = calibration.axis_distance_mm
+    offset = np.array([0.0, 0.0, calibration.axis_distance_mm])
     with_runout = options.runout_sigma_mm > 0 and options.obs_sigma_px > 0
     runout_weight_sq = (options.obs_sigma_px / options.runout_sigma_mm) ** 2 if with_runout else 0.0
 
@@ -795,11 +799,8 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
         n_tip = 3 * n_pins
         n_geo = n_tip + n_views - 1
         n_par = n_geo + (2 * n_views if with_runout else 0)
-        angles = angles.copy()
-        runout = np.zeros((n_trials, n_views, 2))
-        weights = mask.astype(float)
-        measured = np.where(mask[..., None], obs, 0.0)
-        prior_weight_sq, prior_target = 0.0, None
+        n_rows = 2 * n_views * n_pins
+        prior_weight_sq = 0.0
         if prior is not None:
             mean = np.asarray(prior.mean_offset_rad, float)
             sigma = np.asarray(prior.sigma_rad, float)
@@ -808,13 +809,15 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
             if np.any(sigma[1:] <= 0) or not prior.obs_sigma_px > 0:
                 raise ValueError("angle prior widths and obs_sigma_px must be positive")
             prior_weight_sq = (prior.obs_sigma_px / sigma[1:]) ** 2
-            prior_target = angles[:, 1:] + mean[1:] - mean[0]
-        pin_idx = 3 * np.arange(n_pins)[:, None] + np.arange(3)
+        # where each derivative lands in a trial's flattened (rows, unknowns) Jacobian; rows (k, i, u/v)
+        row = 2 * (n_pins * np.arange(n_views)[:, None] + np.arange(n_pins))[:, :, None] + np.arange(2)  # (K, N, 2)
+        at_tip = (row[..., None] * n_par + 3 * np.arange(n_pins)[:, None, None] + np.arange(3)).ravel()
+        at_angle = (row[1:] * n_par + n_tip + np.arange(n_views - 1)[:, None, None]).ravel()
+        at_run = (row[..., None] * n_par + n_geo + 2 * np.arange(n_views)[:, None, None, None] + np.arange(2)).ravel()
         view_idx = np.arange(n_tip, n_geo)
-        run_idx = n_geo + 2 * np.arange(n_views)[:, None] + np.arange(2)  # (K, 2)
-        offset = np.array([0.0, 0.0, lz])
+        run_idx = np.arange(n_geo, n_par)
 
-        def evaluate(idx, tips, angles, runout):
+        def evaluate(tips, angles, runout, measured, weights, target):
             mats = shaft_rotation_matrix(angles)  # (T, K, 3, 3)
             q = tips[:, None, :, :] @ np.swapaxes(mats, -1, -2)  # (T, K, N, 3) turned tips, runout excluded
             shifted = q + offset
@@ -824,107 +827,105 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
             p_c = shifted @ rot.T
             inv_z = 1.0 / p_c[..., 2]
             res = np.empty(p_c.shape[:-1] + (2,))
-            res[..., 0] = measured[idx, ..., 0] - (cx + fx * p_c[..., 0] * inv_z)
-            res[..., 1] = measured[idx, ..., 1] - (cy - fx * p_c[..., 1] * inv_z)
-            res *= weights[idx, ..., None]
+            res[..., 0] = measured[..., 0] - (cx + fx * p_c[..., 0] * inv_z)
+            res[..., 1] = measured[..., 1] - (cy - fx * p_c[..., 1] * inv_z)
+            res *= weights[..., None]
             cost = np.sum(res.reshape(len(res), -1) ** 2, axis=1)
             if prior is not None:
-                cost += np.sum(prior_weight_sq * (prior_target[idx] - angles[:, 1:]) ** 2, axis=1)
+                cost += np.sum(prior_weight_sq * (target - angles[:, 1:]) ** 2, axis=1)
             if with_runout:
                 cost += runout_weight_sq * np.sum(runout.reshape(len(runout), -1) ** 2, axis=1)
             return cost, res, q, p_c, inv_z, mats
 
-        def stepped(tips, angles, runout, idx, step, scale, p):
-            """Tips, angles and runout of the trials ``idx[p]`` after their steps times their scales."""
-            part, k = step[p], scale[p, None]
-            new_tips = tips[idx[p]] + k[..., None] * part[:, :n_tip].reshape(-1, n_pins, 3)
-            new_angles = angles[idx[p]].copy()
-            new_angles[:, 1:] += k * part[:, n_tip:n_geo]
-            new_runout = runout[idx[p]]
+        def stepped(tips, angles, runout, step, scale):
+            """Tips, angles and runout after the steps times their scales (T,)."""
+            k = scale[:, None]
+            new_tips = tips + k[..., None] * step[:, :n_tip].reshape(-1, n_pins, 3)
+            new_angles = angles.copy()
+            new_angles[:, 1:] += k * step[:, n_tip:n_geo]
             if with_runout:
-                new_runout = new_runout + k[..., None] * part[:, n_geo:].reshape(-1, n_views, 2)
-            return new_tips, new_angles, new_runout
+                return new_tips, new_angles, runout + k[..., None] * step[:, n_geo:].reshape(-1, n_views, 2)
+            return new_tips, new_angles, runout
 
-        everyone = np.arange(n_trials)
-        cost, res, q, p_c, inv_z, mats = evaluate(everyone, tips, angles, runout)
         converged = np.zeros(n_trials, bool)
         iterations = np.zeros(n_trials, int)
-        active = ~singular
+        angles = angles.copy()
+        work = np.flatnonzero(~singular)
+        tips_w, angles_w = tips[work], angles[work]
+        runout_w = np.zeros((len(work), n_views, 2))
+        weights = mask[work].astype(float)
+        measured = np.where(mask[work, ..., None], obs[work], 0.0)
+        target = angles_w[:, 1:] + mean[1:] - mean[0] if prior is not None else None
+        state = evaluate(tips_w, angles_w, runout_w, measured, weights, target)
         for iteration in range(1, options.max_iterations + 1):
-            idx = np.flatnonzero(active)
-            if not idx.size:
+            if not work.size:
                 break
-            iterations[idx] = iteration
-            n_a = len(idx)
-            c_res, c_q, c_pc, c_iz, c_mats = res[idx], q[idx], p_c[idx], inv_z[idx], mats[idx]
-            w = weights[idx]
-            d_proj = np.zeros(c_pc.shape[:-1] + (2, 3))  # d(u, v) / d p_C
-            d_proj[..., 0, 0] = fx * c_iz
-            d_proj[..., 0, 2] = -fx * c_pc[..., 0] * c_iz**2
-            d_proj[..., 1, 1] = -fx * c_iz
-            d_proj[..., 1, 2] = fx * c_pc[..., 1] * c_iz**2
-            d_proj *= w[..., None, None]
-            d_q = d_proj @ rot  # d(u, v) / dq
-            d_tip = d_q @ c_mats[:, :, None, :, :]  # dq/dP = Ry, (T, K, N, 2, 3)
-            dq_dtheta = np.stack((c_q[..., 2], np.zeros_like(c_iz), -c_q[..., 0]), -1)
-            d_angle = np.einsum("tkiam,tkim->tkia", d_q, dq_dtheta)  # (T, K, N, 2)
-            normal = np.zeros((n_a, n_par, n_par))
-            stacked = d_tip.transpose(0, 2, 1, 3, 4).reshape(n_a, n_pins, 2 * n_views, 3)
-            normal[:, pin_idx[:, :, None], pin_idx[:, None, :]] = np.swapaxes(stacked, -1, -2) @ stacked
-            cross = np.einsum("tkiam,tkia->timk", d_tip[:, 1:], d_angle[:, 1:]).reshape(n_a, n_tip, n_views - 1)
-            normal[:, :n_tip, n_tip:n_geo] = cross
-            normal[:, n_tip:n_geo, :n_tip] = np.swapaxes(cross, 1, 2)
-            normal[:, view_idx, view_idx] = np.einsum("tkia,tkia->tk", d_angle[:, 1:], d_angle[:, 1:])
-            grad = np.concatenate(
-                (
-                    np.einsum("tkiam,tkia->tim", d_tip, c_res).reshape(n_a, n_tip),
-                    np.einsum("tkia,tkia->tk", d_angle[:, 1:], c_res[:, 1:]),
-                ),
-                axis=1,
-            )
+            iterations[work] = iteration
+            n_a = len(work)
+            cost, res, q, p_c, inv_z, mats = state
+            # d(u, v)/dq: the pinhole derivative d(u, v)/dp_C times T, withheld rows zero
+            a = (fx * inv_z * weights)[..., None]
+            d_q = np.empty(p_c.shape[:-1] + (2, 3))
+            d_q[..., 0, :] = a * (rot[0] - (p_c[..., 0] * inv_z)[..., None] * rot[2])
+            d_q[..., 1, :] = a * ((p_c[..., 1] * inv_z)[..., None] * rot[2] - rot[1])
+            jac = np.zeros((n_a, n_rows * n_par))
+            jac[:, at_tip] = (d_q @ mats[:, :, None, :, :]).reshape(n_a, -1)  # dq/dP = Ry
+            # dq/dtheta = (q_z, 0, -q_x)
+            d_angle = d_q[..., 0] * q[..., None, 2] - d_q[..., 2] * q[..., None, 0]  # (T, K, N, 2)
+            jac[:, at_angle] = d_angle[:, 1:].reshape(n_a, -1)
+            if with_runout:
+                jac[:, at_run] = d_q[..., [0, 2]].reshape(n_a, -1)  # runout moves q along x and z
+            jac = jac.reshape(n_a, n_rows, n_par)
+            jac_t = np.swapaxes(jac, 1, 2)
+            normal = jac_t @ jac
+            grad = (jac_t @ res.reshape(n_a, n_rows, 1))[..., 0]
             if prior is not None:
                 normal[:, view_idx, view_idx] += prior_weight_sq
-                grad[:, n_tip:n_geo] += prior_weight_sq * (prior_target[idx] - angles[idx, 1:])
+                grad[:, n_tip:n_geo] += prior_weight_sq * (target - angles_w[:, 1:])
             if with_runout:
-                d_run = d_q[..., [0, 2]]  # (T, K, N, 2, 2): runout moves q along x and z
-                normal[:, run_idx[:, :, None], run_idx[:, None, :]] = np.einsum(
-                    "tkiar,tkias->tkrs", d_run, d_run
-                ) + runout_weight_sq * np.eye(2)
-                tip_run = np.einsum("tkiam,tkiar->timkr", d_tip, d_run).reshape(n_a, n_tip, 2 * n_views)
-                normal[:, :n_tip, n_geo:] = tip_run
-                normal[:, n_geo:, :n_tip] = np.swapaxes(tip_run, 1, 2)
-                angle_run = np.einsum("tkia,tkiar->tkr", d_angle[:, 1:], d_run[:, 1:])  # view k's own runout
-                normal[:, view_idx[:, None], run_idx[1:]] = angle_run
-                normal[:, run_idx[1:], view_idx[:, None]] = angle_run
-                grad = np.concatenate(
-                    (
-                        grad,
-                        (np.einsum("tkiar,tkia->tkr", d_run, c_res) - runout_weight_sq * runout[idx]).reshape(n_a, -1),
-                    ),
-                    axis=1,
-                )
-            step, singular = _solve(normal, grad)
-            for t in idx[singular]:
+                normal[:, run_idx, run_idx] += runout_weight_sq
+                grad[:, n_geo:] -= runout_weight_sq * runout_w.reshape(n_a, -1)
+            step, sing = _solve(normal, grad)
+            for t in work[sing]:
                 failures[t] = f"{method} fit is degenerate: the views do not constrain every unknown"
-            active[idx[singular]] = False
-            idx, step = idx[~singular], step[~singular]
             # a step this small is at the optimum: the cost no longer resolves it, so take it as it is
             small = np.max(np.abs(step), axis=1) < options.step_tol
-            scale = np.ones(len(idx))
-
-            new_tips, new_angles, new_runout = stepped(tips, angles, runout, idx, step, scale, np.arange(len(idx)))
-            p = np.flatnonzero(~small)
+            scale = np.ones(n_a)
+            new_tips, new_angles, new_runout = stepped(tips_w, angles_w, runout_w, step, scale)
+            p = np.flatnonzero(~small & ~sing)
             while p.size:
-                new = evaluate(idx[p], new_tips[p], new_angles[p], new_runout[p])
-                accept = (new[0] <= cost[idx[p]] * (1 + 1e-10)) | (scale[p] < 1e-3)  # round-off margin near the optimum
-                g = idx[p[accept]]
-                cost[g], res[g], q[g], p_c[g], inv_z[g], mats[g] = (part[accept] for part in new)
+                whole = p.size == n_a
+                sel = slice(None) if whole else p
+                new = evaluate(
+                    new_tips[sel],
+                    new_angles[sel],
+                    new_runout[sel],
+                    measured[sel],
+                    weights[sel],
+                    None if target is None else target[sel],
+                )
+                accept = (new[0] <= cost[sel] * (1 + 1e-10)) | (scale[sel] < 1e-3)  # round-off margin near the optimum
+                if whole and accept.all():
+                    state = new
+                    break
+                for part, value in zip(state, new):
+                    part[p[accept]] = value[accept]
                 p = p[~accept]
                 scale[p] /= 2
-                new_tips[p], new_angles[p], new_runout[p] = stepped(tips, angles, runout, idx, step, scale, p)
-            tips[idx], angles[idx], runout[idx] = new_tips, new_angles, new_runout
-            converged[idx[small]] = True
-            active[idx[small]] = False
+                new_tips[p], new_angles[p], new_runout[p] = stepped(
+                    tips_w[p], angles_w[p], runout_w[p], step[p], scale[p]
+                )
+            tips_w, angles_w, runout_w = new_tips, new_angles, new_runout
+            converged[work[small]] = True
+            finished = small | sing
+            if finished.any():
+                tips[work[finished]], angles[work[finished]] = tips_w[finished], angles_w[finished]
+                keep = ~finished
+                work, tips_w, angles_w, runout_w = work[keep], tips_w[keep], angles_w[keep], runout_w[keep]
+                weights, measured = weights[keep], measured[keep]
+                target = None if target is None else target[keep]
+                state = tuple(part[keep] for part in state)
+        tips[work], angles[work] = tips_w, angles_w
         return tips, angles, converged, iterations, failures
 
     return solve
