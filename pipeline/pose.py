@@ -25,7 +25,6 @@ import numpy as np
 from .camera import (
     Calibration,
     normalized_coordinates,
-    project,
     ray_directions,
     rotate_about_axis,
     shaft_rotation_matrix,
@@ -288,15 +287,18 @@ def _inputs(observations_uv, commanded_rad, valid):
 def _input_failures(obs, mask, unknowns_per_pin: int, rows_per_obs: int, angle_unknowns: bool) -> list[str]:
     """Why each trial's observations cannot be fitted (``""`` where they can), in the order checked."""
     n_trials, n_views, n_pins = mask.shape
+    unknowns = unknowns_per_pin * n_pins + (n_views - 1 if angle_unknowns else 0)
+    failures = [""] * n_trials
+    if mask.all():  # every observation valid: only non-finite ones or too few can fail
+        if np.isfinite(obs).all() and rows_per_obs * n_views * n_pins >= unknowns:
+            return failures
     bad = mask & ~np.isfinite(obs).all(axis=3)
     per_pin = mask.sum(axis=1)  # (T, N)
     per_view = mask[:, 1:].sum(axis=2)  # (T, K - 1)
-    unknowns = unknowns_per_pin * n_pins + (n_views - 1 if angle_unknowns else 0)
     equations = rows_per_obs * mask.sum(axis=(1, 2))
     flagged = bad.any(axis=(1, 2)) | (per_pin.min(axis=1) < 2) | (equations < unknowns)
     if angle_unknowns:
         flagged |= per_view.min(axis=1) < 1
-    failures = [""] * n_trials
     for t in np.flatnonzero(flagged):
         if bad[t].any():
             k, i = np.argwhere(bad[t])[0]
@@ -339,27 +341,24 @@ def _fit_batch(method, calibration, observations_uv, commanded_rad, valid, check
     fitted = np.full((n_trials, n_views), np.nan)
     converged = np.zeros(n_trials, bool)
     iterations = np.zeros(n_trials, int)
-    live = np.array([not f for f in failures], bool)
-    if live.all():
+    if not any(failures):
         tips, fitted, converged, iterations, failures = solve(obs, angles, mask)
         failures = list(failures)
-    elif live.any():
-        idx = np.flatnonzero(live)
+    elif not all(failures):
+        idx = np.array([t for t, f in enumerate(failures) if not f])
         got = solve(obs[idx], angles[idx], mask[idx])
         tips[idx], fitted[idx], converged[idx], iterations[idx] = got[:4]
         for j, t in enumerate(idx):
             failures[t] = got[4][j]
     residuals = _residuals(calibration, obs, tips, fitted, mask)
-    used = ~np.isnan(residuals.reshape(n_trials, -1))
-    rms = np.sqrt(
-        np.sum(np.where(used, residuals.reshape(n_trials, -1), 0.0) ** 2, axis=1) / np.maximum(used.sum(1), 1)
-    )
-    finite = np.isfinite(tips).all(axis=(1, 2)) & np.isfinite(fitted).all(axis=1) & np.isfinite(rms)
+    # a fit is returned only when its tips, angles and sum of squared residuals are finite
+    kept = np.where(mask[..., None], residuals, 0.0)
+    finite = np.isfinite(np.einsum("tkic,tkic->t", kept, kept) + tips.sum(axis=(1, 2)) + fitted.sum(axis=1))
     for t in np.flatnonzero(~finite):
         if not failures[t]:  # a fit that diverged (on a wild observation, say) is refused
             failures[t] = f"{method} fit diverged: non-finite tips, angles or residuals (an outlying observation?)"
-    failed = np.array([bool(f) for f in failures])
-    if failed.any():
+    if any(failures):
+        failed = np.array([bool(f) for f in failures])
         tips, fitted, residuals = tips.copy(), fitted.copy(), residuals.copy()
         tips[failed], fitted[failed], residuals[failed] = np.nan, np.nan, np.nan
         converged = converged & ~failed
@@ -368,9 +367,16 @@ def _fit_batch(method, calibration, observations_uv, commanded_rad, valid, check
 
 
 def _residuals(calibration, obs, tips, angles, mask):
-    predicted = project(calibration, rotate_about_axis(tips[:, None, :, :], angles[:, :, None]))
-    res = obs - predicted
-    res[~mask] = np.nan
+    """Observed minus predicted (u, v) (T, K, N, 2), px, NaN where withheld (:func:`pipeline.camera.project`)."""
+    turned = tips[:, None, :, :] @ np.swapaxes(shaft_rotation_matrix(angles), -1, -2)
+    p_c = (turned + np.array([0.0, 0.0, calibration.axis_distance_mm])) @ calibration.rotation.T
+    fx = calibration.focal_length_px
+    cx, cy = calibration.principal_point_px
+    res = np.empty(obs.shape)
+    res[..., 0] = obs[..., 0] - (cx + fx * p_c[..., 0] / p_c[..., 2])
+    res[..., 1] = obs[..., 1] - (cy - fx * p_c[..., 1] / p_c[..., 2])
+    if not mask.all():
+        res[~mask] = np.nan
     return res
 
 
@@ -386,9 +392,11 @@ class _Triangulator:
 
     def __init__(self, calibration: Calibration, obs: np.ndarray, mask: np.ndarray):
         rot = calibration.rotation
-        ab = normalized_coordinates(calibration, np.where(mask[..., None], obs, 0.0))
+        every = mask.all()
+        ab = normalized_coordinates(calibration, obs if every else np.where(mask[..., None], obs, 0.0))
         self.rows = rot[:2, :] - ab[..., None] * rot[2]  # (T, K, N, 2, 3)
-        self.rows *= mask[..., None, None]
+        if not every:
+            self.rows *= mask[..., None, None]
         self.rhs = -calibration.axis_distance_mm * self.rows[..., 2]  # (T, K, N, 2)
 
     def __call__(self, view_angles_rad: np.ndarray, index=slice(None)) -> tuple[np.ndarray, np.ndarray]:
@@ -829,8 +837,9 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
             res = np.empty(p_c.shape[:-1] + (2,))
             res[..., 0] = measured[..., 0] - (cx + fx * p_c[..., 0] * inv_z)
             res[..., 1] = measured[..., 1] - (cy - fx * p_c[..., 1] * inv_z)
-            res *= weights[..., None]
-            cost = np.sum(res.reshape(len(res), -1) ** 2, axis=1)
+            if not every:
+                res *= weights[..., None]
+            cost = np.einsum("tkic,tkic->t", res, res)
             if prior is not None:
                 cost += np.sum(prior_weight_sq * (target - angles[:, 1:]) ** 2, axis=1)
             if with_runout:
@@ -853,18 +862,18 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
         work = np.flatnonzero(~singular)
         tips_w, angles_w = tips[work], angles[work]
         runout_w = np.zeros((len(work), n_views, 2))
+        every = mask.all()
         weights = mask[work].astype(float)
-        measured = np.where(mask[work, ..., None], obs[work], 0.0)
+        measured = obs[work] if every else np.where(mask[work, ..., None], obs[work], 0.0)
         target = angles_w[:, 1:] + mean[1:] - mean[0] if prior is not None else None
         state = evaluate(tips_w, angles_w, runout_w, measured, weights, target)
         for iteration in range(1, options.max_iterations + 1):
             if not work.size:
                 break
-            iterations[work] = iteration
             n_a = len(work)
-            cost, res, q, p_c, inv_z, mats = state
+            _, res, q, p_c, inv_z, mats = state
             # d(u, v)/dq: the pinhole derivative d(u, v)/dp_C times T, withheld rows zero
-            a = (fx * inv_z * weights)[..., None]
+            a = (fx * inv_z if every else fx * inv_z * weights)[..., None]
             d_q = np.empty(p_c.shape[:-1] + (2, 3))
             d_q[..., 0, :] = a * (rot[0] - (p_c[..., 0] * inv_z)[..., None] * rot[2])
             d_q[..., 1, :] = a * ((p_c[..., 1] * inv_z)[..., None] * rot[2] - rot[1])
@@ -886,16 +895,15 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
                 normal[:, run_idx, run_idx] += runout_weight_sq
                 grad[:, n_geo:] -= runout_weight_sq * runout_w.reshape(n_a, -1)
             step, sing = _solve(normal, grad)
-            for t in work[sing]:
-                failures[t] = f"{method} fit is degenerate: the views do not constrain every unknown"
             # a step this small is at the optimum: the cost no longer resolves it, so take it as it is
             small = np.max(np.abs(step), axis=1) < options.step_tol
+            finished = small | sing
+            any_finished = finished.any()
             scale = np.ones(n_a)
             new_tips, new_angles, new_runout = stepped(tips_w, angles_w, runout_w, step, scale)
-            p = np.flatnonzero(~small & ~sing)
-            while p.size:
-                whole = p.size == n_a
-                sel = slice(None) if whole else p
+            todo = np.flatnonzero(~finished) if any_finished else None  # None: every trial
+            while todo is None or todo.size:
+                sel = slice(None) if todo is None else todo
                 new = evaluate(
                     new_tips[sel],
                     new_angles[sel],
@@ -904,27 +912,32 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
                     weights[sel],
                     None if target is None else target[sel],
                 )
-                accept = (new[0] <= cost[sel] * (1 + 1e-10)) | (scale[sel] < 1e-3)  # round-off margin near the optimum
-                if whole and accept.all():
+                accept = (new[0] <= state[0][sel] * (1 + 1e-10)) | (scale[sel] < 1e-3)  # round-off margin
+                if todo is None and accept.all():
                     state = new
                     break
+                todo = np.arange(n_a) if todo is None else todo
                 for part, value in zip(state, new):
-                    part[p[accept]] = value[accept]
-                p = p[~accept]
-                scale[p] /= 2
-                new_tips[p], new_angles[p], new_runout[p] = stepped(
-                    tips_w[p], angles_w[p], runout_w[p], step[p], scale[p]
+                    part[todo[accept]] = value[accept]
+                todo = todo[~accept]
+                scale[todo] /= 2
+                new_tips[todo], new_angles[todo], new_runout[todo] = stepped(
+                    tips_w[todo], angles_w[todo], runout_w[todo], step[todo], scale[todo]
                 )
             tips_w, angles_w, runout_w = new_tips, new_angles, new_runout
-            converged[work[small]] = True
-            finished = small | sing
-            if finished.any():
-                tips[work[finished]], angles[work[finished]] = tips_w[finished], angles_w[finished]
+            if any_finished:
+                done = work[finished]
+                for t in work[sing]:
+                    failures[t] = f"{method} fit is degenerate: the views do not constrain every unknown"
+                converged[work[small]] = True
+                iterations[done] = iteration
+                tips[done], angles[done] = tips_w[finished], angles_w[finished]
                 keep = ~finished
                 work, tips_w, angles_w, runout_w = work[keep], tips_w[keep], angles_w[keep], runout_w[keep]
                 weights, measured = weights[keep], measured[keep]
                 target = None if target is None else target[keep]
                 state = tuple(part[keep] for part in state)
+        iterations[work] = options.max_iterations
         tips[work], angles[work] = tips_w, angles_w
         return tips, angles, converged, iterations, failures
 
