@@ -2,6 +2,7 @@
 
     python benchmarks/fits.py single [--trials 300]
     python benchmarks/fits.py cells --old /path/to/main-worktree [--trials 2000] [--repeats 3] [--paper-trials 200]
+        [--timing-trials 5]
 
 ``single``: the default rig, the 8-pin part in its 8 views, ``--trials`` simulated parts.  Each part
 is solved by every contender in turn (interleaved, so that a load change on a shared machine hits
@@ -20,8 +21,10 @@ with their ratios.  The contenders solve the same model on the same data from th
 ``cells``: the tree under test (this one) and ``--old`` run in subprocesses (``PYTHONPATH`` set to
 each tree), alternating old, new, old, new... for ``--repeats`` rounds: a ``--trials`` 8-pin cell
 (:func:`rig.harness.run_cell`, simulation included) per estimator, and ``rig experiment paper-000
---reduced --trials --paper-trials --workers 1``.  The wall times' medians and ratios are printed,
-and the cells' tip errors of old and new are compared (largest difference, mm).
+--reduced --trials PAPER_TRIALS --timing-trials TIMING_TRIALS --workers 1`` (its Table-2 timings are
+single solves by design, so few of them keep the measurement on the batched cells).  The wall
+times' medians and ratios are printed, and the cells' tip errors of old and new are compared
+(largest difference, mm).
 """
 
 from __future__ import annotations
@@ -197,7 +200,7 @@ def _cell_child(trials: int, out: str) -> None:
     print(json.dumps(result))
 
 
-def cells(old: str, trials: int, repeats: int, paper_trials: int) -> dict:
+def cells(old: str, trials: int, repeats: int, paper_trials: int, timing_trials: int) -> dict:
     new = str(Path(__file__).resolve().parents[1])
     trees = {"old": old, "new": new}
     walls = {tree: {name: [] for name in (*CELL_ESTIMATORS, "paper-000 --reduced")} for tree in trees}
@@ -212,7 +215,7 @@ def cells(old: str, trials: int, repeats: int, paper_trials: int) -> dict:
                     walls[tree][name].append(wall)
                 paper = [
                     *("rig", "experiment", "paper-000", "--out", f"{tmp}/p{tree}{r}", "--reduced"),
-                    *("--trials", str(paper_trials), "--workers", "1"),
+                    *("--trials", str(paper_trials), "--timing-trials", str(timing_trials), "--workers", "1"),
                 ]
                 tic = time.perf_counter()
                 subprocess.run(paper, env=env, cwd=root, check=True, capture_output=True)
@@ -231,6 +234,7 @@ def cells(old: str, trials: int, repeats: int, paper_trials: int) -> dict:
         "trials": trials,
         "repeats": repeats,
         "paper_trials": paper_trials,
+        "paper_timing_trials": timing_trials,
         "median_s": median,
         "speedup_old_over_new": speedup,
         "cell_tip_errors_max_diff_mm": same,
@@ -245,6 +249,7 @@ def main() -> int:
     ap.add_argument("--old", default=None, help="a worktree of main (cells)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--paper-trials", type=int, default=200)
+    ap.add_argument("--timing-trials", type=int, default=5, help="paper-000's Table-2 single solves per cell")
     ap.add_argument("--npz", default=None)
     args = ap.parse_args()
     if args.mode == "_cell":
@@ -255,7 +260,7 @@ def main() -> int:
     else:
         if not args.old:
             ap.error("cells needs --old, a worktree of main")
-        result = cells(args.old, args.trials or 2000, args.repeats, args.paper_trials)
+        result = cells(args.old, args.trials or 2000, args.repeats, args.paper_trials, args.timing_trials)
     print(json.dumps(result, indent=2))
     return 0
 

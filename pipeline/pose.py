@@ -593,17 +593,15 @@ def _circles(points_xz: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np
     sol, singular = _solve(normal, rhs)
     centre = sol[:, :2] / 2
     radii_sq = np.sum(centre**2, axis=1)[:, None] + sol[:, 2:]
-    with np.errstate(invalid="ignore"):
-        flat = ~singular & np.any(radii_sq <= 0, axis=1)
-        radii = np.sqrt(radii_sq)
-    failures = [
-        "circle fit is degenerate: the pins' positions do not span a circle"
-        if s
-        else "circle fit failed: a pin's trajectory has no positive radius"
-        if f
-        else ""
-        for s, f in zip(singular, flat)
-    ]
+    flat = ~singular & np.any(radii_sq <= 0, axis=1)
+    radii = np.sqrt(np.maximum(radii_sq, 0.0))
+    failures = [""] * n_trials
+    for t in np.flatnonzero(singular | flat) if singular.any() or flat.any() else ():
+        failures[t] = (
+            "circle fit is degenerate: the pins' positions do not span a circle"
+            if singular[t]
+            else "circle fit failed: a pin's trajectory has no positive radius"
+        )
     return centre, radii, failures
 
 
@@ -663,6 +661,7 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
             residual = np.zeros(u_obs.shape)
             # the inner loop's working set: positions in the outer one and compact copies
             inner = np.flatnonzero(~failed)
+            normal = np.zeros((len(inner), n_par, n_par))
             i_theta0, i_theta_k, i_radii = theta0[inner], theta_k[inner], radii[inner]
             i_x, i_z, i_u, i_w = x_fixed[inner], z_fixed[inner], u_obs[inner], row_weight[inner]
             for _ in range(options.inner_iterations):
@@ -676,7 +675,6 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 res = i_u - (cx + fx * xc / zc)
                 wdu = i_w * du
                 block = wdu * du  # J^T W J of eq. 15 in blocks: pins x pins and views x views are diagonal
-                normal = np.zeros((len(inner), n_par, n_par))
                 normal[:, pin_diag, pin_diag] = block.sum(axis=1)
                 normal[:, view_diag, view_diag] = block[:, 1:].sum(axis=2)
                 normal[:, :n_pins, n_pins:] = np.swapaxes(block[:, 1:], 1, 2)
@@ -686,24 +684,28 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 i_theta0 += step[:, :n_pins]
                 i_theta_k[:, 1:] += step[:, n_pins:]
                 done = sing | (np.max(np.abs(step), axis=1) < options.angle_tol_rad)
-                failed[inner[sing]] = True
                 if done.any():
+                    failed[inner[sing]] = True
                     stop = inner[done]
                     theta0[stop], theta_k[stop], residual[stop] = i_theta0[done], i_theta_k[done], res[done]
                     keep = ~done
                     inner, i_theta0, i_theta_k, i_radii = inner[keep], i_theta0[keep], i_theta_k[keep], i_radii[keep]
                     i_x, i_z, i_u, i_w, res = i_x[keep], i_z[keep], i_u[keep], i_w[keep], res[keep]
+                    normal = normal[keep]
                 residual_inner = res
             if inner.size:
                 theta0[inner], theta_k[inner], residual[inner] = i_theta0, i_theta_k, residual_inner
-            for t, message in zip(work[failed], np.array(circle_failures, object)[failed]):
-                failures[t] = message or "angle fit is degenerate: the views do not constrain the angles"
+            for t in np.flatnonzero(failed) if failed.any() else ():
+                failures[work[t]] = (
+                    circle_failures[t] or "angle fit is degenerate: the views do not constrain the angles"
+                )
             moved = np.max(np.abs(theta_k - angles_w), axis=1)
             angles_w = theta_k
             tips_w, singular = triangulator(angles_w, work if len(work) < n_trials else slice(None))
-            for t in work[singular & ~failed]:
-                failures[t] = _DEGENERATE_TRIANGULATION
-            failed |= singular
+            if singular.any():
+                for t in work[singular & ~failed]:
+                    failures[t] = _DEGENERATE_TRIANGULATION
+                failed |= singular
             cost = np.sum(row_weight * residual**2, axis=(1, 2))
             done = (moved < options.angle_tol_rad) | (cost < options.residual_tol_px2)
             converged[work[done & ~failed]] = True
