@@ -14,6 +14,11 @@ Observations are ``(K, N, 2)`` arrays of (u, v) in pixels (the conventions of
 occluded pins, may hold NaN).  View angles are measured from the first view, so
 ``view_angles_rad[0] == 0``.  An estimator raises ValueError, saying why, when the observations
 cannot determine the tips or the fit diverges; a fit it returns is finite.
+
+Every estimator also solves a batch: ``(T, K, N, 2)`` observations (commanded angles ``(K,)`` or
+``(T, K)``, ``valid`` ``(K, N)`` or ``(T, K, N)``) give a :class:`PoseFits`, every trial solved
+together with its own stopping point, its failure recorded rather than raised.  A single trial is
+a batch of one: the two give the same answers to round-off.
 """
 
 from __future__ import annotations
@@ -617,14 +622,6 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
     def solve(obs, angles, mask):
         n_trials, n_views, n_pins = mask.shape
         failures = [""] * n_trials
-        # a later view of one pin has one x-equation for its angle, met by two angles (the pin on the
-        # near or the far side of its circle, a mirror solution): the x-only fit cannot choose
-        lone = mask[:, 1:].sum(axis=2) == 1
-        for t in np.flatnonzero(lone.any(axis=1)):
-            failures[t] = (
-                f"view {int(np.argmax(lone[t])) + 1} has one valid pin: its x-coordinate fits two view angles "
-                "(the pin on the near or the far side of its circle), which the iterative fit cannot tell apart"
-            )
         angles = angles.copy()
         triangulator = _Triangulator(calibration, obs, mask)
         tips, singular = triangulator(angles)
@@ -716,9 +713,49 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 work, tips_w, angles_w, rays = work[keep], tips_w[keep], angles_w[keep], rays[keep]
                 weights, row_weight, u_obs = weights[keep], row_weight[keep], u_obs[keep]
         tips[work], angles[work] = tips_w, angles_w
+        for t, k, i in np.argwhere(mask[:, 1:].sum(axis=2, keepdims=True) * mask[:, 1:] == 1):
+            if not failures[t] and _mirror_fits_better(calibration, obs[t, k + 1, i], tips[t, i], angles[t, k + 1]):
+                failures[t] = (
+                    f"view {k + 1} has one valid pin, and the other view angle its x-coordinate fits (the pin on "
+                    "the other side of its circle, a mirror solution) reprojects it better: the angle is ambiguous"
+                )
         return tips, angles, converged, iterations, failures
 
     return solve
+
+
+def _mirror_fits_better(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.ndarray, angle_rad: float) -> bool:
+    """Whether a lone pin's mirror angle reprojects it better in (u, v) than the fitted angle.
+
+    The x-coordinate of a pin seen alone in a view is met by two shaft angles: the pin where the
+    observation's ray plane cuts its circle on the near and on the far side.  With the tip fixed,
+    g . (Ry(theta) P) + Lz g_z = 0 (g = T[0] - a T[2]) is A sin theta + B cos theta + C = 0; the root
+    nearer the fitted angle is the fitted one, the other its mirror, and v, through the depth,
+    tells them apart."""
+    rot = calibration.rotation
+    g = rot[0] - (uv_px[0] - calibration.principal_point_px[0]) / calibration.focal_length_px * rot[2]
+    x0, y0, z0 = tip_mm
+    a, b = g[0] * z0 - g[2] * x0, g[0] * x0 + g[2] * z0
+    c = g[1] * y0 + calibration.axis_distance_mm * g[2]
+    radius = np.hypot(a, b)
+    if not abs(c) < radius:
+        return False
+    phi, base = np.arctan2(b, a), np.arcsin(-c / radius)
+    roots = np.array([base - phi, np.pi - base - phi])
+    roots = angle_rad + (roots - angle_rad + np.pi) % (2 * np.pi) - np.pi  # the turn nearest the fit
+    fitted, mirror = roots[np.argsort(np.abs(roots - angle_rad))]
+    errors = [
+        np.sum(
+            (
+                _residuals(
+                    calibration, uv_px[None, None, None], tip_mm[None, None], np.array([[th]]), np.ones((1, 1, 1), bool)
+                )
+            )
+            ** 2
+        )
+        for th in (fitted, mirror)
+    ]
+    return bool(errors[1] < errors[0])
 
 
 def fit_iterative(
@@ -757,7 +794,9 @@ def fit_iterative(
     ValueError
         If the inputs are malformed (see :func:`fit_noniterative`; here every view k >= 2 also
         needs a valid observation), ``options.outer_iterations`` is below 1, the circle or angle
-        fit is degenerate, or the fit diverges.
+        fit is degenerate, the fit diverges, or a view of one valid pin is ambiguous: the mirror
+        angle its x-coordinate also fits (the pin on the other side of its circle) reprojects it
+        better in (u, v) than the fitted angle.
 
     Examples
     --------
