@@ -829,8 +829,8 @@ def fit_iterative(
 
 def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: JointOptions, method: str):
     """The batched solver of :func:`fit_joint` and :func:`fit_map`: Gauss-Newton over tips (3N), view
-    angles k >= 2 and optionally the runout (x, z) of every view, on the dense Jacobian of each trial;
-    each trial stops and halves its steps on its own, the trials still iterating kept in compact
+    angles k >= 2 and optionally the runout (x, z) of every view, the normal equations of each trial
+    built in blocks; each trial stops and halves its steps on its own, the trials still iterating kept in compact
     working arrays."""
     rot = calibration.rotation
     fx = calibration.focal_length_px
@@ -848,7 +848,6 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
         n_tip = 3 * n_pins
         n_geo = n_tip + n_views - 1
         n_par = n_geo + (2 * n_views if with_runout else 0)
-        n_rows = 2 * n_views * n_pins
         prior_weight_sq = 0.0
         if prior is not None:
             mean = np.asarray(prior.mean_offset_rad, float)
@@ -858,11 +857,11 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
             if np.any(sigma[1:] <= 0) or not prior.obs_sigma_px > 0:
                 raise ValueError("angle prior widths and obs_sigma_px must be positive")
             prior_weight_sq = (prior.obs_sigma_px / sigma[1:]) ** 2
-        # where each derivative lands in a trial's flattened (rows, unknowns) Jacobian; rows (k, i, u/v)
-        row = 2 * (n_pins * np.arange(n_views)[:, None] + np.arange(n_pins))[:, :, None] + np.arange(2)  # (K, N, 2)
-        at_tip = (row[..., None] * n_par + 3 * np.arange(n_pins)[:, None, None] + np.arange(3)).ravel()
-        at_angle = (row[1:] * n_par + n_tip + np.arange(n_views - 1)[:, None, None]).ravel()
-        at_run = (row[..., None] * n_par + n_geo + 2 * np.arange(n_views)[:, None, None, None] + np.arange(2)).ravel()
+        # where the blocks of the normal matrix land: each pin's 3 x 3 and each view's runout 2 x 2
+        pin_rows = (3 * np.arange(n_pins)[:, None, None] + np.arange(3)[:, None]).repeat(3, axis=2).ravel()
+        pin_cols = (3 * np.arange(n_pins)[:, None, None] + np.arange(3)).repeat(3, axis=1).ravel()
+        run_rows = (n_geo + 2 * np.arange(n_views)[:, None, None] + np.arange(2)[:, None]).repeat(2, axis=2).ravel()
+        run_cols = (n_geo + 2 * np.arange(n_views)[:, None, None] + np.arange(2)).repeat(2, axis=1).ravel()
         view_idx = np.arange(n_tip, n_geo)
         run_idx = np.arange(n_geo, n_par)
 
@@ -918,17 +917,35 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
             d_q = np.empty(p_c.shape[:-1] + (2, 3))
             d_q[..., 0, :] = a * (rot[0] - (p_c[..., 0] * inv_z)[..., None] * rot[2])
             d_q[..., 1, :] = a * ((p_c[..., 1] * inv_z)[..., None] * rot[2] - rot[1])
-            jac = np.zeros((n_a, n_rows * n_par))
-            jac[:, at_tip] = (d_q @ mats[:, :, None, :, :]).reshape(n_a, -1)  # dq/dP = Ry
-            # dq/dtheta = (q_z, 0, -q_x)
-            d_angle = d_q[..., 0] * q[..., None, 2] - d_q[..., 2] * q[..., None, 0]  # (T, K, N, 2)
-            jac[:, at_angle] = d_angle[:, 1:].reshape(n_a, -1)
+            d_tip = d_q @ mats[:, :, None, :, :]  # dq/dP = Ry, (T, K, N, 2, 3)
+            d_angle = d_q[..., 0] * q[..., None, 2] - d_q[..., 2] * q[..., None, 0]  # dq/dtheta = (q_z, 0, -q_x)
+            # J^T J and J^T r in blocks: each pin's rows over all views, each view's angle and runout
+            by_pin = d_tip.transpose(0, 2, 1, 3, 4).reshape(n_a, n_pins, 2 * n_views, 3)
+            res_by_pin = res.transpose(0, 2, 1, 3).reshape(n_a, n_pins, 2 * n_views, 1)
+            tip_t = np.swapaxes(d_tip, -1, -2)  # (T, K, N, 3, 2)
+            normal = np.zeros((n_a, n_par, n_par))
+            normal[:, pin_rows, pin_cols] = (np.swapaxes(by_pin, -1, -2) @ by_pin).reshape(n_a, -1)
+            cross = (tip_t[:, 1:] @ d_angle[:, 1:, ..., None])[..., 0]  # (T, K - 1, N, 3)
+            cross = cross.transpose(0, 2, 3, 1).reshape(n_a, n_tip, n_views - 1)
+            normal[:, :n_tip, n_tip:n_geo] = cross
+            normal[:, n_tip:n_geo, :n_tip] = np.swapaxes(cross, 1, 2)
+            normal[:, view_idx, view_idx] = np.einsum("tkia,tkia->tk", d_angle[:, 1:], d_angle[:, 1:])
+            grad = np.empty((n_a, n_par))
+            grad[:, :n_tip] = (np.swapaxes(by_pin, -1, -2) @ res_by_pin).reshape(n_a, n_tip)
+            grad[:, n_tip:n_geo] = np.einsum("tkia,tkia->tk", d_angle[:, 1:], res[:, 1:])
             if with_runout:
-                jac[:, at_run] = d_q[..., [0, 2]].reshape(n_a, -1)  # runout moves q along x and z
-            jac = jac.reshape(n_a, n_rows, n_par)
-            jac_t = np.swapaxes(jac, 1, 2)
-            normal = jac_t @ jac
-            grad = (jac_t @ res.reshape(n_a, n_rows, 1))[..., 0]
+                d_run = d_q[..., [0, 2]]  # (T, K, N, 2, 2): runout moves q along x and z
+                by_view = d_run.reshape(n_a, n_views, 2 * n_pins, 2)
+                normal[:, run_rows, run_cols] = (np.swapaxes(by_view, -1, -2) @ by_view).reshape(n_a, -1)
+                tip_run = (tip_t @ d_run).transpose(0, 2, 3, 1, 4).reshape(n_a, n_tip, 2 * n_views)
+                normal[:, :n_tip, n_geo:] = tip_run
+                normal[:, n_geo:, :n_tip] = np.swapaxes(tip_run, 1, 2)
+                angle_run = np.sum(d_angle[:, 1:, ..., None] * d_run[:, 1:], axis=(2, 3))  # view k's own runout
+                normal[:, view_idx, run_idx[2::2]] = angle_run[..., 0]
+                normal[:, view_idx, run_idx[3::2]] = angle_run[..., 1]
+                normal[:, run_idx[2::2], view_idx] = angle_run[..., 0]
+                normal[:, run_idx[3::2], view_idx] = angle_run[..., 1]
+                grad[:, n_geo:] = np.sum(d_run * res[..., None], axis=(2, 3)).reshape(n_a, -1)
             if prior is not None:
                 normal[:, view_idx, view_idx] += prior_weight_sq
                 grad[:, n_tip:n_geo] += prior_weight_sq * (target - angles_w[:, 1:])
