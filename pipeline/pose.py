@@ -411,7 +411,7 @@ class _Triangulator:
         turned = rows @ shaft_rotation_matrix(view_angles_rad)[:, :, None, :, :]
         # sum over views and both rows of each observation: (T, N, 2K, 3)
         stacked = turned.transpose(0, 2, 1, 3, 4).reshape(n_trials, n_pins, 2 * n_views, 3)
-        normal = np.swapaxes(stacked, -1, -2) @ stacked
+        normal = stacked.swapaxes(-1, -2) @ stacked
         rhs = np.einsum("tkijm,tkij->tim", turned, self.rhs[index])
         return _solve(normal, rhs)
 
@@ -585,20 +585,20 @@ def _circles(points_xz: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np
     centres (T, 2), radii (T, N) and why each trial failed (``""`` where it did not)."""
     n_trials, _, n_pins = weights.shape
     w = weights[..., None]
-    target = np.sum(points_xz**2, axis=3)  # (T, K, N)
+    target = (points_xz**2).sum(axis=3)  # (T, K, N)
     # normal equations of eq. 11, unknowns (b1, b2, beta_1..beta_N) with beta_i = -b_r,i
     normal = np.zeros((n_trials, 2 + n_pins, 2 + n_pins))
     normal[:, :2, :2] = np.einsum("tkia,tkib->tab", points_xz * w, points_xz)
-    cross = np.sum(points_xz * w, axis=1)  # (T, N, 2)
-    normal[:, :2, 2:] = np.swapaxes(cross, 1, 2)
+    cross = (points_xz * w).sum(axis=1)  # (T, N, 2)
+    normal[:, :2, 2:] = cross.swapaxes(1, 2)
     normal[:, 2:, :2] = cross
     diag = 2 + np.arange(n_pins)
     normal[:, diag, diag] = weights.sum(axis=1)
-    rhs = np.concatenate((np.einsum("tkia,tki->ta", points_xz * w, target), np.sum(weights * target, axis=1)), axis=1)
+    rhs = np.concatenate((np.einsum("tkia,tki->ta", points_xz * w, target), (weights * target).sum(axis=1)), axis=1)
     sol, singular = _solve(normal, rhs)
     centre = sol[:, :2] / 2
-    radii_sq = np.sum(centre**2, axis=1)[:, None] + sol[:, 2:]
-    flat = ~singular & np.any(radii_sq <= 0, axis=1)
+    radii_sq = (centre**2).sum(axis=1)[:, None] + sol[:, 2:]
+    flat = ~singular & (radii_sq <= 0).any(axis=1)
     radii = np.sqrt(np.maximum(radii_sq, 0.0))
     failures = [""] * n_trials
     for t in np.flatnonzero(singular | flat) if singular.any() or flat.any() else ():
@@ -639,8 +639,9 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
         u_obs = np.where(mask[work], obs[work, ..., 0], 0.0)
         tips_w, angles_w = tips[work], angles[work]
         n_par = n_pins + n_views - 1
-        pin_diag = np.arange(n_pins)
-        view_diag = np.arange(n_pins, n_par)
+        # the diagonals of the pin and view blocks in a flattened (n_par x n_par) normal matrix
+        pin_diag = np.arange(n_pins) * (n_par + 1)
+        view_diag = np.arange(n_pins, n_par) * (n_par + 1)
 
         for outer in range(2, options.outer_iterations + 1):
             if not work.size:
@@ -649,7 +650,7 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
             turned = rotate_about_axis(tips_w[:, None, :, :], angles_w[:, :, None])
             along = np.einsum("tkij,tkij->tki", turned - origin, rays)
             centre, radii, circle_failures = _circles((origin + rays * along[..., None])[..., [0, 2]], weights)
-            failed = np.array([bool(f) for f in circle_failures])
+            failed = np.array([bool(f) for f in circle_failures]) if any(circle_failures) else np.zeros(len(work), bool)
             # the angle-independent parts of the camera-frame coordinates
             x_fixed = r01 * tips_w[:, :, 1] + r02 * (centre[:, 1:] + lz) + r00 * centre[:, :1]  # (T, N)
             z_fixed = r21 * tips_w[:, :, 1] + r22 * (centre[:, 1:] + lz) + r20 * centre[:, :1]
@@ -672,15 +673,16 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 res = i_u - (cx + fx * xc / zc)
                 wdu = i_w * du
                 block = wdu * du  # J^T W J of eq. 15 in blocks: pins x pins and views x views are diagonal
-                normal[:, pin_diag, pin_diag] = block.sum(axis=1)
-                normal[:, view_diag, view_diag] = block[:, 1:].sum(axis=2)
-                normal[:, :n_pins, n_pins:] = np.swapaxes(block[:, 1:], 1, 2)
+                flat = normal.reshape(len(normal), -1)
+                flat[:, pin_diag] = block.sum(axis=1)
+                flat[:, view_diag] = block[:, 1:].sum(axis=2)
+                normal[:, :n_pins, n_pins:] = block[:, 1:].swapaxes(1, 2)
                 normal[:, n_pins:, :n_pins] = block[:, 1:]
                 grad = wdu * res
                 step, sing = _solve(normal, np.concatenate((grad.sum(axis=1), grad[:, 1:].sum(axis=2)), axis=1))
                 i_theta0 += step[:, :n_pins]
                 i_theta_k[:, 1:] += step[:, n_pins:]
-                done = sing | (np.max(np.abs(step), axis=1) < options.angle_tol_rad)
+                done = sing | (np.abs(step).max(axis=1) < options.angle_tol_rad)
                 if done.any():
                     failed[inner[sing]] = True
                     stop = inner[done]
@@ -696,14 +698,14 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 failures[work[t]] = (
                     circle_failures[t] or "angle fit is degenerate: the views do not constrain the angles"
                 )
-            moved = np.max(np.abs(theta_k - angles_w), axis=1)
+            moved = np.abs(theta_k - angles_w).max(axis=1)
             angles_w = theta_k
             tips_w, singular = triangulator(angles_w, work if len(work) < n_trials else slice(None))
             if singular.any():
                 for t in work[singular & ~failed]:
                     failures[t] = _DEGENERATE_TRIANGULATION
                 failed |= singular
-            cost = np.sum(row_weight * residual**2, axis=(1, 2))
+            cost = (row_weight * residual**2).sum(axis=(1, 2))
             done = (moved < options.angle_tol_rad) | (cost < options.residual_tol_px2)
             converged[work[done & ~failed]] = True
             finished = done | failed
@@ -867,7 +869,7 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
 
         def evaluate(tips, angles, runout, measured, weights, target):
             mats = shaft_rotation_matrix(angles)  # (T, K, 3, 3)
-            q = tips[:, None, :, :] @ np.swapaxes(mats, -1, -2)  # (T, K, N, 3) turned tips, runout excluded
+            q = tips[:, None, :, :] @ mats.swapaxes(-1, -2)  # (T, K, N, 3) turned tips, runout excluded
             shifted = q + offset
             if with_runout:
                 shifted[..., 0] += runout[:, :, None, 0]
@@ -922,24 +924,24 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
             # J^T J and J^T r in blocks: each pin's rows over all views, each view's angle and runout
             by_pin = d_tip.transpose(0, 2, 1, 3, 4).reshape(n_a, n_pins, 2 * n_views, 3)
             res_by_pin = res.transpose(0, 2, 1, 3).reshape(n_a, n_pins, 2 * n_views, 1)
-            tip_t = np.swapaxes(d_tip, -1, -2)  # (T, K, N, 3, 2)
+            tip_t = d_tip.swapaxes(-1, -2)  # (T, K, N, 3, 2)
             normal = np.zeros((n_a, n_par, n_par))
-            normal[:, pin_rows, pin_cols] = (np.swapaxes(by_pin, -1, -2) @ by_pin).reshape(n_a, -1)
+            normal[:, pin_rows, pin_cols] = (by_pin.swapaxes(-1, -2) @ by_pin).reshape(n_a, -1)
             cross = (tip_t[:, 1:] @ d_angle[:, 1:, ..., None])[..., 0]  # (T, K - 1, N, 3)
             cross = cross.transpose(0, 2, 3, 1).reshape(n_a, n_tip, n_views - 1)
             normal[:, :n_tip, n_tip:n_geo] = cross
-            normal[:, n_tip:n_geo, :n_tip] = np.swapaxes(cross, 1, 2)
+            normal[:, n_tip:n_geo, :n_tip] = cross.swapaxes(1, 2)
             normal[:, view_idx, view_idx] = np.einsum("tkia,tkia->tk", d_angle[:, 1:], d_angle[:, 1:])
             grad = np.empty((n_a, n_par))
-            grad[:, :n_tip] = (np.swapaxes(by_pin, -1, -2) @ res_by_pin).reshape(n_a, n_tip)
+            grad[:, :n_tip] = (by_pin.swapaxes(-1, -2) @ res_by_pin).reshape(n_a, n_tip)
             grad[:, n_tip:n_geo] = np.einsum("tkia,tkia->tk", d_angle[:, 1:], res[:, 1:])
             if with_runout:
                 d_run = d_q[..., [0, 2]]  # (T, K, N, 2, 2): runout moves q along x and z
                 by_view = d_run.reshape(n_a, n_views, 2 * n_pins, 2)
-                normal[:, run_rows, run_cols] = (np.swapaxes(by_view, -1, -2) @ by_view).reshape(n_a, -1)
+                normal[:, run_rows, run_cols] = (by_view.swapaxes(-1, -2) @ by_view).reshape(n_a, -1)
                 tip_run = (tip_t @ d_run).transpose(0, 2, 3, 1, 4).reshape(n_a, n_tip, 2 * n_views)
                 normal[:, :n_tip, n_geo:] = tip_run
-                normal[:, n_geo:, :n_tip] = np.swapaxes(tip_run, 1, 2)
+                normal[:, n_geo:, :n_tip] = tip_run.swapaxes(1, 2)
                 angle_run = np.sum(d_angle[:, 1:, ..., None] * d_run[:, 1:], axis=(2, 3))  # view k's own runout
                 normal[:, view_idx, run_idx[2::2]] = angle_run[..., 0]
                 normal[:, view_idx, run_idx[3::2]] = angle_run[..., 1]
@@ -954,7 +956,7 @@ def _bundle_adjust(calibration: Calibration, prior: AnglePrior | None, options: 
                 grad[:, n_geo:] -= runout_weight_sq * runout_w.reshape(n_a, -1)
             step, sing = _solve(normal, grad)
             # a step this small is at the optimum: the cost no longer resolves it, so take it as it is
-            small = np.max(np.abs(step), axis=1) < options.step_tol
+            small = np.abs(step).max(axis=1) < options.step_tol
             finished = small | sing
             any_finished = finished.any()
             scale = np.ones(n_a)
