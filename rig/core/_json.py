@@ -1,9 +1,16 @@
-"""The one JSON encoding of the rig: numpy arrays and scalars as lists and numbers."""
+"""The one JSON encoding of the rig: numpy arrays and scalars as lists and numbers, strict JSON.
+
+Every JSON text the rig makes comes from here, and it is strict JSON (RFC 8259): a NaN or an
+infinity (a statistic over no values, a time not measured) is written as ``null``, never as the
+``NaN`` / ``Infinity`` tokens that Python's ``json`` would write and that jq, browsers and most
+languages' parsers reject.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 
 import numpy as np
 
@@ -19,20 +26,43 @@ def jsonable(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def _finite_or_null(obj):
+    """The payload with None for every NaN and infinity, numpy arrays as lists, numpy scalars as numbers."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_null(v) for v in obj]
+    if isinstance(obj, (np.ndarray, np.generic)):
+        return _finite_or_null(jsonable(obj))
+    return obj
+
+
+def _dumps(payload, **options) -> str:
+    """``json.dumps`` refusing NaN and infinities; a payload holding one is written with null there."""
+    try:  # the common case, no non-finite number: no copy of the payload
+        return json.dumps(payload, default=jsonable, allow_nan=False, **options)
+    except ValueError:
+        return json.dumps(_finite_or_null(payload), default=jsonable, allow_nan=False, **options)
+
+
 def json_text(payload, indent: int = 2) -> str:
     """The text of a JSON file the rig writes: indented, ending in a newline.
 
     Parameters
     ----------
     payload : JSON-able object
-        Dicts, lists, numbers, strings, None; numpy arrays become lists and numpy scalars numbers.
+        Dicts, lists, numbers, strings, None; numpy arrays become lists and numpy scalars numbers,
+        NaN and infinities ``null``.
     indent : int, optional
         Spaces per level (default 2).
 
     Returns
     -------
     str
-        The JSON text, keys in the payload's order, with a final newline.
+        Strict JSON text (no ``NaN`` or ``Infinity`` tokens), keys in the payload's order, with a
+        final newline.
 
     Raises
     ------
@@ -54,7 +84,7 @@ def json_text(payload, indent: int = 2) -> str:
       "n": 2
     }
     """
-    return json.dumps(payload, indent=indent, default=jsonable) + "\n"
+    return _dumps(payload, indent=indent) + "\n"
 
 
 def json_line(payload) -> str:
@@ -68,7 +98,8 @@ def json_line(payload) -> str:
     Returns
     -------
     str
-        Compact JSON with ``", "`` and ``": "`` separators, keys in the payload's order.
+        Compact strict JSON with ``", "`` and ``": "`` separators, keys in the payload's order;
+        NaN and infinities as ``null``.
 
     Raises
     ------
@@ -81,8 +112,10 @@ def json_line(payload) -> str:
     >>> from rig.core import json_line
     >>> json_line({"commanded_deg": np.array([0.0, 45.0]), "ok": True})
     '{"commanded_deg": [0.0, 45.0], "ok": true}'
+    >>> json_line({"mean_mm": [float("nan"), 0.5], "max_mm": -np.inf})
+    '{"mean_mm": [null, 0.5], "max_mm": null}'
     """
-    return json.dumps(payload, default=jsonable)
+    return _dumps(payload)
 
 
 def round_trip(payload) -> object:
@@ -97,7 +130,7 @@ def round_trip(payload) -> object:
     -------
     object
         The payload encoded and decoded: arrays and tuples become lists, numpy scalars Python
-        numbers, dict keys strings.
+        numbers, dict keys strings, NaN and infinities None.
 
     Raises
     ------
@@ -122,7 +155,8 @@ def json_digest(payload) -> str:
     Parameters
     ----------
     payload : JSON-able object
-        As for :func:`json_text`; numpy arrays digest as the lists they are written as.
+        As for :func:`json_text`; numpy arrays digest as the lists they are written as, NaN and
+        infinities as null.
 
     Returns
     -------
@@ -143,5 +177,5 @@ def json_digest(payload) -> str:
     >>> json_digest({"a": np.array([1.5])}) == json_digest({"a": [1.5]}), len(json_digest({}))
     (True, 64)
     """
-    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=jsonable)
+    text = _dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()

@@ -2,7 +2,8 @@
 
 :func:`validate_payload` renders (or resumes) a dataset at the chosen commanded angles, runs every
 pose estimator and the envelope of paper 001 on its images (never its truth), scores them against
-truth.json, and runs analytic mode on the same seed.  The envelope runs twice: exact polygons with
+truth.json (writing ``estimates-METHOD.json`` and ``score.json`` into the folder, as ``rig estimate``
+and ``rig score`` would, so ``rig report`` opens it), and runs analytic mode on the same seed.  The envelope runs twice: exact polygons with
 the joint fit's angles (the headline, ``methods`` -> ``envelope``) and exact polygons with the
 commanded angles (``methods`` -> ``envelope_commanded``).  :func:`format_tables` prints paper 001's
 Table 2 (pitch error) and Table 3 (time per stage) beside ours.
@@ -23,6 +24,7 @@ from rig.core import (
     load_component,
     load_rig,
     software_versions,
+    write_json_atomic,
 )
 from rig.evaluate import (
     ESTIMATORS,
@@ -33,6 +35,7 @@ from rig.evaluate import (
     estimates_path,
     layout_of,
     pitch_errors,
+    score_dataset,
     score_envelope,
     score_estimates,
 )
@@ -55,6 +58,9 @@ ENVELOPE_RUNS = (
     ("envelope", HEADLINE_ENVELOPE["envelope"], HEADLINE_ENVELOPE["angles"]),
     ("envelope_commanded", HEADLINE_ENVELOPE["envelope"], "commanded"),
 )
+
+# what a method's entry carries of its score (rig.cli's format_failures reads the last three)
+_SCORE_KEYS = ("max_error_mm", "max_error_y_mm", "failures", "failed", "per_pin", "trials", "failure_reasons", "degraded")
 
 
 def feature_noise_px(folder: Path, estimates: dict) -> np.ndarray:
@@ -118,7 +124,9 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
     trials : int
         Trials to render and estimate, at least 2.
     out : str or os.PathLike
-        The dataset folder (new, or one holding the same dataset, which is resumed).
+        The dataset folder (new, or one holding the same dataset, which is resumed); the
+        estimates of every method and ``score.json`` (:func:`rig.evaluate.score_dataset`) are
+        written into it.
     seed : int, optional
         The run's seed (the analytic figures use the same trials).
     spp : int, optional
@@ -188,7 +196,7 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
     for m in ESTIMATORS:
         est = estimate_dataset(out, m, out=estimates_path(out, m))  # a killed run resumes from its checkpoint
         s = score_estimates(est, truth)
-        methods[m] = {k: s[k] for k in ("max_error_mm", "max_error_y_mm", "failures", "failed", "per_pin")}
+        methods[m] = {k: s[k] for k in _SCORE_KEYS}
         timing[m] = est["median_ms_per_part"]
     noise_source = est
     for key, envelope, source in ENVELOPE_RUNS:
@@ -201,11 +209,7 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
             k: s[k]
             for k in (
                 "settings",
-                "max_error_mm",
-                "max_error_y_mm",
-                "failures",
-                "failed",
-                "per_pin",
+                *_SCORE_KEYS,
                 "pitch_mm",
                 "pitch_error_mm",
                 "correction_error",
@@ -215,6 +219,8 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
         methods[key]["abs_pitch_error_mm"] = abs_pitch_error_mm(est, layout, s["pitch_mm"])
         methods[key]["stage_ms"] = stage_times_ms(est)
         timing[key] = est["median_ms_per_part"]
+    # the folder as rig score leaves it, so that rig report opens it
+    write_json_atomic(out / "score.json", score_dataset(out))
     sigma = feature_noise_px(out, noise_source)
     pitch_um = rig.camera.pixel_pitch_um
     pin_names = [p.name for p in component.pins]
