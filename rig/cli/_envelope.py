@@ -41,13 +41,20 @@ def cmd_envelope_study(args) -> int:
     for r in rows:
         a, e, c = r["abs_pitch_error_mm"], r["pitch_error_mm"], r["correction_error"]["rigid"]
         print(
-            f"{r['angle_error_deg']:>8g} {r['angles']:>9} {r['method']:>8} | {a['mean']:>8.4f} {a['std']:>7.4f} "
-            f"{a['max']:>7.4f} {a['min']:>7.4f} | {e['mean']:>8.4f} | {c['x_mm']['max']:>7.4f} "
-            f"{c['z_mm']['max']:>7.4f} {c['theta_deg']['max']:>7.4f}                    | {r['time_ms']['mean']:>6.1f}"
+            f"{r['angle_error_deg']:>8g} {r['angles']:>9} {r['method']:>8} | {_stat(a, 'mean', 8)} "
+            f"{_stat(a, 'std', 7)} {_stat(a, 'max', 7)} {_stat(a, 'min', 7)} | {_stat(e, 'mean', 8)} | "
+            f"{_stat(c['x_mm'], 'max', 7)} {_stat(c['z_mm'], 'max', 7)} {_stat(c['theta_deg'], 'max', 7)}"
+            f"                    | {r['time_ms']['mean']:>6.1f}"
         )
     if args.json is not None:
         write_json_atomic(args.json, {"paper_table2_mm": PAPER_TABLE2_MM, "runs": rows})
     return 0
+
+
+def _stat(stats: dict, key: str, width: int) -> str:
+    """One figure of :func:`rig.evaluate.abs_stats`, or ``-`` where there were no values (a part with
+    no two pins in a row has no pitch error)."""
+    return f"{stats[key]:>{width}.4f}" if stats.get("n") else f"{'-':>{width}}"
 
 
 def add_commands(sub) -> None:

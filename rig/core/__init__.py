@@ -39,6 +39,7 @@ from ._specs import (
     ShaftSpec,
     ShootingSpec,
     check_fits,
+    check_value,
     load_component,
     load_rig,
     validation_reason,
@@ -99,4 +100,5 @@ __all__ = [
     "load_component",
     "load_rig",
     "check_fits",
+    "check_value",
 ]

@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
-from ._errors import SpecError
+from ._errors import SpecError, UsageError
 
 __all__ = [
     "SCENES_DIR",
@@ -49,6 +49,7 @@ __all__ = [
     "load_rig",
     "spec_path",
     "check_fits",
+    "check_value",
 ]
 
 SCENES_DIR = Path(os.environ.get("RIG_SCENES", Path(__file__).resolve().parents[2] / "scenes"))
@@ -67,11 +68,30 @@ FiniteFloat = Annotated[float, Field(allow_inf_nan=False, strict=True)]
 PositiveInt = Annotated[int, Field(gt=0, strict=True)]
 
 
+def _within(least: float | None, most: float | None, why: str) -> AfterValidator:
+    """A physical bound on a number, refused with the reason: ``must be <= 90 (got 400.0): WHY``."""
+
+    def check(value):
+        if most is not None and value > most:
+            raise ValueError(f"must be <= {most:g} (got {value!r}): {why}")
+        if least is not None and value < least:
+            raise ValueError(f"must be >= {least:g} (got {value!r}): {why}")
+        return value
+
+    return AfterValidator(check)
+
+
 # plausible ranges: a value outside them is almost always in the wrong unit (mm for um, rad for deg)
-TiltDeg = Annotated[float, Field(ge=-45, le=45, allow_inf_nan=False, strict=True)]
+TiltDeg = Annotated[
+    FiniteFloat,
+    _within(-45, 45, "an axis tilted beyond 45 deg from the camera's Y axis is not a rotational-vision rig (radians?)"),
+]
 
 
 AngleDeg = Annotated[float, Field(ge=-360, le=720, allow_inf_nan=False, strict=True)]
+
+# the frame R's extent a part lives in: beyond half a metre from the axis nothing is in any camera's view
+_PLACE_MM = _within(-500, 500, "half a metre from the gripper's axis is outside any rig's view (um for mm?)")
 
 
 MAX_SPEC_BYTES = 1 << 20  # a spec is a few kB; anything over 1 MB is the wrong file
@@ -116,10 +136,10 @@ class PinSpec(_Model):
     """
 
     name: str
-    x_mm: FiniteFloat
-    z_mm: FiniteFloat
-    diameter_mm: Annotated[float, Field(gt=0, le=20, allow_inf_nan=False, strict=True)]
-    length_mm: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False, strict=True)]
+    x_mm: Annotated[FiniteFloat, _PLACE_MM]
+    z_mm: Annotated[FiniteFloat, _PLACE_MM]
+    diameter_mm: Annotated[PositiveFloat, _within(None, 20, "a through-hole pin is under 20 mm across (um for mm?)")]
+    length_mm: Annotated[PositiveFloat, _within(None, 500, "a through-hole pin is under half a metre long")]
     tip: Literal["flat", "chamfered", "rounded"] = "flat"
     tip_size_mm: NonNegFloat = 0.0  # chamfer leg or fillet radius
 
@@ -135,6 +155,9 @@ class PinSpec(_Model):
         if self.tip_size_mm >= self.length_mm:
             raise ValueError("tip_size_mm: must be shorter than the pin")
         return self
+
+
+_BodyMm = Annotated[PositiveFloat, _within(None, 1000, "a part over a metre across is not on a rotation stage")]
 
 
 class BodySpec(_Model):
@@ -163,9 +186,9 @@ class BodySpec(_Model):
     (10.0, 4.0)
     """
 
-    center_mm: tuple[FiniteFloat, FiniteFloat]  # (x, z) in the component frame
-    size_mm: tuple[PositiveFloat, PositiveFloat]  # (x, z) extent
-    height_mm: PositiveFloat
+    center_mm: tuple[Annotated[FiniteFloat, _PLACE_MM], Annotated[FiniteFloat, _PLACE_MM]]  # (x, z), component frame
+    size_mm: tuple[_BodyMm, _BodyMm]  # (x, z) extent
+    height_mm: _BodyMm
 
 
 class ComponentSpec(_Model):
@@ -218,10 +241,13 @@ class ComponentSpec(_Model):
     @model_validator(mode="before")
     @classmethod
     def _apply_pin_defaults(cls, data):
-        if isinstance(data, dict) and isinstance(data.get("pins"), list):
-            defaults = data.pop("pin_defaults", {}) or {}
-            if not isinstance(defaults, dict):
-                raise ValueError("pin_defaults: must be a table")
+        if not isinstance(data, dict):
+            return data
+        # taken out whether or not there are pins: without [[pins]] the fault is the missing pins
+        defaults = data.pop("pin_defaults", {}) or {}
+        if not isinstance(defaults, dict):
+            raise ValueError("pin_defaults: must be a table")
+        if isinstance(data.get("pins"), list):
             data["pins"] = [
                 {**defaults, "name": f"P{i + 1}", **pin} if isinstance(pin, dict) else pin
                 for i, pin in enumerate(data["pins"])
@@ -267,6 +293,9 @@ class ComponentSpec(_Model):
         return np.array([p.diameter_mm for p in self.pins])
 
 
+_SensorPx = Annotated[PositiveInt, _within(None, 65536, "no camera sensor is over 65536 pixels a side")]
+
+
 class CameraSpec(_Model):
     """The rig's camera: lens, sensor and distance to the rotation axis (``[camera]``).
 
@@ -274,13 +303,29 @@ class CameraSpec(_Model):
     the sensor's centre); ``distance_to_axis_mm`` is Lz; ``f_number`` 0 is a pinhole.
     """
 
-    focal_length_mm: PositiveFloat
-    pixel_pitch_um: Annotated[float, Field(ge=0.5, le=100, allow_inf_nan=False, strict=True)]
-    resolution_px: tuple[PositiveInt, PositiveInt]
+    focal_length_mm: Annotated[PositiveFloat, _within(None, 2000, "no camera lens is over 2 m in focal length")]
+    pixel_pitch_um: Annotated[
+        PositiveFloat, _within(0.5, 100, "camera pixels are 0.5 to 100 um across (mm for um?)")
+    ]
+    resolution_px: tuple[_SensorPx, _SensorPx]
     principal_point_px: tuple[FiniteFloat, FiniteFloat] | None = None  # default: sensor centre
-    distance_to_axis_mm: PositiveFloat  # Lz
-    f_number: NonNegFloat = 0.0  # 0: pinhole (no depth of field)
-    focus_distance_mm: PositiveFloat | None = None  # default: Lz
+    distance_to_axis_mm: Annotated[PositiveFloat, _within(None, 10_000, "a part 10 m from the camera fills no pixel")]  # Lz
+    # 0: pinhole (no depth of field)
+    f_number: Annotated[NonNegFloat, _within(None, 128, "no lens stops down beyond f/128")] = 0.0
+    focus_distance_mm: (
+        Annotated[PositiveFloat, _within(None, 1e6, "focus beyond a kilometre is focus at infinity")] | None
+    ) = None  # default: Lz
+
+    @model_validator(mode="after")
+    def _principal_point_on_sensor(self) -> CameraSpec:
+        if self.principal_point_px is not None:
+            (cx, cy), (width, height) = self.principal_point_px, self.resolution_px
+            if not (0 <= cx <= width and 0 <= cy <= height):
+                raise ValueError(
+                    f"principal_point_px: ({cx:g}, {cy:g}) is off the {width}x{height} sensor: the optical "
+                    "axis meets the sensor (pixels are counted from its corner, not its centre)"
+                )
+        return self
 
     @property
     def principal_point(self) -> tuple[float, float]:
@@ -343,18 +388,23 @@ class ShootingSpec(_Model):
     240.0
     """
 
-    angles_deg: list[AngleDeg] = Field(min_length=2)
+    angles_deg: list[AngleDeg] = Field(min_length=2, max_length=360)  # more than one view a degree adds nothing
+
+
+_BELT_WHY = "a belt term is a fraction of the amplitude A; ten times A is A in the wrong scale"
 
 
 class BeltSpec(_Model):
     """Belt-drive error terms, each a fraction of the shaft's amplitude_deg."""
 
-    windup_per_rev: FiniteFloat = 0.6  # elastic lag per revolution of travel
-    windup_spread: NonNegFloat = 0.3  # trial-to-trial relative spread of the wind-up (uniform +-)
-    backlash: NonNegFloat = 0.2  # lost motion after a reversal of direction
-    tooth_amplitude: NonNegFloat = 0.15  # tooth-periodic term
-    tooth_period_deg: PositiveFloat = 9.0  # shaft angle per belt tooth
-    noise: NonNegFloat = 0.05  # per-view random part, standard deviation
+    windup_per_rev: Annotated[FiniteFloat, _within(-10, 10, _BELT_WHY)] = 0.6  # elastic lag per revolution of travel
+    # trial-to-trial relative spread of the wind-up (uniform +-)
+    windup_spread: Annotated[NonNegFloat, _within(None, 1, "a spread beyond 100 % reverses the wind-up")] = 0.3
+    backlash: Annotated[NonNegFloat, _within(None, 10, _BELT_WHY)] = 0.2  # lost motion after a reversal of direction
+    tooth_amplitude: Annotated[NonNegFloat, _within(None, 10, _BELT_WHY)] = 0.15  # tooth-periodic term
+    # shaft angle per belt tooth
+    tooth_period_deg: Annotated[PositiveFloat, _within(None, 360, "a belt has at least one tooth a turn")] = 9.0
+    noise: Annotated[NonNegFloat, _within(None, 10, _BELT_WHY)] = 0.05  # per-view random part, standard deviation
 
 
 class ShaftSpec(_Model):
@@ -387,7 +437,10 @@ class ShaftSpec(_Model):
     """
 
     model: Literal["uniform", "normal", "belt"] = "uniform"
-    amplitude_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False, strict=True)] = 0.5
+    amplitude_deg: Annotated[
+        NonNegFloat,
+        _within(None, 90, "a shaft angle error beyond a quarter turn has no physical meaning (arcminutes for degrees?)"),
+    ] = 0.5
     belt: BeltSpec = BeltSpec()
 
 
@@ -414,7 +467,8 @@ class RunoutSpec(_Model):
     RunoutSpec(amplitude_um=0.0)
     """
 
-    amplitude_um: NonNegFloat = 5.0  # per view the centre moves by U[0, A] in a random direction
+    # per view the centre moves by U[0, A] in a random direction
+    amplitude_um: Annotated[NonNegFloat, _within(None, 1000, "a runout over 1 mm is a loose part, not a bearing")] = 5.0
 
 
 class GripSpec(_Model):
@@ -445,20 +499,28 @@ class GripSpec(_Model):
     -5.0
     """
 
-    offset_mm: NonNegFloat = 1.0  # bound on the x and z offsets
+    # bound on the x and z offsets
+    offset_mm: Annotated[NonNegFloat, _within(None, 20, "a part 20 mm off the gripper's axis is not gripped")] = 1.0
     # bound on the rotation about the axis
-    rotation_deg: Annotated[float, Field(ge=0, le=180, allow_inf_nan=False, strict=True)] = 1.0
+    rotation_deg: Annotated[
+        NonNegFloat, _within(None, 180, "beyond half a turn a rotation bound wraps round to a smaller one")
+    ] = 1.0
     model: Literal["normal", "uniform"] = "normal"  # normal: bound x N(0, 1/3) as in paper 000
-    tip_y_mm: FiniteFloat = -5.0  # height of the pin tips relative to plane A
+    tip_y_mm: Annotated[FiniteFloat, _PLACE_MM] = -5.0  # height of the pin tips relative to plane A
 
 
 class ImageSpec(_Model):
     """Analytic mode's image errors (``[image]``, :func:`rig.sim.image_errors`): noise in µm at the
     sensor, edge quantisation in px."""
 
-    noise_um: NonNegFloat = 1.2  # image noise amplitude at the sensor
-    quantisation_px: NonNegFloat = 0.2  # edge-localisation resolution
+    # image noise amplitude at the sensor
+    noise_um: Annotated[NonNegFloat, _within(None, 100, "noise over 100 um at the sensor is tens of pixels")] = 1.2
+    # edge-localisation resolution
+    quantisation_px: Annotated[NonNegFloat, _within(None, 10, "an edge quantised coarser than 10 px is no edge")] = 0.2
     model: Literal["paper", "round"] = "paper"  # paper: amplitude x N(0, 1/3); round: to the grid
+
+
+_Distortion = Annotated[FiniteFloat, _within(-10, 10, "a coefficient beyond +-10 folds the image over itself")]
 
 
 class SensorSpec(_Model):
@@ -507,13 +569,16 @@ class SensorSpec(_Model):
     1.0
     """
 
-    exposure: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 0.8  # background / full well
-    full_well_e: PositiveFloat = 10000.0  # electrons at saturation (sets the shot noise)
-    read_noise_e: NonNegFloat = 5.0  # electrons rms
-    black_level_dn: NonNegFloat = 0.0  # offset added before quantisation
+    # background / full well
+    exposure: Annotated[PositiveFloat, _within(None, 1, "beyond the full well the backlight saturates")] = 0.8
+    # electrons at saturation (sets the shot noise)
+    full_well_e: Annotated[PositiveFloat, _within(None, 1e7, "no sensor pixel holds 10 million electrons")] = 10000.0
+    read_noise_e: Annotated[NonNegFloat, _within(None, 1000, "read noise over 1000 e rms is no camera")] = 5.0  # rms
+    # offset added before quantisation
+    black_level_dn: Annotated[NonNegFloat, _within(None, 65535, "the top code of a 16-bit camera is 65535")] = 0.0
     bit_depth: Literal[8, 12, 16] = 12
     shot_noise: Annotated[bool, Field(strict=True)] = True
-    distortion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    distortion: tuple[_Distortion, _Distortion, _Distortion, _Distortion, _Distortion] = (0.0, 0.0, 0.0, 0.0, 0.0)
     # False: the pipeline is told there is none
     calibration_includes_distortion: Annotated[bool, Field(strict=True)] = True
 
@@ -547,7 +612,7 @@ class RenderSpec(_Model):
     'multijitter'
     """
 
-    spp: PositiveInt = 64
+    spp: Annotated[PositiveInt, _within(None, 65536, "beyond 65536 samples a pixel a render only takes longer")] = 64
     sampler: Literal["multijitter", "stratified", "independent"] = "multijitter"
 
 
@@ -933,3 +998,45 @@ def check_fits(component: ComponentSpec, rig: RigSpec) -> None:
                 f"(u {u_lo[k]:.1f}..{u_hi[k]:.1f}, v {v_tip[k]:.1f} px; image {width}x{height} of rig "
                 f"{spec_path(rig)})",
             )
+
+
+def check_value(model: type[BaseModel], field: str, value, name: str) -> None:
+    """Refuse a value given for a spec field outside its file (a command-line flag overriding it)
+    with the field's own type, bounds and reason.
+
+    Parameters
+    ----------
+    model : type of pydantic.BaseModel
+        The spec model that holds the field (:class:`ShaftSpec`, :class:`ImageSpec`, ...).
+    field : str
+        The field's name in ``model`` (``amplitude_deg``).
+    value : object
+        The value to check.
+    name : str
+        What the message names the value as (the flag: ``--angle-error-deg``).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    UsageError
+        The field would refuse the value: ``NAME: REASON``, the reason as a spec file would get it.
+
+    Examples
+    --------
+    >>> from rig.core import ShaftSpec, UsageError, check_value
+    >>> check_value(ShaftSpec, "amplitude_deg", 0.5, "--angle-error-deg")
+    >>> try:
+    ...     check_value(ShaftSpec, "amplitude_deg", 400.0, "--angle-error-deg")
+    ... except UsageError as exc:
+    ...     print(str(exc).split(":")[:2])
+    ['--angle-error-deg', ' must be <= 90 (got 400.0)']
+    """
+    info = model.model_fields[field]
+    try:
+        TypeAdapter(Annotated[(info.annotation, *info.metadata)]).validate_python(value)
+    except ValidationError as exc:
+        _, reason = validation_reason({**exc.errors()[0], "loc": (field,)}, model)
+        raise UsageError(f"{name}: {reason}") from None
