@@ -16,6 +16,7 @@ from ._errors import (
     SpecError,
     SweepError,
     UsageError,
+    WriteError,
     printable,
 )
 from ._figures import COLOURS, figure_png, pyplot
@@ -56,6 +57,7 @@ __all__ = [
     "RendererError",
     "ReportError",
     "DiskFullError",
+    "WriteError",
     "FolderBusyError",
     "FolderOccupiedError",
     "printable",

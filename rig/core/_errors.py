@@ -25,6 +25,7 @@ __all__ = [
     "RendererError",
     "ReportError",
     "DiskFullError",
+    "WriteError",
     "FolderBusyError",
     "printable",
 ]
@@ -318,6 +319,44 @@ class DiskFullError(RigError, OSError):
         OSError.__init__(
             self, errno.ENOSPC, f"no space left on device while writing {path}; free space and rerun to resume"
         )
+        self.path = Path(path)
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
+class WriteError(RigError, OSError):
+    """A file that cannot be written where it was asked: its folder cannot be made, no permission,
+    a folder or a read-only file system in its place.
+
+    Both a :class:`RigError` (one line on the command line) and an :class:`OSError` with the OS's
+    ``errno``.  Raised by :func:`rig.core.atomic_path` and the writers built on it; nothing is left
+    half-written.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file that was to be written.
+    code : int
+        The OS's ``errno``.
+    reason : str
+        Why, in a few words (``no such file or directory: /proc/nope``).
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        As given.
+
+    Examples
+    --------
+    >>> import errno
+    >>> from rig.core import WriteError
+    >>> print(WriteError("/proc/nope/x.json", errno.ENOENT, "no such file or directory: /proc/nope"))
+    cannot write /proc/nope/x.json: no such file or directory: /proc/nope
+    """
+
+    def __init__(self, path: str | os.PathLike, code: int, reason: str):
+        OSError.__init__(self, code, f"cannot write {path}: {reason}")
         self.path = Path(path)
 
     def __str__(self) -> str:

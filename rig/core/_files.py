@@ -17,7 +17,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from ._errors import DiskFullError, FolderBusyError
+from ._errors import DiskFullError, FolderBusyError, WriteError
 from ._json import json_text
 
 __all__ = [
@@ -98,7 +98,10 @@ def atomic_path(path: str | os.PathLike):
     ------
     DiskFullError
         The disk (or the user's quota) filled up while writing; ``path`` is left as it was and the
-        temporary is removed.  Any other exception in the block propagates, also with the
+        temporary is removed.
+    WriteError
+        ``path`` cannot be written there: its folder cannot be made, no permission, or a folder in
+        its place (``path`` left as it was, no temporary).  Any other exception in the block propagates, also with the
         temporary removed.
 
     Examples
@@ -121,7 +124,7 @@ def atomic_path(path: str | os.PathLike):
     except OSError as exc:
         if exc.errno in _FULL:
             raise DiskFullError(path) from exc
-        raise
+        raise _write_error(path, exc) from exc
     try:
         yield Path(tmp)
         # flush the data before the rename: after a crash the name holds the old or the new file
@@ -130,13 +133,29 @@ def atomic_path(path: str | os.PathLike):
             os.fsync(fd)
         finally:
             os.close(fd)
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:  # a folder in the file's place, say
+            if exc.errno in _FULL:
+                raise
+            raise _write_error(path, exc) from exc
     except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
         if not isinstance(exc, DiskFullError) and _is_disk_full(exc):
             raise DiskFullError(path) from exc
         raise
+
+
+def _write_error(path: Path, exc: OSError) -> WriteError:
+    """The OS's refusal to write ``path`` in the user's terms: which part of the path is at fault."""
+    if isinstance(exc, IsADirectoryError) or path.is_dir():
+        return WriteError(path, exc.errno, "it is a folder; give a file name")
+    above = next((p for p in path.parents if p.exists()), None)
+    if above is not None and not above.is_dir():
+        return WriteError(path, errno.ENOTDIR, f"{above} is a file, not a folder")
+    where = exc.filename if exc.filename and not is_temporary(Path(exc.filename).name) else None
+    return WriteError(path, exc.errno, (exc.strerror or str(exc)).lower() + (f": {where}" if where else ""))
 
 
 def _is_disk_full(exc: BaseException) -> bool:
