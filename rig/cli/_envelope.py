@@ -4,15 +4,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rig.core import PAPER_TABLE2_MM, load_component, load_rig, write_json_atomic
+from rig.core import PAPER_TABLE2_MM, ShaftSpec, check_value, load_component, load_rig, write_json_atomic
 from rig.harness import run_study
 
-from ._common import add_spec_arguments
+from ._common import add_spec_arguments, require_count, require_seed, require_within
 
 __all__ = ["cmd_envelope_study", "add_commands"]
 
 
 def cmd_envelope_study(args) -> int:
+    require_count("--trials", args.trials, 1)
+    require_seed(args.seed)
+    for error in args.angle_error_deg:
+        check_value(ShaftSpec, "amplitude_deg", error, "--angle-error-deg")
+    require_within(
+        "--resolution-mm", args.resolution_mm, 0, 1, "a raster cell over 1 mm is wider than a pin", open_low=True
+    )
     component, rig = load_component(args.component), load_rig(args.rig)
     rows = []
     for error in args.angle_error_deg:

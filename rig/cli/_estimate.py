@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.core import UsageError, load_rig, write_json_atomic
+from rig.core import RenderSpec, UsageError, check_value, load_rig, write_json_atomic
 from rig.data import refuse_dataset_file
 from rig.evaluate import (
     ANGLE_SOURCES,
@@ -21,7 +21,7 @@ from rig.evaluate import (
 )
 from rig.harness import check_edges, format_tables, validate_payload
 
-from ._common import add_spec_arguments, require_at_least
+from ._common import add_spec_arguments, require_count, require_seed
 
 __all__ = [
     "cmd_estimate",
@@ -164,7 +164,10 @@ def cmd_score(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    require_at_least("--trials", args.trials, 2)
+    require_count("--trials", args.trials, 2)
+    require_seed(args.seed)
+    if args.spp is not None:
+        check_value(RenderSpec, "spp", args.spp, "--spp")
     refuse_dataset_file(args.json, args.out)
     payload = validate_payload(args.component, args.rig, args.trials, args.out, args.seed, args.spp, args.angles)
     print(
@@ -256,6 +259,7 @@ def add_commands(sub) -> None:
 
 
 def cmd_check_edges(args) -> int:
+    require_count("--rows", args.rows, 4, 1000, "the rows are measured around line L, a few dozen suffice")
     payload = check_edges(load_rig(args.rig), rows=args.rows, variant=args.variant)
     print(f"  {'operator':<10}{'spp':>5}{'noise':>7}{'bits':>6}{'bias px':>10}{'std px':>9}{'ms/img':>8}")
     for s in payload["settings"]:

@@ -9,20 +9,25 @@ from pathlib import Path
 from rig.core import UsageError, software_versions, write_json_atomic
 from rig.experiments import Plan, reduced_plan, run_bench, run_paper000
 
+from ._common import require_count, require_seed
+
 __all__ = ["EXPERIMENTS", "cmd_experiment", "cmd_bench", "add_commands"]
 
 EXPERIMENTS = ("paper-000",)
 
 
+_MAX_WORKERS = 1024
+_WORKERS_WHY = "one process a core; no machine here has more"
+
+
 def cmd_experiment(args) -> int:
     if args.name not in EXPERIMENTS:
         raise UsageError(f"unknown experiment '{args.name}' (choose from {', '.join(EXPERIMENTS)})")
-    if args.trials < 2:
-        raise UsageError(f"--trials must be at least 2, got {args.trials}")
-    if args.timing_trials < 1:
-        raise UsageError(f"--timing-trials must be at least 1, got {args.timing_trials}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    require_count("--trials", args.trials, 2)
+    require_count("--timing-trials", args.timing_trials, 1)
+    require_seed(args.seed)
+    if args.workers is not None:
+        require_count("--workers", args.workers, 1, _MAX_WORKERS, _WORKERS_WHY)
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} exists and is not a folder")
     plan = (
@@ -48,8 +53,9 @@ def cmd_experiment(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    if args.trials < 1 or args.cell_trials < 2:
-        raise UsageError("--trials must be at least 1 and --cell-trials at least 2")
+    require_count("--trials", args.trials, 1)
+    require_count("--cell-trials", args.cell_trials, 2)
+    require_seed(args.seed)
     payload = run_bench(
         args.trials,
         args.cell_trials,

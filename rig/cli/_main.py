@@ -14,9 +14,12 @@ from rig import __version__
 from rig.core import (
     SCENES_DIR,
     FolderOccupiedError,
+    ImageSpec,
     RigError,
+    ShaftSpec,
     StderrOfTheMoment,
     UsageError,
+    check_value,
     software_versions,
     write_json_atomic,
 )
@@ -32,7 +35,7 @@ from . import _regress as cli_regress
 from . import _render as cli_render
 from . import _report as cli_report
 from . import _sweep as cli_sweep
-from ._common import EXIT_USAGE, add_spec_arguments, require_at_least
+from ._common import EXIT_USAGE, add_spec_arguments, require_count, require_seed
 
 __all__ = ["format_simulation", "cmd_simulate", "cmd_demo", "cmd_info", "build_parser", "main"]
 
@@ -59,11 +62,19 @@ def format_simulation(payload: dict) -> str:
 def cmd_simulate(args) -> int:
     if args.outer_iterations is not None and args.estimator != "iterative":
         raise UsageError(f"--outer-iterations applies only to --estimator iterative, not {args.estimator}")
-    require_at_least("--trials", args.trials, 2)
+    require_count("--trials", args.trials, 2)
+    require_seed(args.seed)
     if args.outer_iterations is not None:
-        require_at_least("--outer-iterations", args.outer_iterations, 1)
+        require_count("--outer-iterations", args.outer_iterations, 1, 1000, "the fit settles in a few outer iterations")
     if args.views is not None:
-        require_at_least("--views", args.views, 2)
+        require_count("--views", args.views, 2, 360, "more than one view a degree adds nothing")
+    for flag, model, field, value in (
+        ("--angle-error-deg", ShaftSpec, "amplitude_deg", args.angle_error_deg),
+        ("--noise-um", ImageSpec, "noise_um", args.noise_um),
+        ("--resolution-px", ImageSpec, "quantisation_px", args.resolution_px),
+    ):
+        if value is not None:  # the spec field's own bounds, named by the flag
+            check_value(model, field, value, flag)
     payload = simulate_payload(
         args.component,
         args.rig,
@@ -83,7 +94,9 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    require_at_least("--trials", args.trials, 2)
+    require_count("--trials", args.trials, 2)
+    require_seed(args.seed)
+    check_value(ShaftSpec, "amplitude_deg", args.angle_error_deg, "--angle-error-deg")
     rows = []
     print(
         f"analytic mode, rig {args.rig}, angle error {args.angle_error_deg:g} deg, {args.trials} trials per cell, "

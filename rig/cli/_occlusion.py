@@ -4,12 +4,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rig.core import UsageError, load_component, load_rig, write_bytes_atomic, write_json_atomic
+from rig.core import (
+    RenderSpec,
+    UsageError,
+    check_value,
+    load_component,
+    load_rig,
+    write_bytes_atomic,
+    write_json_atomic,
+)
 from rig.harness import occlusion_payload, polar_plot_png, render_check
 from rig.render import RenderSettings
 from rig.sim import DEFAULT_MARGIN_PX, DEFAULT_MIN_SEPARATION_DEG, GRIP_SCHEMES, METHODS, SELECTIONS
 
-from ._common import add_spec_arguments, require_at_least
+from ._common import add_spec_arguments, require_count, require_within
 
 __all__ = ["format_occlusion", "cmd_occlusion", "add_commands"]
 
@@ -64,18 +72,26 @@ def format_occlusion(payload: dict) -> str:
     return "\n".join(lines)
 
 
+_TURN = "an angle between views is at most a turn"
+
+
 def cmd_occlusion(args) -> int:
-    component, rig = load_component(args.component), load_rig(args.rig)
-    require_at_least("--k", args.k, 1)
+    require_count("--k", args.k, 1, 360, "more than one shooting angle a degree adds nothing")
     if not args.min_separation_deg > 0:
         raise UsageError(f"--min-separation-deg must be positive, got {args.min_separation_deg:g}")
+    require_within("--min-separation-deg", args.min_separation_deg, 0, 360, _TURN, open_low=True)
+    if args.margin_px is not None:
+        require_within("--margin-px", args.margin_px, 0, 1000, "a gap of 1000 px is wider than the image")
+    component, rig = load_component(args.component), load_rig(args.rig)
     if args.check is not None:  # refuse bad render settings before the intervals are computed
+        check_value(RenderSpec, "spp", args.spp, "--spp")
         try:
             RenderSettings(spp=args.spp, sampler=rig.render.sampler).check()
         except UsageError as exc:  # the render settings' own check, named by its flag here
             raise UsageError(f"--spp: {exc}") from None
         if not args.step_deg > 0:
             raise UsageError(f"--step-deg must be positive, got {args.step_deg:g}")
+        require_within("--step-deg", args.step_deg, 0, 360, _TURN, open_low=True)
     margin = args.margin_px if args.margin_px is not None else (0.0 if args.method == "tangent" else DEFAULT_MARGIN_PX)
     payload, plan = occlusion_payload(
         component,

@@ -6,26 +6,27 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.core import check_fits, load_component, load_rig, software_versions, write_json_atomic
+from rig.core import RenderSpec, check_fits, check_value, load_component, load_rig, software_versions, write_json_atomic
 from rig.data import completed_views, refuse_dataset_file
 from rig.harness import check_render
 from rig.render import render_dataset
 from rig.sim import commanded_angles, component_meshes, export_ply
 
-from ._common import add_spec_arguments, require_at_least
+from ._common import add_spec_arguments, require_count, require_seed
 from ._regress import write_baseline
 
 __all__ = ["cmd_render", "cmd_check_render", "cmd_mesh", "add_commands"]
 
 
 def cmd_render(args) -> int:
+    require_count("--trials", args.trials, 1)
+    require_seed(args.seed)
+    if args.spp is not None:
+        check_value(RenderSpec, "spp", args.spp, "--spp")
     component = load_component(args.component)
     rig = load_rig(args.rig)
     check_fits(component, rig)
     angles = commanded_angles(args.angles, component, rig)
-    require_at_least("--trials", args.trials, 1)
-    if args.spp is not None:
-        require_at_least("--spp", args.spp, 1)
     refuse_dataset_file(args.baseline, args.out)
     done_before = completed_views(args.out)  # views a killed run finished: verified, not rendered again
     manifest = render_dataset(
@@ -53,8 +54,8 @@ def cmd_render(args) -> int:
 
 
 def cmd_check_render(args) -> int:
+    require_count("--rows", args.rows, 4, 1000, "the rows are measured around line L, a few dozen suffice")
     rig = load_rig(args.rig)
-    require_at_least("--rows", args.rows, 4)
 
     def report(r):
         s = r["setting"]

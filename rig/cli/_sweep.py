@@ -8,6 +8,8 @@ from pathlib import Path
 from rig.core import software_versions
 from rig.sweep import load_sweep, run_sweep
 
+from ._common import require_count
+
 __all__ = ["format_summary", "cmd_sweep", "add_commands"]
 
 
@@ -50,6 +52,8 @@ def format_summary(sweep, run: dict, out: Path) -> str:
 
 
 def cmd_sweep(args) -> int:
+    if args.workers is not None:
+        require_count("--workers", args.workers, 1, 1024, "one process a core; no machine here has more")
     sweep = load_sweep(args.sweep)
     run = run_sweep(
         sweep,

@@ -304,12 +304,12 @@ class CameraSpec(_Model):
     """
 
     focal_length_mm: Annotated[PositiveFloat, _within(None, 2000, "no camera lens is over 2 m in focal length")]
-    pixel_pitch_um: Annotated[
-        PositiveFloat, _within(0.5, 100, "camera pixels are 0.5 to 100 um across (mm for um?)")
-    ]
+    pixel_pitch_um: Annotated[PositiveFloat, _within(0.5, 100, "camera pixels are 0.5 to 100 um across (mm for um?)")]
     resolution_px: tuple[_SensorPx, _SensorPx]
     principal_point_px: tuple[FiniteFloat, FiniteFloat] | None = None  # default: sensor centre
-    distance_to_axis_mm: Annotated[PositiveFloat, _within(None, 10_000, "a part 10 m from the camera fills no pixel")]  # Lz
+    distance_to_axis_mm: Annotated[
+        PositiveFloat, _within(None, 10_000, "a part 10 m from the camera fills no pixel")
+    ]  # Lz
     # 0: pinhole (no depth of field)
     f_number: Annotated[NonNegFloat, _within(None, 128, "no lens stops down beyond f/128")] = 0.0
     focus_distance_mm: (
@@ -439,7 +439,9 @@ class ShaftSpec(_Model):
     model: Literal["uniform", "normal", "belt"] = "uniform"
     amplitude_deg: Annotated[
         NonNegFloat,
-        _within(None, 90, "a shaft angle error beyond a quarter turn has no physical meaning (arcminutes for degrees?)"),
+        _within(
+            None, 90, "a shaft angle error beyond a quarter turn has no physical meaning (arcminutes for degrees?)"
+        ),
     ] = 0.5
     belt: BeltSpec = BeltSpec()
 

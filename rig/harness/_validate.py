@@ -3,10 +3,11 @@
 :func:`validate_payload` renders (or resumes) a dataset at the chosen commanded angles, runs every
 pose estimator and the envelope of paper 001 on its images (never its truth), scores them against
 truth.json (writing ``estimates-METHOD.json`` and ``score.json`` into the folder, as ``rig estimate``
-and ``rig score`` would, so ``rig report`` opens it), and runs analytic mode on the same seed.  The envelope runs twice: exact polygons with
-the joint fit's angles (the headline, ``methods`` -> ``envelope``) and exact polygons with the
-commanded angles (``methods`` -> ``envelope_commanded``).  :func:`format_tables` prints paper 001's
-Table 2 (pitch error) and Table 3 (time per stage) beside ours.
+and ``rig score`` would, so ``rig report`` opens it), and runs analytic mode on the same seed.  The
+envelope runs twice: exact polygons with the joint fit's angles (the headline, ``methods`` ->
+``envelope``) and exact polygons with the commanded angles (``methods`` -> ``envelope_commanded``).
+:func:`format_tables` prints paper 001's Table 2 (pitch error) and Table 3 (time per stage) beside
+ours.
 """
 
 from __future__ import annotations
@@ -60,7 +61,16 @@ ENVELOPE_RUNS = (
 )
 
 # what a method's entry carries of its score (rig.cli's format_failures reads the last three)
-_SCORE_KEYS = ("max_error_mm", "max_error_y_mm", "failures", "failed", "per_pin", "trials", "failure_reasons", "degraded")
+_SCORE_KEYS = (
+    "max_error_mm",
+    "max_error_y_mm",
+    "failures",
+    "failed",
+    "per_pin",
+    "trials",
+    "failure_reasons",
+    "degraded",
+)
 
 
 def feature_noise_px(folder: Path, estimates: dict) -> np.ndarray:
