@@ -9,14 +9,19 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+from pathlib import Path
 
-from rig.core import UsageError
+from rig.core import DatasetError, UsageError
+from rig.data import refuse_dataset_file
 
 __all__ = [
     "EXIT_USAGE",
     "MAX_TRIALS",
     "MAX_SEED",
     "add_spec_arguments",
+    "path_arg",
+    "refuse_dataset_outputs",
     "require_at_least",
     "require_count",
     "require_seed",
@@ -80,6 +85,70 @@ def require_within(flag: str, value: float, least: float, most: float, why: str,
         bounds = f"{'>' if open_low else '>='} {least:g} and <= {most:g}"
         tail = f": {why}" if math.isfinite(value) and value > most else ""
         raise UsageError(f"{flag} must be {bounds}, got {value:g}{tail}")
+
+
+def path_arg(text: str) -> Path:
+    """argparse's ``type`` for a path: a :class:`pathlib.Path`, refused at once when the OS could not
+    take the name (a part over 255 bytes, the whole over 4096, a NUL byte), which every later
+    look at the file would fail on.
+
+    Examples
+    --------
+    >>> from rig.cli._common import path_arg
+    >>> path_arg("outputs/demo.json")
+    PosixPath('outputs/demo.json')
+    >>> try:
+    ...     path_arg("x" * 300 + ".json")
+    ... except Exception as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    a part of it is 305 bytes, more than the OS takes (255)
+    """
+    name_max, path_max = 255, 4096  # Linux's NAME_MAX and PATH_MAX
+    raw = os.fsencode(text)
+    longest = max((len(part) for part in raw.split(b"/")), default=0)
+    if b"\0" in raw:
+        raise argparse.ArgumentTypeError(f"{text!r} holds a NUL byte, which no file name can")
+    if len(raw) >= path_max:
+        raise argparse.ArgumentTypeError(f"a path of {len(raw)} bytes, more than the OS takes ({path_max - 1})")
+    if longest > name_max:
+        raise argparse.ArgumentTypeError(
+            f"{text[:40]}...: a part of it is {longest} bytes, more than the OS takes ({name_max})"
+        )
+    return Path(text)
+
+
+def refuse_dataset_outputs(*paths) -> None:
+    """Refuse an output path (a file or a folder to write into) that is a dataset's manifest, truth
+    or images, wherever the dataset is: a command that writes no dataset of its own must not write
+    over one (``rig simulate --json set/truth.json``).  None is skipped.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from rig.cli._common import refuse_dataset_outputs
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     _ = (Path(folder) / "manifest.json").write_text("{}")
+    ...     refuse_dataset_outputs(None, Path(folder) / "simulate.json")  # beside the dataset: fine
+    ...     try:
+    ...         refuse_dataset_outputs(Path(folder) / "images")
+    ...     except Exception as exc:
+    ...         print(str(exc).split(" is ", 1)[1])
+    the dataset's images folder; choose another output path
+    """
+    for path in paths:
+        if path is None:
+            continue
+        target = Path(path).absolute()
+        for folder in list(target.parents)[:3]:  # images/trial_TTTT/view_KK.png is three below its dataset
+            try:
+                is_dataset = (folder / "manifest.json").is_file()
+            except OSError:  # a name the OS refuses: the write says so
+                continue
+            if is_dataset:
+                refuse_dataset_file(target, folder)
+                if target == folder / "images":
+                    raise DatasetError(f"{target} is the dataset's images folder; choose another output path")
 
 
 def add_spec_arguments(p: argparse.ArgumentParser, component: str | None = None, *, rig_only: bool = False) -> None:

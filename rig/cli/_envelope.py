@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from rig.core import PAPER_TABLE2_MM, ShaftSpec, check_value, load_component, load_rig, write_json_atomic
 from rig.harness import run_study
 
-from ._common import add_spec_arguments, require_count, require_seed, require_within
+from ._common import add_spec_arguments, path_arg, refuse_dataset_outputs, require_count, require_seed, require_within
 
 __all__ = ["cmd_envelope_study", "add_commands"]
 
@@ -15,6 +13,7 @@ __all__ = ["cmd_envelope_study", "add_commands"]
 def cmd_envelope_study(args) -> int:
     require_count("--trials", args.trials, 1)
     require_seed(args.seed)
+    refuse_dataset_outputs(args.json)
     for error in args.angle_error_deg:
         check_value(ShaftSpec, "amplitude_deg", error, "--angle-error-deg")
     require_within(
@@ -86,5 +85,5 @@ def add_commands(sub) -> None:
     p.add_argument("--angles", nargs="+", choices=("commanded", "true"), default=["commanded", "true"])
     p.add_argument("--envelope", nargs="+", choices=("exact", "raster"), default=["exact", "raster"])
     p.add_argument("--resolution-mm", type=float, default=0.002, help="raster cell size, mm (default 0.002)")
-    p.add_argument("--json", type=Path, default=None, help="write the runs as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the runs as JSON here")
     p.set_defaults(func=cmd_envelope_study)

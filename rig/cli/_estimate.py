@@ -21,7 +21,7 @@ from rig.evaluate import (
 )
 from rig.harness import check_edges, format_tables, validate_payload
 
-from ._common import add_spec_arguments, require_count, require_seed
+from ._common import add_spec_arguments, path_arg, refuse_dataset_outputs, require_count, require_seed
 
 __all__ = [
     "cmd_estimate",
@@ -52,6 +52,7 @@ def _envelope_flags(args) -> None:
 def cmd_estimate(args) -> int:
     _envelope_flags(args)
     refuse_dataset_file(args.json, args.dir)
+    refuse_dataset_outputs(args.json)
     # written before the checkpoint goes: a kill at any point loses no finished trial
     path = estimates_path(args.dir, args.method)
     if args.method == "envelope":
@@ -133,6 +134,7 @@ def format_scores(methods: dict, analytic: dict | None = None) -> str:
 
 def cmd_score(args) -> int:
     refuse_dataset_file(args.json, args.dir)
+    refuse_dataset_outputs(args.json)
     payload = score_dataset(args.dir)
     print(f"{args.dir}: max over pins of |mean| + 3 std of the tip error over trials (x, z; and y)")
     print(format_scores(payload["methods"]))
@@ -169,6 +171,7 @@ def cmd_validate(args) -> int:
     if args.spp is not None:
         check_value(RenderSpec, "spp", args.spp, "--spp")
     refuse_dataset_file(args.json, args.out)
+    refuse_dataset_outputs(args.json)
     payload = validate_payload(args.component, args.rig, args.trials, args.out, args.seed, args.spp, args.angles)
     print(
         f"{payload['component']} on {payload['rig']}: {payload['trials']} rendered trials, seed {payload['seed']}, "
@@ -203,7 +206,7 @@ def add_commands(sub) -> None:
         description="Tip features of every view, then one pose estimator per trial (or line-L edges and "
         "the envelope); writes DIR/estimates-METHOD.json beside the dataset.",
     )
-    p.add_argument("dir", type=Path, help="dataset folder (manifest.json and images)")
+    p.add_argument("dir", type=path_arg, help="dataset folder (manifest.json and images)")
     p.add_argument(
         "--method",
         default="iterative",
@@ -222,7 +225,7 @@ def add_commands(sub) -> None:
         choices=ANGLE_SOURCES,
         help="with --method envelope: commanded view angles or the joint fit's (default commanded)",
     )
-    p.add_argument("--json", type=Path, default=None, help="also write the estimates here")
+    p.add_argument("--json", type=path_arg, default=None, help="also write the estimates here")
     p.set_defaults(func=cmd_estimate)
 
     p = sub.add_parser(
@@ -231,8 +234,8 @@ def add_commands(sub) -> None:
         description="Per-pin tip errors and the papers' max |mean| + 3 std over trials for every "
         "estimates-METHOD.json in DIR; writes DIR/score.json.",
     )
-    p.add_argument("dir", type=Path, help="dataset folder with estimates-METHOD.json")
-    p.add_argument("--json", type=Path, default=None, help="also write the scores here")
+    p.add_argument("dir", type=path_arg, help="dataset folder with estimates-METHOD.json")
+    p.add_argument("--json", type=path_arg, default=None, help="also write the scores here")
     p.set_defaults(func=cmd_score)
 
     p = sub.add_parser(
@@ -244,7 +247,7 @@ def add_commands(sub) -> None:
     )
     add_spec_arguments(p, "table1-4pin")
     p.add_argument("--trials", type=int, default=30, help="trials (default 30)")
-    p.add_argument("--out", type=Path, required=True, help="dataset folder (new, or one to resume)")
+    p.add_argument("--out", type=path_arg, required=True, help="dataset folder (new, or one to resume)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.add_argument("--spp", type=int, default=None, help="samples per pixel (default: the rig's)")
     p.add_argument(
@@ -253,13 +256,14 @@ def add_commands(sub) -> None:
         help="commanded angles: paper (k*45 deg), auto (occlusion-free plan) or a list: 0,45,90 "
         "(default: the rig's [shooting] angles_deg)",
     )
-    p.add_argument("--json", type=Path, default=None, help="write the comparison as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the comparison as JSON here")
     p.set_defaults(func=cmd_validate)
     add_check_edges(sub)
 
 
 def cmd_check_edges(args) -> int:
     require_count("--rows", args.rows, 4, 1000, "the rows are measured around line L, a few dozen suffice")
+    refuse_dataset_outputs(args.json)
     payload = check_edges(load_rig(args.rig), rows=args.rows, variant=args.variant)
     print(f"  {'operator':<10}{'spp':>5}{'noise':>7}{'bits':>6}{'bias px':>10}{'std px':>9}{'ms/img':>8}")
     for s in payload["settings"]:
@@ -282,5 +286,5 @@ def add_check_edges(sub) -> None:
     add_spec_arguments(p, rig_only=True)
     p.add_argument("--rows", type=int, default=24, help="rows around line L per view (default 24)")
     p.add_argument("--variant", default=None, help="Mitsuba variant (default automatic)")
-    p.add_argument("--json", type=Path, default=None, help="write the study as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the study as JSON here")
     p.set_defaults(func=cmd_check_edges)

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import shlex
 import sys
-from pathlib import Path
 
 from rig.core import UsageError, software_versions, write_json_atomic
 from rig.experiments import Plan, reduced_plan, run_bench, run_paper000
 
-from ._common import require_count, require_seed
+from ._common import path_arg, refuse_dataset_outputs, require_count, require_seed
 
 __all__ = ["EXPERIMENTS", "cmd_experiment", "cmd_bench", "add_commands"]
 
@@ -26,6 +25,7 @@ def cmd_experiment(args) -> int:
     require_count("--trials", args.trials, 2)
     require_count("--timing-trials", args.timing_trials, 1)
     require_seed(args.seed)
+    refuse_dataset_outputs(args.out)
     if args.workers is not None:
         require_count("--workers", args.workers, 1, _MAX_WORKERS, _WORKERS_WHY)
     if args.out.exists() and not args.out.is_dir():
@@ -56,6 +56,7 @@ def cmd_bench(args) -> int:
     require_count("--trials", args.trials, 1)
     require_count("--cell-trials", args.cell_trials, 2)
     require_seed(args.seed)
+    refuse_dataset_outputs(args.json)
     payload = run_bench(
         args.trials,
         args.cell_trials,
@@ -95,7 +96,7 @@ def add_commands(sub) -> None:
         "the Cramer-Rao bound, and DIR/summary.md checking every claim.",
     )
     p.add_argument("name", help="the study: paper-000")
-    p.add_argument("--out", type=Path, required=True, help="folder to write into (created if missing)")
+    p.add_argument("--out", type=path_arg, required=True, help="folder to write into (created if missing)")
     p.add_argument("--trials", type=int, default=2000, help="Monte-Carlo trials per cell (default 2000, as the paper)")
     p.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
     p.add_argument("--workers", type=int, default=None, help="parallel processes (default: every core)")
@@ -108,7 +109,7 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser("bench", help="time each estimator over paper 000's Table-2 grid and one Monte-Carlo cell")
-    p.add_argument("--json", type=Path, default=None, help="write the timings, machine and versions as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the timings, machine and versions as JSON here")
     p.add_argument("--trials", type=int, default=200, help="solves timed per grid cell (default 200)")
     p.add_argument("--cell-trials", type=int, default=2000, help="trials of the Monte-Carlo cell (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")

@@ -6,7 +6,6 @@ import argparse
 import logging
 import platform
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -35,7 +34,7 @@ from . import _regress as cli_regress
 from . import _render as cli_render
 from . import _report as cli_report
 from . import _sweep as cli_sweep
-from ._common import EXIT_USAGE, add_spec_arguments, require_count, require_seed
+from ._common import EXIT_USAGE, add_spec_arguments, path_arg, refuse_dataset_outputs, require_count, require_seed
 
 __all__ = ["format_simulation", "cmd_simulate", "cmd_demo", "cmd_info", "build_parser", "main"]
 
@@ -64,6 +63,7 @@ def cmd_simulate(args) -> int:
         raise UsageError(f"--outer-iterations applies only to --estimator iterative, not {args.estimator}")
     require_count("--trials", args.trials, 2)
     require_seed(args.seed)
+    refuse_dataset_outputs(args.json)
     if args.outer_iterations is not None:
         require_count("--outer-iterations", args.outer_iterations, 1, 1000, "the fit settles in a few outer iterations")
     if args.views is not None:
@@ -96,6 +96,7 @@ def cmd_simulate(args) -> int:
 def cmd_demo(args) -> int:
     require_count("--trials", args.trials, 2)
     require_seed(args.seed)
+    refuse_dataset_outputs(args.json)
     check_value(ShaftSpec, "amplitude_deg", args.angle_error_deg, "--angle-error-deg")
     rows = []
     print(
@@ -164,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--resolution-px", type=float, default=None, help="edge quantisation, px (default: the rig's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
-    p.add_argument("--json", type=Path, default=None, help="write the result as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the result as JSON here")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("demo", help="compare the four estimators on the 2- and 8-pin parts (analytic mode)")
@@ -172,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=2000)
     p.add_argument("--angle-error-deg", type=float, default=0.5)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--json", type=path_arg, default=None)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("info", help="versions, the libLLVM drjit will use, Mitsuba variants and the known specs")

@@ -17,7 +17,7 @@ from rig.harness import occlusion_payload, polar_plot_png, render_check
 from rig.render import RenderSettings
 from rig.sim import DEFAULT_MARGIN_PX, DEFAULT_MIN_SEPARATION_DEG, GRIP_SCHEMES, METHODS, SELECTIONS
 
-from ._common import add_spec_arguments, require_count, require_within
+from ._common import add_spec_arguments, path_arg, refuse_dataset_outputs, require_count, require_within
 
 __all__ = ["format_occlusion", "cmd_occlusion", "add_commands"]
 
@@ -82,6 +82,7 @@ def cmd_occlusion(args) -> int:
     require_within("--min-separation-deg", args.min_separation_deg, 0, 360, _TURN, open_low=True)
     if args.margin_px is not None:
         require_within("--margin-px", args.margin_px, 0, 1000, "a gap of 1000 px is wider than the image")
+    refuse_dataset_outputs(args.json, args.plot, args.check)
     component, rig = load_component(args.component), load_rig(args.rig)
     if args.check is not None:  # refuse bad render settings before the intervals are computed
         check_value(RenderSpec, "spp", args.spp, "--spp")
@@ -131,11 +132,11 @@ def add_commands(sub) -> None:
         "a polar plot, and with --check the prediction checked against renders.",
     )
     add_spec_arguments(p)
-    p.add_argument("--json", type=Path, required=True, help="write the result as JSON here")
-    p.add_argument("--plot", type=Path, default=None, help="write the polar plot PNG here")
+    p.add_argument("--json", type=path_arg, required=True, help="write the result as JSON here")
+    p.add_argument("--plot", type=path_arg, default=None, help="write the polar plot PNG here")
     p.add_argument(
         "--check",
-        type=Path,
+        type=path_arg,
         default=None,
         metavar="DIR",
         help="render a sweep of angles into DIR and check the prediction against the images",

@@ -9,6 +9,8 @@ from rig.core import UsageError, software_versions, write_json_atomic
 from rig.data import refuse_dataset_file
 from rig.harness import Tolerance, baseline_payload, load_baseline, make_baseline, regress
 
+from ._common import path_arg, refuse_dataset_outputs
+
 __all__ = [
     "EXIT_REGRESSION",
     "parse_tolerance",
@@ -54,6 +56,7 @@ def cmd_regress(args) -> int:
     )
     for path in (args.json, args.write_baseline):
         refuse_dataset_file(path, args.dir)
+    refuse_dataset_outputs(args.json, args.write_baseline)
     software = software_versions()
     code = 0
     if args.baseline is not None:
@@ -145,8 +148,8 @@ def add_commands(sub) -> None:
         "written into DIR), compare each statistic with the baseline and exit 1 on a "
         "regression beyond the tolerance; or write a baseline with --write-baseline.",
     )
-    p.add_argument("dir", type=Path, help="dataset folder (manifest.json, truth.json and images)")
-    p.add_argument("--baseline", type=Path, default=None, help="baseline JSON to compare with")
+    p.add_argument("dir", type=path_arg, help="dataset folder (manifest.json, truth.json and images)")
+    p.add_argument("--baseline", type=path_arg, default=None, help="baseline JSON to compare with")
     p.add_argument(
         "--tolerance",
         default="0.05",
@@ -154,10 +157,10 @@ def add_commands(sub) -> None:
     )
     p.add_argument("--tolerance-mm", default="0.0001", help="absolute growth always allowed, mm (default 0.0001)")
     p.add_argument("--all", action="store_true", help="print every pin's bound, not only those that changed")
-    p.add_argument("--json", type=Path, default=None, help="write the comparison as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the comparison as JSON here")
     p.add_argument(
         "--write-baseline",
-        type=Path,
+        type=path_arg,
         default=None,
         help="write a baseline of the current pipeline on DIR here (after the comparison, if any)",
     )

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from rig.core import RenderSpec, check_fits, check_value, load_component, load_rig, software_versions, write_json_atomic
 from rig.data import completed_views, refuse_dataset_file
@@ -12,7 +11,7 @@ from rig.harness import check_render
 from rig.render import render_dataset
 from rig.sim import commanded_angles, component_meshes, export_ply
 
-from ._common import add_spec_arguments, require_count, require_seed
+from ._common import add_spec_arguments, path_arg, refuse_dataset_outputs, require_count, require_seed
 from ._regress import write_baseline
 
 __all__ = ["cmd_render", "cmd_check_render", "cmd_mesh", "add_commands"]
@@ -28,6 +27,7 @@ def cmd_render(args) -> int:
     check_fits(component, rig)
     angles = commanded_angles(args.angles, component, rig)
     refuse_dataset_file(args.baseline, args.out)
+    refuse_dataset_outputs(args.baseline)
     done_before = completed_views(args.out)  # views a killed run finished: verified, not rendered again
     manifest = render_dataset(
         component,
@@ -55,6 +55,7 @@ def cmd_render(args) -> int:
 
 def cmd_check_render(args) -> int:
     require_count("--rows", args.rows, 4, 1000, "the rows are measured around line L, a few dozen suffice")
+    refuse_dataset_outputs(args.json)
     rig = load_rig(args.rig)
 
     def report(r):
@@ -77,6 +78,7 @@ def cmd_check_render(args) -> int:
 
 
 def cmd_mesh(args) -> int:
+    refuse_dataset_outputs(args.out)
     component, rig = load_component(args.component), load_rig(args.rig)
     meshes = component_meshes(component, rig.grip.tip_y_mm)
     for path in export_ply(meshes, args.out):
@@ -94,7 +96,7 @@ def add_commands(sub) -> None:
         "grip.tip_y_mm), one binary PLY per pin and one for the body.",
     )
     add_spec_arguments(p)
-    p.add_argument("--out", type=Path, required=True, help="folder to write the PLY files into")
+    p.add_argument("--out", type=path_arg, required=True, help="folder to write the PLY files into")
     p.set_defaults(func=cmd_mesh)
 
     p = sub.add_parser(
@@ -112,7 +114,7 @@ def add_commands(sub) -> None:
         help="paper (k*45 deg), auto (occlusion-free plan), auto-crb (the same, placed to lower the "
         "Cramer-Rao bound) or a list: 0,45,90",
     )
-    p.add_argument("--out", type=Path, required=True, help="dataset folder (new, or one to resume)")
+    p.add_argument("--out", type=path_arg, required=True, help="dataset folder (new, or one to resume)")
     p.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
     p.add_argument("--spp", type=int, default=None, help="samples per pixel (default: the rig's [render] spp)")
     p.add_argument("--exr", action="store_true", help="also store the linear image of each view as EXR")
@@ -131,7 +133,7 @@ def add_commands(sub) -> None:
     )
     p.add_argument(
         "--baseline",
-        type=Path,
+        type=path_arg,
         default=None,
         help="after the render, run the pipeline on the set and write its baseline for rig regress here",
     )
@@ -146,5 +148,5 @@ def add_commands(sub) -> None:
     add_spec_arguments(p, rig_only=True)
     p.add_argument("--rows", type=int, default=24, help="image rows around line L measured per view (default 24)")
     p.add_argument("--variant", default=None)
-    p.add_argument("--json", type=Path, default=None, help="write the measurement as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the measurement as JSON here")
     p.set_defaults(func=cmd_check_render)

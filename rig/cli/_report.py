@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from rig.report import write_report
+
+from ._common import path_arg, refuse_dataset_outputs
 
 __all__ = ["cmd_report", "add_commands"]
 
 
 def cmd_report(args) -> int:
+    refuse_dataset_outputs(args.out)
     path, report = write_report(args.dir, args.occlusion, args.out)
     print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): {report.summary}")
     return 0
@@ -25,13 +26,13 @@ def add_commands(sub) -> None:
         "and rig score: summary, error tables and plots per method, pitch error, "
         "timings per stage, failures by reason, occlusion and provenance.",
     )
-    p.add_argument("dir", type=Path, help="sweep output folder or scored dataset folder")
+    p.add_argument("dir", type=path_arg, help="sweep output folder or scored dataset folder")
     p.add_argument(
         "--occlusion",
-        type=Path,
+        type=path_arg,
         default=None,
         metavar="PATH",
         help="rig occlusion --json output (or a folder holding it) to show; default DIR/occlusion/",
     )
-    p.add_argument("--out", type=Path, default=None, help="write the page here (default DIR/report.html)")
+    p.add_argument("--out", type=path_arg, default=None, help="write the page here (default DIR/report.html)")
     p.set_defaults(func=cmd_report)

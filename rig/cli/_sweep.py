@@ -8,7 +8,7 @@ from pathlib import Path
 from rig.core import software_versions
 from rig.sweep import load_sweep, run_sweep
 
-from ._common import require_count
+from ._common import path_arg, refuse_dataset_outputs, require_count
 
 __all__ = ["format_summary", "cmd_sweep", "add_commands"]
 
@@ -52,6 +52,7 @@ def format_summary(sweep, run: dict, out: Path) -> str:
 
 
 def cmd_sweep(args) -> int:
+    refuse_dataset_outputs(args.out)
     if args.workers is not None:
         require_count("--workers", args.workers, 1, 1024, "one process a core; no machine here has more")
     sweep = load_sweep(args.sweep)
@@ -76,8 +77,8 @@ def add_commands(sub) -> None:
         "trials, every method of the cell, the rows written to DIR as they come back. "
         "A rerun with the same file and --out computes only the missing trials.",
     )
-    p.add_argument("sweep", type=Path, help="sweep file (TOML; see README, rig sweep)")
-    p.add_argument("--out", type=Path, required=True, help="output folder (new, or one to resume)")
+    p.add_argument("sweep", type=path_arg, help="sweep file (TOML; see README, rig sweep)")
+    p.add_argument("--out", type=path_arg, required=True, help="output folder (new, or one to resume)")
     p.add_argument(
         "--scheduler",
         default=None,

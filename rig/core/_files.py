@@ -149,10 +149,11 @@ def atomic_path(path: str | os.PathLike):
 
 def _write_error(path: Path, exc: OSError) -> WriteError:
     """The OS's refusal to write ``path`` in the user's terms: which part of the path is at fault."""
-    if isinstance(exc, IsADirectoryError) or path.is_dir():
+    # os.path's tests, not Path's: they answer False for a name the OS refuses (too long, say)
+    if isinstance(exc, IsADirectoryError) or os.path.isdir(path):
         return WriteError(path, exc.errno, "it is a folder; give a file name")
-    above = next((p for p in path.parents if p.exists()), None)
-    if above is not None and not above.is_dir():
+    above = next((p for p in path.parents if os.path.exists(p)), None)
+    if above is not None and not os.path.isdir(above):
         return WriteError(path, errno.ENOTDIR, f"{above} is a file, not a folder")
     where = exc.filename if exc.filename and not is_temporary(Path(exc.filename).name) else None
     return WriteError(path, exc.errno, (exc.strerror or str(exc)).lower() + (f": {where}" if where else ""))

@@ -686,14 +686,22 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     text = str(name_or_path)
     if os.sep in text or "/" in text or text.endswith(".toml"):
         path = Path(text)
-        if not path.is_file():
+        if not _is_file(path):
             raise SpecError(path, "", "no such file")
         return path
     path = SCENES_DIR / kind / f"{text}.toml"
-    if not path.is_file():
+    if not _is_file(path):
         known = sorted(p.stem for p in (SCENES_DIR / kind).glob("*.toml"))
         raise SpecError(path, "", f"no {kind[:-1]} named '{text}' (known: {', '.join(known) or 'none'})")
     return path
+
+
+def _is_file(path: Path) -> bool:
+    """Whether ``path`` is a file; a name the OS refuses (too long, say) is a SpecError."""
+    try:
+        return path.is_file()
+    except OSError as exc:
+        raise SpecError(path, "", f"not a usable path ({(exc.strerror or str(exc)).lower()})") from None
 
 
 def _field_name(loc: tuple) -> str:
@@ -830,12 +838,15 @@ def _known_fields(model: type[BaseModel], loc: tuple) -> list[str]:
 
 def _load(kind: str, model: type[BaseModel], name_or_path) -> BaseModel:
     path = resolve(kind, name_or_path)
-    size = path.stat().st_size
-    if size > MAX_SPEC_BYTES:  # refused before reading: a spec is a few kB
-        raise SpecError(
-            path, "", f"{size} bytes is too large for a spec (limit {MAX_SPEC_BYTES} bytes); is it the right file?"
-        )
-    raw = path.read_bytes()
+    try:
+        size = path.stat().st_size
+        if size > MAX_SPEC_BYTES:  # refused before reading: a spec is a few kB
+            raise SpecError(
+                path, "", f"{size} bytes is too large for a spec (limit {MAX_SPEC_BYTES} bytes); is it the right file?"
+            )
+        raw = path.read_bytes()
+    except OSError as exc:  # no permission, say
+        raise SpecError(path, "", f"cannot be read ({(exc.strerror or str(exc)).lower()})") from None
     if not raw.strip():
         raise SpecError(path, "", "empty file")
     if b"\0" in raw:

@@ -384,13 +384,17 @@ def load_sweep(path: str | Path) -> Sweep:
     rig.core.SpecError: no-such-sweep.toml: no such file
     """
     path = Path(path)
-    if not path.is_file():
-        raise SpecError(path, "", "no such file")
     try:
+        if not path.is_file():
+            raise SpecError(path, "", "no such file")
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(path, "", f"invalid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SpecError(path, "", f"not UTF-8 text (byte {exc.start}): a binary file or another encoding") from None
+    except OSError as exc:  # a name the OS refuses, no permission
+        raise SpecError(path, "", f"cannot be read ({(exc.strerror or str(exc)).lower()})") from None
     data.setdefault("name", path.stem)
     try:
         spec = SweepSpec.model_validate(data)

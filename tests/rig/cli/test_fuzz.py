@@ -1,0 +1,291 @@
+"""No traceback from any argument: argument vectors for every subcommand, built from its parser
+(right and wrong types, out-of-range numbers, NaN and inf, missing, unwritable and dataset paths,
+very long strings), run in-process.  Each must end in exit 0, 1 or 2 with at most one
+``rig: error:`` line, never a traceback, with the dataset's manifest, truth and images as they
+were and nothing outside the test's folder touched.
+
+The commands' long work (rendering, the paper's study, the pipeline over a dataset, a report) is
+replaced by a stand-in that stops the command where the work would start: the arguments are what
+is under test here; every command's real run on tiny inputs is in test_json_files.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import io
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+import rig.cli._envelope as cli_envelope
+import rig.cli._estimate as cli_estimate
+import rig.cli._experiment as cli_experiment
+import rig.cli._occlusion as cli_occlusion
+import rig.cli._regress as cli_regress
+import rig.cli._render as cli_render
+import rig.cli._report as cli_report
+import rig.cli._sweep as cli_sweep
+from rig.cli import main
+from rig.cli._common import path_arg
+from rig.cli._main import build_parser
+
+ROOT = Path(__file__).parents[3]
+EXAMPLES = 300  # about 40 s on two loaded cores (see the report of the change that added this test)
+
+
+class Reached(Exception):
+    """Raised by the stand-ins: the arguments were accepted and the long work would start here."""
+
+
+def _reached(*args, **kwargs):
+    raise Reached
+
+
+# the long work of each command, by the name its cli module calls it by
+STAND_INS = [
+    (cli_render, "render_dataset"),
+    (cli_render, "check_render"),
+    (cli_estimate, "validate_payload"),
+    (cli_estimate, "check_edges"),
+    (cli_estimate, "estimate_dataset"),
+    (cli_estimate, "estimate_envelope_dataset"),
+    (cli_experiment, "run_paper000"),
+    (cli_experiment, "run_bench"),
+    (cli_sweep, "run_sweep"),
+    (cli_occlusion, "render_check"),
+    (cli_envelope, "run_study"),
+    (cli_regress, "regress"),
+    (cli_regress, "make_baseline"),
+    (cli_report, "write_report"),
+]
+
+LONG = "x" * 300  # longer than any file name the OS takes (255 bytes)
+
+INTS = ["-1", "0", "1", "2", "3", "10000000", "18446744073709551616", "-99999999999999999999", "1.5", "x", ""]
+FLOATS = ["-1", "0", "0.25", "1", "45", "400", "1e300", "1e-300", "nan", "inf", "-inf", "abc", ""]
+PATHS = [
+    "{tmp}/new/out.json",
+    "{tmp}/out",
+    "rel-out.json",
+    "{tmp}",
+    "{tmp}/afile.txt",
+    "{tmp}/afile.txt/x.json",
+    "/proc/nope/x.json",
+    "{ds}",
+    "{ds}/truth.json",
+    "{ds}/manifest.json",
+    "{ds}/images",
+    "{ds}/images/trial_0000/view_00.png",
+    "{ds}/baseline.json",
+    "{ds}/sub/x.json",
+    "{tmp}/sweep.toml",
+    "{tmp}/bad.toml",
+    "{tmp}/binary.bin",
+    "{tmp}/" + LONG,
+    "{tmp}/" + "a/" * 2100,  # longer than any path the OS takes (4096 bytes)
+    "",
+]
+SPECS = [
+    "table1-2pin",
+    "default",
+    "no-such",
+    "{tmp}/binary.bin",
+    "{tmp}/bad.toml",
+    "{tmp}/afile.txt",
+    "{ds}/manifest.json",
+    "{tmp}",
+    LONG,
+    "",
+]
+STRINGS = {
+    "component": SPECS,
+    "rig": SPECS,
+    "angles": ["paper", "auto", "0,90,200", "0,nan", "45", "0,1000", "", LONG],
+    "estimator": ["iterative", "map", "bogus", ""],
+    "variant": ["bogus_mono", "scalar_rgb", ""],
+    "tolerance": ["0.05", "5%", "-1", "nan", "x", ""],
+    "tolerance_mm": ["0.0001", "-1", "inf", "x", ""],
+    "name": ["paper-000", "bogus", ""],
+}
+SKIPPED = {"scheduler"}  # an address makes Dask connect (and wait) rather than refuse
+ALWAYS = {"trials", "cell_trials", "timing_trials"}  # given (small, or refused), never the long default
+
+
+def _subparsers() -> dict[str, argparse.ArgumentParser]:
+    parser = build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+SUBCOMMANDS = _subparsers()
+
+
+def _values(action: argparse.Action) -> st.SearchStrategy[str]:
+    """Right and wrong text for one argument, from its type, choices and name."""
+    if action.choices:
+        return st.sampled_from([*map(str, action.choices), "bogus"])
+    if action.type is int:
+        return st.sampled_from(INTS)
+    if action.type is float:
+        return st.sampled_from(FLOATS)
+    if action.type is path_arg:
+        return st.sampled_from(PATHS)
+    return st.sampled_from(STRINGS.get(action.dest, ["x", "", LONG]))
+
+
+@st.composite
+def argument_vectors(draw) -> list[str]:
+    """One ``rig`` command line: a subcommand and some of its arguments (each required one
+    usually there), or now and then a top-level oddity."""
+    if draw(st.integers(0, 30)) == 0:
+        return draw(st.sampled_from([[], ["--version"], ["bogus-command"], ["--help"]]))
+    name = draw(st.sampled_from(sorted(SUBCOMMANDS)))
+    argv = [name]
+    for action in SUBCOMMANDS[name]._actions:
+        if isinstance(action, argparse._HelpAction):
+            if draw(st.integers(0, 40)) == 0:
+                argv.append("--help")
+            continue
+        if action.dest in SKIPPED:
+            continue
+        if not action.option_strings:  # positional
+            if draw(st.integers(0, 15)) > 0:
+                argv.append(draw(_values(action)))
+            continue
+        if action.dest in ALWAYS:
+            wanted = True
+        elif action.required:
+            wanted = draw(st.integers(0, 15)) > 0
+        else:
+            wanted = draw(st.booleans())
+        if not wanted:
+            continue
+        flag = draw(st.sampled_from(action.option_strings))
+        if action.nargs == 0:  # store_true, --crop / --no-crop
+            argv.append(flag)
+        elif action.nargs == "+":
+            argv += [flag, *draw(st.lists(_values(action), min_size=0, max_size=3))]
+        else:
+            argv += [flag, draw(_values(action))]
+    return argv
+
+
+def _protected(ds: Path) -> dict:
+    """The dataset's manifest, truth and images with their SHA-256: no command may change them."""
+    files = [ds / "manifest.json", ds / "truth.json", *sorted((ds / "images").rglob("*"))]
+    return {str(p): hashlib.sha256(p.read_bytes()).hexdigest() for p in files if p.is_file()}
+
+
+def _repo_state() -> dict:
+    """Every file of the checkout outside .git and caches, with its size and modification time."""
+    state = {}
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in (".git", "__pycache__", ".hypothesis", ".pytest_cache")]
+        for f in files:
+            st_ = os.stat(os.path.join(folder, f))
+            state[os.path.join(folder, f)] = (st_.st_size, st_.st_mtime_ns)
+    return state
+
+
+@pytest.fixture(scope="module")
+def place(tmp_path_factory):
+    """A folder to run in: a copy of the committed 4-pin dataset (with its baseline), a file, a
+    tiny sweep file and a bad spec."""
+    tmp = tmp_path_factory.mktemp("fuzz")
+    ds = tmp / "ds"
+    shutil.copytree(ROOT / "tests/data/regress-4pin", ds)
+    (tmp / "afile.txt").write_text("a file, not a folder\n")
+    (tmp / "sweep.toml").write_text("trials = 2\n[grid]\nviews = [4]\n")
+    (tmp / "bad.toml").write_text("[camera\n")
+    (tmp / "binary.bin").write_bytes(bytes(range(256)))
+    return tmp, ds
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    """``rig argv`` in-process: (exit status, stdout, stderr); a stand-in reached counts as exit 0."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as exc:  # argparse: 0 for --help and --version, 2 for a bad argument
+            code = exc.code if isinstance(exc.code, int) else 2
+        except Reached:
+            code = 0
+    return code, out.getvalue(), err.getvalue()
+
+
+def check_one(argv_template: list[str], tmp: Path, ds: Path) -> None:
+    argv = [a.format(tmp=tmp, ds=ds) for a in argv_template]
+    before = _protected(ds)
+    try:
+        code, _, err = run_cli(argv)
+    except Exception as exc:  # noqa: BLE001 - any escape is the failure under test
+        pytest.fail(f"rig {' '.join(a[:60] for a in argv_template)} raised {type(exc).__name__}: {exc}")
+    shown = " ".join(a[:60] for a in argv_template)
+    assert code in (0, 1, 2), f"rig {shown}: exit {code}\n{err[-2000:]}"
+    assert "Traceback" not in err, f"rig {shown}:\n{err[-2000:]}"
+    assert err.count("rig: error:") <= 1, f"rig {shown}:\n{err[-2000:]}"
+    assert _protected(ds) == before, f"rig {shown} changed the dataset's manifest, truth or images"
+
+
+@pytest.fixture(scope="module")
+def stand_ins():
+    with pytest.MonkeyPatch.context() as mp:
+        for module, name in STAND_INS:
+            mp.setattr(module, name, _reached)
+        yield
+
+
+@pytest.fixture(scope="module")
+def in_place(place, stand_ins):
+    """Run from inside the test's folder (relative paths land there); the checkout is compared
+    before and after the whole test."""
+    tmp, ds = place
+    old = os.getcwd()
+    run_cli(["info"])  # the first run's imports (Mitsuba) before the checkout's state is taken
+    repo = _repo_state()
+    os.chdir(tmp)
+    try:
+        yield tmp, ds
+    finally:
+        os.chdir(old)
+    assert _repo_state() == repo, "a command wrote into the checkout"
+
+
+# what the first runs of this test found, kept as explicit examples
+FOUND = [
+    ["simulate", "--trials", "2", "--json", "/proc/nope/x.json"],  # mkdir's OSError escaped
+    ["simulate", "--trials", "2", "--angle-error-deg", "400"],  # ran, reporting a 40 mm error
+    ["simulate", "--trials", "2", "--seed", "-1"],  # numpy's ValueError escaped
+    ["simulate", "--trials", "2", "--views", "100000"],  # a (K, K) array of 75 GB
+    ["envelope-study", "--component", "table1-2pin", "--trials", "0"],
+]
+
+
+@pytest.mark.parametrize("argv", FOUND, ids=[" ".join(a[1:]) for a in FOUND])
+def test_found_argument_is_refused_in_one_line(in_place, argv):
+    tmp, ds = in_place
+    code, _, err = run_cli([a.format(tmp=tmp, ds=ds) for a in argv])
+    lines = err.strip().splitlines()
+    assert code == 2 and "Traceback" not in err
+    assert len(lines) == 1 and lines[0].startswith("rig: error: "), err
+
+
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,  # the same vectors every run: a CI failure reproduces
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(argv=argument_vectors())
+@example(argv=["simulate", "--trials", "2", "--json", "/proc/nope/x.json"])
+def test_no_argument_ends_in_a_traceback(in_place, argv):
+    tmp, ds = in_place
+    check_one(argv, tmp, ds)
