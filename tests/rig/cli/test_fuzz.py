@@ -36,7 +36,7 @@ from rig.cli._common import path_arg
 from rig.cli._main import build_parser
 
 ROOT = Path(__file__).parents[3]
-EXAMPLES = 300  # about 40 s on two loaded cores (see the report of the change that added this test)
+EXAMPLES = 1000
 
 
 class Reached(Exception):
@@ -53,8 +53,6 @@ STAND_INS = [
     (cli_render, "check_render"),
     (cli_estimate, "validate_payload"),
     (cli_estimate, "check_edges"),
-    (cli_estimate, "estimate_dataset"),
-    (cli_estimate, "estimate_envelope_dataset"),
     (cli_experiment, "run_paper000"),
     (cli_experiment, "run_bench"),
     (cli_sweep, "run_sweep"),
