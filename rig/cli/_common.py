@@ -67,8 +67,11 @@ def require_seed(value: int, flag: str = "--seed") -> None:
         raise UsageError(f"{flag} must be a whole number from 0 to {MAX_SEED}, got {value}")
 
 
-def require_within(flag: str, value: float, least: float, most: float, why: str, *, open_low: bool = False) -> None:
-    """Refuse a number flag that is not finite or lies outside [least, most] (``open_low``: (least, most]).
+def require_within(
+    flag: str, value: float, least: float, most: float, why: str, *, open_low: bool = False, why_low: str = ""
+) -> None:
+    """Refuse a number flag that is not finite or lies outside [least, most] (``open_low``: (least, most]);
+    ``why`` says what is wrong above ``most``, ``why_low`` (if any) below ``least``.
 
     Examples
     --------
@@ -83,7 +86,7 @@ def require_within(flag: str, value: float, least: float, most: float, why: str,
     low_ok = value > least if open_low else value >= least
     if not math.isfinite(value) or not low_ok or value > most:
         bounds = f"{'>' if open_low else '>='} {least:g} and <= {most:g}"
-        tail = f": {why}" if math.isfinite(value) and value > most else ""
+        tail = f": {why}" if math.isfinite(value) and value > most else (f": {why_low}" if why_low else "")
         raise UsageError(f"{flag} must be {bounds}, got {value:g}{tail}")
 
 

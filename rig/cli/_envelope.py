@@ -17,7 +17,12 @@ def cmd_envelope_study(args) -> int:
     for error in args.angle_error_deg:
         check_value(ShaftSpec, "amplitude_deg", error, "--angle-error-deg")
     require_within(
-        "--resolution-mm", args.resolution_mm, 0, 1, "a raster cell over 1 mm is wider than a pin", open_low=True
+        "--resolution-mm",
+        args.resolution_mm,
+        0.0005,
+        1,
+        "a raster cell over 1 mm is wider than a pin",
+        why_low="a cell under a quarter of the paper's 2 um is far below the edges' noise and only takes longer",
     )
     component, rig = load_component(args.component), load_rig(args.rig)
     rows = []

@@ -92,7 +92,9 @@ def cmd_occlusion(args) -> int:
             raise UsageError(f"--spp: {exc}") from None
         if not args.step_deg > 0:
             raise UsageError(f"--step-deg must be positive, got {args.step_deg:g}")
-        require_within("--step-deg", args.step_deg, 0, 360, _TURN, open_low=True)
+        require_within(
+            "--step-deg", args.step_deg, 0.01, 360, _TURN, why_low="a step under 0.01 deg is 36000 renders a turn"
+        )
     margin = args.margin_px if args.margin_px is not None else (0.0 if args.method == "tangent" else DEFAULT_MARGIN_PX)
     payload, plan = occlusion_payload(
         component,

@@ -275,6 +275,63 @@ def test_found_argument_is_refused_in_one_line(in_place, argv):
     assert len(lines) == 1 and lines[0].startswith("rig: error: "), err
 
 
+# every bound on a command-line number: (the command line, what its one line must say)
+J = ["--json", "{tmp}/b.json"]
+FLAG_BOUNDS = [
+    (["simulate", "--trials", "2000000"], "--trials must be at most 1000000, got 2000000: the statistic"),
+    (["simulate", "--trials", "2", "--seed", "-1"], "--seed must be a whole number from 0 to"),
+    (["simulate", "--outer-iterations", "5000"], "--outer-iterations must be at most 1000"),
+    (["simulate", "--views", "400"], "--views must be at most 360, got 400: more than one view a degree"),
+    (["simulate", "--angle-error-deg", "400"], "--angle-error-deg: must be <= 90 (got 400.0): a shaft angle error"),
+    (["simulate", "--noise-um", "1e6"], "--noise-um: must be <= 100 (got 1000000.0): noise over 100 um"),
+    (["simulate", "--noise-um", "-1"], "--noise-um: must be >= 0"),
+    (["simulate", "--resolution-px", "50"], "--resolution-px: must be <= 10 (got 50.0): an edge quantised"),
+    (["simulate", "--resolution-px", "nan"], "--resolution-px: must be a finite number"),
+    (["demo", "--trials", "2000000"], "--trials must be at most 1000000"),
+    (["demo", "--trials", "2", "--seed", str(2**64)], "--seed must be a whole number from 0 to"),
+    (["demo", "--trials", "2", "--angle-error-deg", "inf"], "--angle-error-deg: must be a finite number"),
+    (["render", "--component", "table1-2pin", "--out", "{tmp}/r", "--trials", "2000000"], "--trials must be at most"),
+    (["render", "--component", "table1-2pin", "--out", "{tmp}/r", "--seed", "-5"], "--seed must be a whole number"),
+    (["render", "--component", "table1-2pin", "--out", "{tmp}/r", "--spp", "100000"], "--spp: must be <= 65536"),
+    (["check-render", "--rows", "5000"], "--rows must be at most 1000, got 5000: the rows are measured"),
+    (["occlusion", "--component", "table1-2pin", *J, "--k", "1000"], "--k must be at most 360"),
+    (["occlusion", "--component", "table1-2pin", *J, "--min-separation-deg", "400"], "at most a turn"),
+    (["occlusion", "--component", "table1-2pin", *J, "--margin-px", "5000"], "--margin-px must be >= 0 and <= 1000"),
+    (["occlusion", "--component", "table1-2pin", *J, "--margin-px", "-1"], "--margin-px must be >= 0"),
+    (["occlusion", "--component", "table1-2pin", *J, "--check", "{tmp}/c", "--step-deg", "0.001"], "36000 renders"),
+    (["occlusion", "--component", "table1-2pin", *J, "--check", "{tmp}/c", "--spp", "100000"], "--spp: must be <="),
+    (["experiment", "paper-000", "--out", "{tmp}/e", "--trials", "2000000"], "--trials must be at most"),
+    (["experiment", "paper-000", "--out", "{tmp}/e", "--timing-trials", "2000000"], "--timing-trials must be at"),
+    (["experiment", "paper-000", "--out", "{tmp}/e", "--seed", "-1"], "--seed must be a whole number"),
+    (["experiment", "paper-000", "--out", "{tmp}/e", "--workers", "100000"], "--workers must be at most 1024"),
+    (["bench", "--trials", "2000000"], "--trials must be at most"),
+    (["bench", "--trials", "1", "--cell-trials", "2000000"], "--cell-trials must be at most"),
+    (["bench", "--trials", "1", "--cell-trials", "2", "--seed", "-1"], "--seed must be a whole number"),
+    (["validate", "--out", "{tmp}/v", "--trials", "2000000"], "--trials must be at most"),
+    (["validate", "--out", "{tmp}/v", "--seed", "-1"], "--seed must be a whole number"),
+    (["validate", "--out", "{tmp}/v", "--spp", "0"], "--spp: must be positive"),
+    (["check-edges", "--rows", "2"], "--rows must be at least 4"),
+    (["envelope-study", "--trials", "0"], "--trials must be at least 1"),
+    (["envelope-study", "--trials", "1", "--seed", "-1"], "--seed must be a whole number"),
+    (["envelope-study", "--trials", "1", "--angle-error-deg", "0.5", "400"], "--angle-error-deg: must be <= 90"),
+    (["envelope-study", "--trials", "1", "--resolution-mm", "1e-9"], "--resolution-mm must be >= 0.0005"),
+    (["envelope-study", "--trials", "1", "--resolution-mm", "5"], "--resolution-mm must be >= 0.0005 and <= 1, got 5"),
+    (["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/s", "--workers", "0"], "--workers must be at least 1"),
+    (["sweep", "{tmp}/sweep.toml", "--out", "{tmp}/s", "--workers", "5000"], "--workers must be at most 1024"),
+]
+
+
+@pytest.mark.parametrize("argv, needle", FLAG_BOUNDS, ids=[" ".join(a)[:70] for a, _ in FLAG_BOUNDS])
+def test_a_number_beyond_its_bound_is_refused_before_anything_runs(in_place, argv, needle):
+    tmp, ds = in_place
+    before = sorted(p.name for p in tmp.iterdir())
+    code, _, err = run_cli([a.format(tmp=tmp, ds=ds) for a in argv])
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("rig: error: "), err
+    assert needle in lines[0], lines[0]
+    assert sorted(p.name for p in tmp.iterdir()) == before  # refused before anything was written
+
+
 @settings(
     max_examples=EXAMPLES,
     deadline=None,

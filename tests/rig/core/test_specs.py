@@ -111,3 +111,102 @@ def test_spec_error_message_shape():
     with pytest.raises(SpecError) as info:
         load_rig("/nonexistent/rig.toml")
     assert str(info.value) == "/nonexistent/rig.toml: no such file"
+
+
+# --------------------------------------------------------------------------- physical bounds
+
+ROOT = Path(__file__).parents[3]
+
+# (where in the spec, an amplitude or size beyond what the field can mean, the field named, the
+# bound, a word of the reason): one case per bound, each refused with its reason
+BOUNDS = [
+    ("component", "pins.0.x_mm", 600.0, "pins[0].x_mm", "<= 500", "half a metre"),
+    ("component", "pins.1.z_mm", -600.0, "pins[1].z_mm", ">= -500", "half a metre"),
+    ("component", "pins.0.diameter_mm", 25.0, "pins[0].diameter_mm", "<= 20", "through-hole pin"),
+    ("component", "pins.0.length_mm", 600.0, "pins[0].length_mm", "<= 500", "half a metre long"),
+    ("component", "body.center_mm", [600.0, 8.0], "body.center_mm[0]", "<= 500", "half a metre"),
+    ("component", "body.size_mm", [13.5, 2000.0], "body.size_mm[1]", "<= 1000", "over a metre"),
+    ("component", "body.height_mm", 2000.0, "body.height_mm", "<= 1000", "over a metre"),
+    ("rig", "camera.focal_length_mm", 3000.0, "camera.focal_length_mm", "<= 2000", "focal length"),
+    ("rig", "camera.pixel_pitch_um", 0.0048, "camera.pixel_pitch_um", ">= 0.5", "mm for um"),
+    ("rig", "camera.pixel_pitch_um", 200.0, "camera.pixel_pitch_um", "<= 100", "0.5 to 100 um"),
+    ("rig", "camera.resolution_px", [100000, 960], "camera.resolution_px[0]", "<= 65536", "pixels a side"),
+    ("rig", "camera.principal_point_px", [-5.0, 480.0], "camera.principal_point_px", "off the", "sensor"),
+    ("rig", "camera.distance_to_axis_mm", 20000.0, "camera.distance_to_axis_mm", "<= 10000", "10 m"),
+    ("rig", "camera.f_number", 200.0, "camera.f_number", "<= 128", "f/128"),
+    ("rig", "camera.focus_distance_mm", 2e6, "camera.focus_distance_mm", "<= 1e+06", "infinity"),
+    ("rig", "axis.tilt_deg", [60.0, 0.0], "axis.tilt_deg[0]", "<= 45", "radians"),
+    ("rig", "axis.calibration_error_deg", [0.0, -50.0], "axis.calibration_error_deg[1]", ">= -45", "radians"),
+    ("rig", "shooting.angles_deg", [float(a) for a in range(361)], "shooting.angles_deg", "at most 360", ""),
+    ("rig", "shaft.amplitude_deg", 400.0, "shaft.amplitude_deg", "<= 90", "no physical meaning"),
+    ("rig", "shaft.belt.windup_per_rev", -20.0, "shaft.belt.windup_per_rev", ">= -10", "fraction of the amplitude"),
+    ("rig", "shaft.belt.windup_spread", 1.5, "shaft.belt.windup_spread", "<= 1", "reverses the wind-up"),
+    ("rig", "shaft.belt.backlash", 11.0, "shaft.belt.backlash", "<= 10", "fraction of the amplitude"),
+    ("rig", "shaft.belt.tooth_amplitude", 11.0, "shaft.belt.tooth_amplitude", "<= 10", "fraction of the amplitude"),
+    ("rig", "shaft.belt.tooth_period_deg", 400.0, "shaft.belt.tooth_period_deg", "<= 360", "one tooth a turn"),
+    ("rig", "shaft.belt.noise", 11.0, "shaft.belt.noise", "<= 10", "fraction of the amplitude"),
+    ("rig", "runout.amplitude_um", 5000.0, "runout.amplitude_um", "<= 1000", "loose part"),
+    ("rig", "grip.offset_mm", 30.0, "grip.offset_mm", "<= 20", "not gripped"),
+    ("rig", "grip.rotation_deg", 200.0, "grip.rotation_deg", "<= 180", "wraps round"),
+    ("rig", "grip.tip_y_mm", -600.0, "grip.tip_y_mm", ">= -500", "half a metre"),
+    ("rig", "image.noise_um", 150.0, "image.noise_um", "<= 100", "tens of pixels"),
+    ("rig", "image.quantisation_px", 20.0, "image.quantisation_px", "<= 10", "no edge"),
+    ("rig", "sensor.exposure", 1.5, "sensor.exposure", "<= 1", "saturates"),
+    ("rig", "sensor.full_well_e", 1e8, "sensor.full_well_e", "<= 1e+07", "10 million electrons"),
+    ("rig", "sensor.read_noise_e", 2000.0, "sensor.read_noise_e", "<= 1000", "no camera"),
+    ("rig", "sensor.black_level_dn", 70000.0, "sensor.black_level_dn", "<= 65535", "16-bit"),
+    ("rig", "sensor.distortion", [20.0, 0.0, 0.0, 0.0, 0.0], "sensor.distortion[0]", "<= 10", "folds the image"),
+    ("rig", "render.spp", 100000, "render.spp", "<= 65536", "only takes longer"),
+]
+
+
+def _with(kind: str, where: str, value) -> dict:
+    """The probe part or the default rig as data, one field replaced (``pins.0.x_mm``)."""
+    import tomllib
+
+    text = (ROOT / ("tests/data/probe.toml" if kind == "component" else "scenes/rigs/default.toml")).read_text()
+    data = tomllib.loads(text)
+    *path, leaf = where.split(".")
+    target = data
+    for key in path:
+        target = target[int(key)] if key.isdigit() else target.setdefault(key, {})
+    target[leaf] = value
+    return data
+
+
+@pytest.mark.parametrize(
+    "kind, where, value, field, bound, reason", BOUNDS, ids=[f"{b[1]}={b[2]!r}"[:60] for b in BOUNDS]
+)
+def test_a_value_beyond_its_physical_bound_is_refused_with_the_reason(kind, where, value, field, bound, reason):
+    from pydantic import ValidationError
+
+    from rig.core import ComponentSpec, RigSpec, validation_reason
+
+    model = ComponentSpec if kind == "component" else RigSpec
+    model.model_validate(_with(kind, "name", "probe"))  # the spec as shipped passes
+    with pytest.raises(ValidationError) as info:
+        model.model_validate(_with(kind, where, value))
+    errors = sorted(info.value.errors(), key=lambda e: e["type"] != "extra_forbidden")  # as load_rig orders them
+    got_field, got_reason = validation_reason(errors[0], model)
+    assert got_field == field
+    assert bound in got_reason and reason in got_reason, got_reason
+
+
+def test_a_bound_reaches_the_command_line_in_one_line(tmp_path, capsys):
+    text = (ROOT / "scenes/rigs/default.toml").read_text()
+    path = _bad(tmp_path, text.replace("amplitude_deg = 0.5", "amplitude_deg = 400.0"))
+    assert "amplitude_deg = 400.0" in path.read_text()
+    assert main(["simulate", "--rig", str(path), "--trials", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"rig: error: {path}: shaft.amplitude_deg: must be <= 90 (got 400.0): a shaft angle error beyond a "
+        "quarter turn has no physical meaning (arcminutes for degrees?)"
+    )
+
+
+def test_a_component_without_pins_is_refused_for_its_missing_pins(tmp_path):
+    path = _bad(tmp_path, GOOD.split("[[pins]]")[0] + "[body]\n" + GOOD.split("[body]\n")[1])
+    assert "[[pins]]" not in path.read_text() and "[pin_defaults]" in path.read_text()
+    with pytest.raises(SpecError) as info:
+        load_component(path)
+    assert (info.value.field, info.value.reason) == ("pins", "required field is missing")
