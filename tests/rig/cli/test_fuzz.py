@@ -258,21 +258,37 @@ def in_place(place, stand_ins):
 
 # what the first runs of this test found, kept as explicit examples
 FOUND = [
-    ["simulate", "--trials", "2", "--json", "/proc/nope/x.json"],  # mkdir's OSError escaped
-    ["simulate", "--trials", "2", "--angle-error-deg", "400"],  # ran, reporting a 40 mm error
-    ["simulate", "--trials", "2", "--seed", "-1"],  # numpy's ValueError escaped
-    ["simulate", "--trials", "2", "--views", "100000"],  # a (K, K) array of 75 GB
-    ["envelope-study", "--component", "table1-2pin", "--trials", "0"],
+    # mkdir's OSError escaped
+    (["simulate", "--trials", "2", "--json", "/proc/nope/x.json"], "rig: error: cannot write /proc/nope/x.json"),
+    # ran, reporting a 40 mm error
+    (["simulate", "--trials", "2", "--angle-error-deg", "400"], "rig: error: --angle-error-deg: must be <= 90"),
+    # numpy's ValueError escaped
+    (["simulate", "--trials", "2", "--seed", "-1"], "rig: error: --seed must be a whole number"),
+    # a (K, K) array of 75 GB
+    (["simulate", "--trials", "2", "--views", "100000"], "rig: error: --views must be at most 360"),
+    # KeyError 'mean' printing a pitch error over no pairs
+    (["envelope-study", "--component", "table1-2pin", "--trials", "0"], "rig: error: --trials must be at least 1"),
+    # overwrote the dataset's truth with the simulation
+    (["simulate", "--trials", "2", "--json", "{ds}/truth.json"], "would overwrite the dataset's truth.json"),
+    (["mesh", "--component", "table1-2pin", "--out", "{ds}/images"], "is the dataset's images folder"),
+    # File name too long from Path.is_file, in the spec loader, the sweep loader and every dataset reader
+    (["simulate", "--trials", "2", "--component", LONG], "rig: error: "),
+    (["sweep", "{tmp}/" + LONG, "--out", "{tmp}/s"], "rig sweep: error: argument sweep: "),
+    (["score", "{tmp}/" + "a/" * 2100], "rig score: error: argument dir: a path of "),
+    (["mesh", "--component", "table1-2pin", "--out", "{tmp}/" + LONG], "more than the OS takes (255)"),
+    # a binary sweep file: UnicodeDecodeError from tomllib
+    (["sweep", "{tmp}/binary.bin", "--out", "{tmp}/s"], "binary.bin: not UTF-8 text"),
 ]
 
 
-@pytest.mark.parametrize("argv", FOUND, ids=[" ".join(a[1:]) for a in FOUND])
-def test_found_argument_is_refused_in_one_line(in_place, argv):
+@pytest.mark.parametrize("argv, needle", FOUND, ids=[" ".join(a[1:])[:60] for a, _ in FOUND])
+def test_found_argument_is_refused_in_one_line(in_place, argv, needle):
     tmp, ds = in_place
+    before = _protected(ds)
     code, _, err = run_cli([a.format(tmp=tmp, ds=ds) for a in argv])
-    lines = err.strip().splitlines()
-    assert code == 2 and "Traceback" not in err
-    assert len(lines) == 1 and lines[0].startswith("rig: error: "), err
+    assert code == 2 and "Traceback" not in err, err
+    assert err.count("error:") == 1 and needle in err, err
+    assert _protected(ds) == before
 
 
 # every bound on a command-line number: (the command line, what its one line must say)
@@ -341,6 +357,7 @@ def test_a_number_beyond_its_bound_is_refused_before_anything_runs(in_place, arg
 )
 @given(argv=argument_vectors())
 @example(argv=["simulate", "--trials", "2", "--json", "/proc/nope/x.json"])
+@example(argv=["check-edges", "--rig", LONG])
 def test_no_argument_ends_in_a_traceback(in_place, argv):
     tmp, ds = in_place
     check_one(argv, tmp, ds)
