@@ -132,7 +132,7 @@ def _values(action: argparse.Action) -> st.SearchStrategy[str]:
         return st.sampled_from(INTS)
     if action.type is float:
         return st.sampled_from(FLOATS)
-    if action.type is path_arg:
+    if action.type in (path_arg, Path):  # Path: a command that takes its paths as they are
         return st.sampled_from(PATHS)
     return st.sampled_from(STRINGS.get(action.dest, ["x", "", LONG]))
 

@@ -26,7 +26,11 @@ NON_FINITE = [float("nan"), float("inf"), -float("inf"), np.nan, np.float64("inf
 @pytest.mark.parametrize("encode", [json_text, json_line], ids=["json_text", "json_line"])
 def test_a_non_finite_number_is_null(encode, value):
     payload = {"mean_mm": value, "per_pin": [{"std_mm": [0.5, value]}], "bounds": (value, 1.0)}
-    assert strict_loads(encode(payload)) == {"mean_mm": None, "per_pin": [{"std_mm": [0.5, None]}], "bounds": [None, 1.0]}
+    assert strict_loads(encode(payload)) == {
+        "mean_mm": None,
+        "per_pin": [{"std_mm": [0.5, None]}],
+        "bounds": [None, 1.0],
+    }
 
 
 def test_numpy_arrays_with_nan_are_lists_with_null():
