@@ -19,12 +19,14 @@ __all__ = [
     "EXIT_USAGE",
     "MAX_TRIALS",
     "MAX_SEED",
+    "MAX_WORKERS",
     "add_spec_arguments",
     "path_arg",
     "refuse_dataset_outputs",
     "require_at_least",
     "require_count",
     "require_seed",
+    "require_workers",
     "require_within",
 ]
 
@@ -32,7 +34,9 @@ EXIT_USAGE = 2
 
 MAX_TRIALS = 1_000_000  # the statistic's spread over a million trials is 0.1 % of itself: more only takes longer
 
-MAX_SEED = 2**63 - 1  # numpy's SeedSequence takes any whole number >= 0; 64 bits survive every JSON reader
+MAX_SEED = 2**63 - 1  # a sweep file's bound too; numpy's SeedSequence refuses negative seeds
+
+MAX_WORKERS = 1024  # one process a core
 
 
 def require_at_least(flag: str, value: int, least: int) -> None:
@@ -65,6 +69,12 @@ def require_seed(value: int, flag: str = "--seed") -> None:
     """Refuse a seed that is not a whole number in [0, 2**63 - 1] (numpy refuses negative seeds)."""
     if not 0 <= value <= MAX_SEED:
         raise UsageError(f"{flag} must be a whole number from 0 to {MAX_SEED}, got {value}")
+
+
+def require_workers(value: int | None, flag: str = "--workers") -> None:
+    """Refuse a worker-process count outside [1, 1024]; None (the machine's cores) passes."""
+    if value is not None:
+        require_count(flag, value, 1, MAX_WORKERS, "one process a core; no machine here has more")
 
 
 def require_within(

@@ -8,15 +8,11 @@ import sys
 from rig.core import UsageError, software_versions, write_json_atomic
 from rig.experiments import Plan, reduced_plan, run_bench, run_paper000
 
-from ._common import path_arg, refuse_dataset_outputs, require_count, require_seed
+from ._common import path_arg, refuse_dataset_outputs, require_count, require_seed, require_workers
 
 __all__ = ["EXPERIMENTS", "cmd_experiment", "cmd_bench", "add_commands"]
 
 EXPERIMENTS = ("paper-000",)
-
-
-_MAX_WORKERS = 1024
-_WORKERS_WHY = "one process a core; no machine here has more"
 
 
 def cmd_experiment(args) -> int:
@@ -26,8 +22,7 @@ def cmd_experiment(args) -> int:
     require_count("--timing-trials", args.timing_trials, 1)
     require_seed(args.seed)
     refuse_dataset_outputs(args.out)
-    if args.workers is not None:
-        require_count("--workers", args.workers, 1, _MAX_WORKERS, _WORKERS_WHY)
+    require_workers(args.workers)
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} exists and is not a folder")
     plan = (

@@ -8,7 +8,7 @@ from pathlib import Path
 from rig.core import software_versions
 from rig.sweep import load_sweep, run_sweep
 
-from ._common import path_arg, refuse_dataset_outputs, require_count
+from ._common import path_arg, refuse_dataset_outputs, require_workers
 
 __all__ = ["format_summary", "cmd_sweep", "add_commands"]
 
@@ -53,8 +53,7 @@ def format_summary(sweep, run: dict, out: Path) -> str:
 
 def cmd_sweep(args) -> int:
     refuse_dataset_outputs(args.out)
-    if args.workers is not None:
-        require_count("--workers", args.workers, 1, 1024, "one process a core; no machine here has more")
+    require_workers(args.workers)
     sweep = load_sweep(args.sweep)
     run = run_sweep(
         sweep,

@@ -1,6 +1,7 @@
 """Every JSON file the rig writes is strict JSON (RFC 8259): the commands that write JSON, run on
 tiny inputs, and every ``*.json`` they leave read back by a parser that refuses the NaN, Infinity
-and -Infinity tokens (as jq, browsers and most languages do).
+and -Infinity tokens (as jq, browsers and most languages do); and a statistic over no values
+printed as ``-`` (rig envelope-study once ended in KeyError 'mean' on it).
 
 Not run here, for their cost: ``rig experiment`` (13 s for a reduced run) and ``rig check-render``
 (30 s); they write through the same encoder (rig.core.write_json_atomic).
@@ -69,6 +70,15 @@ def test_dataset_commands_write_strict_json(tmp_path):
     run(["regress", ds, "--write-baseline", tmp_path / "baseline.json"])
     names = {p.name for p in assert_all_strict(tmp_path, 10)}
     assert {"estimates-joint.json", "estimates-envelope.json", "score.json", "regress.json", "baseline.json"} <= names
+
+
+def test_envelope_study_of_a_part_with_no_row_prints_dashes(capsys):
+    """table1-2pin has no two pins in a row, so no pitch error: its statistics print as -, not KeyError 'mean'."""
+    argv = ["envelope-study", "--component", "table1-2pin", "--trials", "1", "--angle-error-deg", "0.5"]
+    assert main([*argv, "--angles", "true", "--envelope", "exact"]) == 0
+    row = capsys.readouterr().out.strip().splitlines()[-1].split("|")
+    assert [c.split() for c in row[1:3]] == [["-", "-", "-", "-"], ["-"]]  # |e| mean std max min, e mean
+    assert len(row[3].split()) >= 3 and "-" not in row[3].split()[:3]  # the corrections are there
 
 
 @pytest.mark.render
