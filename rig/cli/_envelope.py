@@ -2,17 +2,28 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from rig.core import PAPER_TABLE2_MM, load_component, load_rig, write_json_atomic
+from rig.core import PAPER_TABLE2_MM, ShaftSpec, check_value, load_component, load_rig, write_json_atomic
 from rig.harness import run_study
 
-from ._common import add_spec_arguments
+from ._common import add_spec_arguments, path_arg, refuse_dataset_outputs, require_count, require_seed, require_within
 
 __all__ = ["cmd_envelope_study", "add_commands"]
 
 
 def cmd_envelope_study(args) -> int:
+    require_count("--trials", args.trials, 1)
+    require_seed(args.seed)
+    refuse_dataset_outputs(args.json)
+    for error in args.angle_error_deg:
+        check_value(ShaftSpec, "amplitude_deg", error, "--angle-error-deg")
+    require_within(
+        "--resolution-mm",
+        args.resolution_mm,
+        0.0005,
+        1,
+        "a raster cell over 1 mm is wider than a pin",
+        why_low="a cell under a quarter of the paper's 2 um is far below the edges' noise and only takes longer",
+    )
     component, rig = load_component(args.component), load_rig(args.rig)
     rows = []
     for error in args.angle_error_deg:
@@ -41,13 +52,20 @@ def cmd_envelope_study(args) -> int:
     for r in rows:
         a, e, c = r["abs_pitch_error_mm"], r["pitch_error_mm"], r["correction_error"]["rigid"]
         print(
-            f"{r['angle_error_deg']:>8g} {r['angles']:>9} {r['method']:>8} | {a['mean']:>8.4f} {a['std']:>7.4f} "
-            f"{a['max']:>7.4f} {a['min']:>7.4f} | {e['mean']:>8.4f} | {c['x_mm']['max']:>7.4f} "
-            f"{c['z_mm']['max']:>7.4f} {c['theta_deg']['max']:>7.4f}                    | {r['time_ms']['mean']:>6.1f}"
+            f"{r['angle_error_deg']:>8g} {r['angles']:>9} {r['method']:>8} | {_stat(a, 'mean', 8)} "
+            f"{_stat(a, 'std', 7)} {_stat(a, 'max', 7)} {_stat(a, 'min', 7)} | {_stat(e, 'mean', 8)} | "
+            f"{_stat(c['x_mm'], 'max', 7)} {_stat(c['z_mm'], 'max', 7)} {_stat(c['theta_deg'], 'max', 7)}"
+            f"                    | {r['time_ms']['mean']:>6.1f}"
         )
     if args.json is not None:
         write_json_atomic(args.json, {"paper_table2_mm": PAPER_TABLE2_MM, "runs": rows})
     return 0
+
+
+def _stat(stats: dict, key: str, width: int) -> str:
+    """One figure of :func:`rig.evaluate.abs_stats`, or ``-`` where there were no values (a part with
+    no two pins in a row has no pitch error)."""
+    return f"{stats[key]:>{width}.4f}" if stats.get("n") else f"{'-':>{width}}"
 
 
 def add_commands(sub) -> None:
@@ -72,5 +90,5 @@ def add_commands(sub) -> None:
     p.add_argument("--angles", nargs="+", choices=("commanded", "true"), default=["commanded", "true"])
     p.add_argument("--envelope", nargs="+", choices=("exact", "raster"), default=["exact", "raster"])
     p.add_argument("--resolution-mm", type=float, default=0.002, help="raster cell size, mm (default 0.002)")
-    p.add_argument("--json", type=Path, default=None, help="write the runs as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the runs as JSON here")
     p.set_defaults(func=cmd_envelope_study)

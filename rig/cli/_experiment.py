@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import shlex
 import sys
-from pathlib import Path
 
 from rig.core import UsageError, software_versions, write_json_atomic
 from rig.experiments import Plan, reduced_plan, run_bench, run_paper000
+
+from ._common import path_arg, refuse_dataset_outputs, require_count, require_seed, require_workers
 
 __all__ = ["EXPERIMENTS", "cmd_experiment", "cmd_bench", "add_commands"]
 
@@ -17,12 +18,11 @@ EXPERIMENTS = ("paper-000",)
 def cmd_experiment(args) -> int:
     if args.name not in EXPERIMENTS:
         raise UsageError(f"unknown experiment '{args.name}' (choose from {', '.join(EXPERIMENTS)})")
-    if args.trials < 2:
-        raise UsageError(f"--trials must be at least 2, got {args.trials}")
-    if args.timing_trials < 1:
-        raise UsageError(f"--timing-trials must be at least 1, got {args.timing_trials}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    require_count("--trials", args.trials, 2)
+    require_count("--timing-trials", args.timing_trials, 1)
+    require_seed(args.seed)
+    refuse_dataset_outputs(args.out)
+    require_workers(args.workers)
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} exists and is not a folder")
     plan = (
@@ -48,8 +48,10 @@ def cmd_experiment(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    if args.trials < 1 or args.cell_trials < 2:
-        raise UsageError("--trials must be at least 1 and --cell-trials at least 2")
+    require_count("--trials", args.trials, 1)
+    require_count("--cell-trials", args.cell_trials, 2)
+    require_seed(args.seed)
+    refuse_dataset_outputs(args.json)
     payload = run_bench(
         args.trials,
         args.cell_trials,
@@ -89,7 +91,7 @@ def add_commands(sub) -> None:
         "the Cramer-Rao bound, and DIR/summary.md checking every claim.",
     )
     p.add_argument("name", help="the study: paper-000")
-    p.add_argument("--out", type=Path, required=True, help="folder to write into (created if missing)")
+    p.add_argument("--out", type=path_arg, required=True, help="folder to write into (created if missing)")
     p.add_argument("--trials", type=int, default=2000, help="Monte-Carlo trials per cell (default 2000, as the paper)")
     p.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
     p.add_argument("--workers", type=int, default=None, help="parallel processes (default: every core)")
@@ -102,7 +104,7 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser("bench", help="time each estimator over paper 000's Table-2 grid and one Monte-Carlo cell")
-    p.add_argument("--json", type=Path, default=None, help="write the timings, machine and versions as JSON here")
+    p.add_argument("--json", type=path_arg, default=None, help="write the timings, machine and versions as JSON here")
     p.add_argument("--trials", type=int, default=200, help="solves timed per grid cell (default 200)")
     p.add_argument("--cell-trials", type=int, default=2000, help="trials of the Monte-Carlo cell (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")

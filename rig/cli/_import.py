@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 from rig.core import UsageError, load_component, load_rig, software_versions
 from rig.data import import_images
 from rig.sim import commanded_angles
 
-from ._common import add_spec_arguments
+from ._common import add_spec_arguments, path_arg
 
 __all__ = ["cmd_import", "add_commands"]
 
@@ -59,14 +58,14 @@ def add_commands(sub) -> None:
         "manifest.json, the images as 16-bit PNGs with SHA-256 checksums, no truth.json. rig estimate "
         "and rig report then work on it; nothing is scored.",
     )
-    p.add_argument("images", type=Path, metavar="IMAGES_DIR", help="folder of one folder per part, or of images")
+    p.add_argument("images", type=path_arg, metavar="IMAGES_DIR", help="folder of one folder per part, or of images")
     add_spec_arguments(p)
     p.add_argument(
         "--angles",
         required=True,
         help="the commanded shaft angle of each view, deg, in view order: 0,45,90 (or paper for k*45 deg)",
     )
-    p.add_argument("--out", type=Path, required=True, help="the dataset folder to write (new or empty)")
+    p.add_argument("--out", type=path_arg, required=True, help="the dataset folder to write (new or empty)")
     p.add_argument(
         "--window-px",
         default=None,

@@ -16,11 +16,14 @@ from rig.core import (
     write_bytes_atomic,
 )
 
+from ._common import path_arg, refuse_dataset_outputs
+
 __all__ = ["cmd_part_from_kicad", "add_commands"]
 
 
 def cmd_part_from_kicad(args) -> int:
     out = Path(args.out)
+    refuse_dataset_outputs(out)
     if out.suffix != ".toml":
         raise UsageError(f"--out {out}: a component spec is a .toml file")
     if out.exists() and not args.force:
@@ -77,8 +80,8 @@ def add_commands(sub) -> None:
         "(x = KiCad x, z = KiCad y, no mirror), its lead diameter from the drill by a rule; the body box "
         "from the courtyard or fabrication outline. Writes a commented component TOML.",
     )
-    p.add_argument("footprint", type=Path, help="the .kicad_mod file")
-    p.add_argument("--out", type=Path, required=True, help="the component spec to write (NAME.toml; NAME names it)")
+    p.add_argument("footprint", type=path_arg, help="the .kicad_mod file")
+    p.add_argument("--out", type=path_arg, required=True, help="the component spec to write (NAME.toml; NAME names it)")
     lead = p.add_mutually_exclusive_group()
     lead.add_argument("--lead-diameter-mm", type=float, default=None, help="every lead's diameter, mm")
     lead.add_argument(

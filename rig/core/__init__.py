@@ -16,6 +16,7 @@ from ._errors import (
     SpecError,
     SweepError,
     UsageError,
+    WriteError,
     printable,
 )
 from ._figures import COLOURS, figure_png, pyplot
@@ -32,6 +33,7 @@ from ._specs import (
     ComponentSpec,
     EmvaSpec,
     GripSpec,
+    ImageSpec,
     NonNegFloat,
     PinSpec,
     RenderSpec,
@@ -41,6 +43,7 @@ from ._specs import (
     ShaftSpec,
     ShootingSpec,
     check_fits,
+    check_value,
     load_component,
     load_rig,
     validation_reason,
@@ -57,6 +60,7 @@ __all__ = [
     "RendererError",
     "ReportError",
     "DiskFullError",
+    "WriteError",
     "FolderBusyError",
     "FolderOccupiedError",
     "printable",
@@ -95,6 +99,7 @@ __all__ = [
     "RunoutSpec",
     "GripSpec",
     "EmvaSpec",
+    "ImageSpec",
     "SensorSpec",
     "RenderSpec",
     "RigSpec",
@@ -107,4 +112,5 @@ __all__ = [
     "lead_diameter_mm",
     "read_footprint",
     "component_toml",
+    "check_value",
 ]
