@@ -18,6 +18,15 @@ Conventions (fixed here, once, and pinned by tests):
 * Image: u to the right, v down, in pixels, continuous coordinates in which pixel i covers
   [i, i + 1) and its centre is i + 0.5 (Mitsuba's convention; subtract 0.5 for OpenCV's).
   u = cx + f/pitch * x_C / z_C and v = cy - f/pitch * y_C / z_C (v grows downward while +Y is up).
+* Lens distortion: OpenCV's model with the five coefficients (k1, k2, p1, p2, k3) of
+  :attr:`Calibration.distortion`, on OpenCV's normalised coordinates x = (u - cx) / f,
+  y = (v - cy) / f (y down, as v; the same in both pixel conventions, since the principal point
+  moves with the pixel origin).  The ideal point (x, y) images at
+  x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2) and
+  y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y, r^2 = x^2 + y^2.
+  Every stage after the features works in ideal (pinhole) pixels: :func:`undistort_points` and
+  :func:`undistort_line_L` take the measured points there, once, where the features are found;
+  :func:`project` and :func:`ray_directions` are the pinhole's.
 """
 
 from __future__ import annotations
@@ -39,7 +48,15 @@ __all__ = [
     "project",
     "normalized_coordinates",
     "ray_directions",
+    "distort_points",
+    "undistort_points",
+    "undistort_line_L",
 ]
+
+# Newton's steps of undistort_points stop when the model maps the point to within this of the
+# measured one, px; the inverse's Jacobian is about 1, so the ideal point is as close
+_UNDISTORT_TOLERANCE_PX = 1e-9
+_UNDISTORT_MAX_STEPS = 50
 
 
 @dataclass(frozen=True)
@@ -60,6 +77,9 @@ class Calibration:
         (alpha, beta), rad, the calibrated tilt of the axis from the camera's Y axis (see
         :func:`tilt_rotation`): alpha tips the axis toward the camera, beta leans it in the image.
         Default (0, 0), an axis along the camera's Y axis.
+    distortion : tuple of 5 float, optional
+        OpenCV's (k1, k2, p1, p2, k3), dimensionless, of the lens as calibrated (module notes);
+        default all 0, a pinhole.
 
     Attributes
     ----------
@@ -67,11 +87,14 @@ class Calibration:
         f / pitch, the focal length in pixels.
     rotation : ndarray (3, 3)
         T = Rx(alpha) Rz(beta), from axis-frame directions to camera-frame directions.
+    has_distortion : bool
+        Whether any distortion coefficient is non-zero.
 
     Raises
     ------
     ValueError
-        If the focal length, the pixel pitch or the axis distance is not a positive finite number.
+        If the focal length, the pixel pitch or the axis distance is not a positive finite number,
+        or the distortion is not five finite numbers.
 
     Examples
     --------
@@ -95,12 +118,22 @@ class Calibration:
     principal_point_px: tuple[float, float]
     axis_distance_mm: float
     axis_tilt_rad: tuple[float, float] = (0.0, 0.0)
+    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ("focal_length_mm", "pixel_pitch_mm", "axis_distance_mm"):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"Calibration.{name} must be a positive number, got {value!r}")
+        if len(self.distortion) != 5 or not np.all(np.isfinite(self.distortion)):
+            raise ValueError(
+                f"Calibration.distortion must be five finite numbers (k1, k2, p1, p2, k3), got {self.distortion!r}"
+            )
+
+    @property
+    def has_distortion(self) -> bool:
+        """Whether any of the five distortion coefficients is non-zero."""
+        return any(k != 0.0 for k in self.distortion)
 
     @property
     def focal_length_px(self) -> float:
@@ -448,3 +481,171 @@ def ray_directions(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
     d_c = np.concatenate((ab, np.ones(ab.shape[:-1] + (1,))), axis=-1)
     d_r = d_c @ calibration.rotation  # T^T d for each row
     return d_r / np.linalg.norm(d_r, axis=-1, keepdims=True)
+
+
+def _opencv_coordinates(calibration: Calibration, uv_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's normalised (x, y) = ((u - cx) / f, (v - cy) / f) of image points (..., 2)."""
+    uv_px = np.asarray(uv_px, dtype=float)
+    f = calibration.focal_length_px
+    cx, cy = calibration.principal_point_px
+    return (uv_px[..., 0] - cx) / f, (uv_px[..., 1] - cy) / f
+
+
+def _distort_normalised(distortion, x: np.ndarray, y: np.ndarray, jacobian: bool = False):
+    """OpenCV's model on normalised coordinates: (x_d, y_d), and with ``jacobian`` also the four
+    partial derivatives d(x_d, y_d) / d(x, y)."""
+    k1, k2, p1, p2, k3 = distortion
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    if not jacobian:
+        return xd, yd
+    g = 2.0 * (k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3))  # d radial / d r^2, doubled: d radial / dx = g x
+    dxd_dx = radial + g * x * x + 2.0 * p1 * y + 6.0 * p2 * x
+    dxd_dy = g * x * y + 2.0 * p1 * x + 2.0 * p2 * y
+    dyd_dx = g * x * y + 2.0 * p1 * x + 2.0 * p2 * y
+    dyd_dy = radial + g * y * y + 6.0 * p1 * y + 2.0 * p2 * x
+    return xd, yd, dxd_dx, dxd_dy, dyd_dx, dyd_dy
+
+
+def distort_points(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
+    """Where the calibrated lens images ideal (pinhole) image points: OpenCV's model (module notes).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera: f in px, the principal point and ``distortion``.
+    uv_px : array_like (..., 2)
+        Ideal image points (u, v), px, continuous coordinates.
+
+    Returns
+    -------
+    ndarray (..., 2)
+        The distorted image points, px; ``uv_px`` itself (as floats) without distortion.
+
+    Examples
+    --------
+    Barrel distortion (k1 < 0) pulls a point 100 px right of the principal point inward by
+    f k1 x^3 = 3333.3 x 0.1 x 0.03^3 = 0.009 px:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, distort_points
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, distortion=(-0.1, 0.0, 0.0, 0.0, 0.0))
+    >>> np.round(distort_points(cal, [[640.0, 480.0], [740.0, 480.0]]), 4)
+    array([[640.   , 480.   ],
+           [739.991, 480.   ]])
+    """
+    if not calibration.has_distortion:
+        return np.asarray(uv_px, dtype=float)
+    x, y = _opencv_coordinates(calibration, uv_px)
+    xd, yd = _distort_normalised(calibration.distortion, x, y)
+    f = calibration.focal_length_px
+    cx, cy = calibration.principal_point_px
+    return np.stack((cx + f * xd, cy + f * yd), axis=-1)
+
+
+def undistort_points(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
+    """Ideal (pinhole) image points of measured ones: the inverse of :func:`distort_points`.
+
+    Newton's method on OpenCV's model, from the measured point, with the model's exact 2 x 2
+    Jacobian, until every point's model image is within 1e-9 px of the measured point (the ideal
+    point is then as close, the Jacobian being about the identity); a few steps for a
+    machine-vision lens.  NaN points (features not measured) stay NaN.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera: f in px, the principal point and ``distortion``.
+    uv_px : array_like (..., 2)
+        Measured (distorted) image points (u, v), px, continuous coordinates.
+
+    Returns
+    -------
+    ndarray (..., 2)
+        The ideal image points, px; ``uv_px`` itself (as floats) without distortion.
+
+    Raises
+    ------
+    ValueError
+        If the iteration does not converge at some point (one outside the region where the
+        model is one-to-one, such as far beyond the image of a strongly distorting lens).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, distort_points, undistort_points
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, distortion=(-0.1, 0.05, 1e-3, -5e-4, 0.0))
+    >>> ideal = np.array([[10.0, 20.0], [1000.0, 700.0], [np.nan, np.nan]])
+    >>> back = undistort_points(cal, distort_points(cal, ideal))
+    >>> bool(np.abs(back[:2] - ideal[:2]).max() < 1e-6), bool(np.isnan(back[2]).all())
+    (True, True)
+    """
+    if not calibration.has_distortion:
+        return np.asarray(uv_px, dtype=float)
+    xd, yd = _opencv_coordinates(calibration, uv_px)
+    x, y = xd.copy(), yd.copy()
+    f = calibration.focal_length_px
+    for _ in range(_UNDISTORT_MAX_STEPS):
+        fx, fy, a, b, c, d = _distort_normalised(calibration.distortion, x, y, jacobian=True)
+        rx, ry = xd - fx, yd - fy
+        if not np.nanmax(np.abs(np.stack((rx, ry))), initial=0.0) * f > _UNDISTORT_TOLERANCE_PX:
+            break
+        det = a * d - b * c
+        x = x + (d * rx - b * ry) / det
+        y = y + (a * ry - c * rx) / det
+    else:
+        raise ValueError(
+            "undistort_points: the lens model does not invert at some image points "
+            f"(residual {np.nanmax(np.abs(np.stack((rx, ry)))) * f:.3g} px after {_UNDISTORT_MAX_STEPS} steps)"
+        )
+    cx, cy = calibration.principal_point_px
+    return np.stack((cx + f * x, cy + f * y), axis=-1)
+
+
+def undistort_line_L(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
+    """Silhouette edges measured on line L of a distorted image, as the ideal image's points on L.
+
+    Line L is the image of plane A (through the optical centre, normal to the calibrated axis
+    n = T (0, 1, 0)); in a distorted image it is curved, so edges found on the straight pinhole
+    line lie off it once undistorted.  Each point is undistorted (:func:`undistort_points`),
+    then carried along the image of the pin's side to L: the side is parallel to the axis, so its
+    image is that of the plane through the optical centre spanned by the point's ray d and n,
+    which meets plane A along the ray d - (d . n) n.  Without distortion the points are returned
+    as they are (they are on L already).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibrated camera and axis, with its ``distortion``.
+    uv_px : array_like (..., 2)
+        Edge points (u, v) measured on line L of the distorted image, px.
+
+    Returns
+    -------
+    ndarray (..., 2)
+        The ideal image points of the same edges on line L, px: their rays lie in plane A.
+
+    Examples
+    --------
+    An edge point on a vertical side 300 px right of the principal point, 2 px below the
+    straight L of an untilted axis (v = 480) in the distorted image, comes back to L:
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration, distort_points, undistort_line_L
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, distortion=(-0.1, 0.0, 0.0, 0.0, 0.0))
+    >>> measured = distort_points(cal, [[940.0, 482.0]])
+    >>> np.round(undistort_line_L(cal, measured), 6)
+    array([[940., 480.]])
+    """
+    if not calibration.has_distortion:
+        return np.asarray(uv_px, dtype=float)
+    ab = normalized_coordinates(calibration, undistort_points(calibration, uv_px))
+    d = np.concatenate((ab, np.ones(ab.shape[:-1] + (1,))), axis=-1)  # camera frame
+    n = calibration.rotation[:, 1]
+    in_plane = d - (d @ n)[..., None] * n
+    f = calibration.focal_length_px
+    cx, cy = calibration.principal_point_px
+    return np.stack(
+        (cx + f * in_plane[..., 0] / in_plane[..., 2], cy - f * in_plane[..., 1] / in_plane[..., 2]), axis=-1
+    )

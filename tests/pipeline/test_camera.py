@@ -116,3 +116,112 @@ def test_shapes_broadcast_points_against_angles():
     for j, t in enumerate(ANGLES):
         assert np.array_equal(per_view[j], rotate_about_axis(POINTS, t))
         assert np.array_equal(shaft_rotation_matrix(ANGLES)[j], shaft_rotation_matrix(t))
+
+
+# ---- lens distortion: OpenCV's model, and its inverse checked against OpenCV itself ----
+
+LENS = (-0.1, 0.05, 1e-3, -5e-4, 0.002)  # k1, k2, p1, p2, k3
+
+
+def _lens_calibration(distortion=LENS, tilt=(0.0, 0.0)):
+    from pipeline.camera import Calibration
+
+    return Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, tilt, distortion)
+
+
+def _opencv_camera(cal):
+    # OpenCV's pixel centres are at integers: its principal point is ours less 0.5
+    f = cal.focal_length_px
+    cx, cy = cal.principal_point_px
+    return np.array([[f, 0.0, cx - 0.5], [0.0, f, cy - 0.5], [0.0, 0.0, 1.0]]), np.array(cal.distortion)
+
+
+def _full_frame_points(n=400, seed=5):
+    rng = np.random.default_rng(seed)
+    return np.column_stack((rng.uniform(0.0, 1280.0, n), rng.uniform(0.0, 960.0, n)))
+
+
+def test_distort_points_is_opencvs_projection():
+    import cv2
+
+    from pipeline.camera import distort_points
+
+    cal = _lens_calibration()
+    k, dist = _opencv_camera(cal)
+    ideal = _full_frame_points()
+    # the ideal pixel's ray (x, y, 1) projected by OpenCV through its lens model, no rotation or shift
+    x = (ideal - np.array(cal.principal_point_px)) / cal.focal_length_px
+    rays = np.column_stack((x, np.ones(len(x))))
+    projected, _ = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), k, dist)
+    assert distort_points(cal, ideal) == pytest.approx(projected.reshape(-1, 2) + 0.5, abs=1e-9)
+
+
+def test_undistort_points_matches_opencvs_iterative_undistortion_to_1e_6_px():
+    import cv2
+
+    from pipeline.camera import undistort_points
+
+    cal = _lens_calibration()
+    k, dist = _opencv_camera(cal)
+    measured = _full_frame_points(seed=6)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 1000, 1e-15)
+    reference = cv2.undistortPoints(measured[:, None, :] - 0.5, k, dist, None, None, k, criteria).reshape(-1, 2) + 0.5
+    assert np.abs(undistort_points(cal, measured) - reference).max() <= 1e-6
+
+
+def test_undistortion_inverts_distortion_over_the_frame():
+    from pipeline.camera import distort_points, undistort_points
+
+    cal = _lens_calibration()
+    ideal = _full_frame_points(seed=7)
+    assert np.abs(undistort_points(cal, distort_points(cal, ideal)) - ideal).max() <= 1e-6
+    measured = _full_frame_points(seed=8)
+    assert np.abs(distort_points(cal, undistort_points(cal, measured)) - measured).max() <= 1e-6
+
+
+def test_a_pinhole_calibration_leaves_points_as_they_are_bitwise():
+    from pipeline.camera import undistort_line_L, undistort_points
+
+    cal = _lens_calibration(distortion=(0.0,) * 5, tilt=(0.004, -0.003))
+    uv = _full_frame_points(n=20)
+    assert np.array_equal(undistort_points(cal, uv), uv) and np.array_equal(undistort_line_L(cal, uv), uv)
+
+
+def test_unmeasured_points_stay_nan_and_do_not_stop_the_others():
+    from pipeline.camera import distort_points, undistort_points
+
+    cal = _lens_calibration()
+    ideal = np.array([[100.0, 50.0], [np.nan, np.nan], [1200.0, 900.0]])
+    back = undistort_points(cal, distort_points(cal, ideal))
+    assert np.isnan(back[1]).all() and back[[0, 2]] == pytest.approx(ideal[[0, 2]], abs=1e-6)
+
+
+def test_a_model_that_does_not_invert_is_a_clear_error():
+    from pipeline.camera import undistort_points
+
+    # k1 = -1 folds the model back at r = 1/sqrt(3): a point measured beyond its largest image has no inverse
+    cal = _lens_calibration(distortion=(-1.0, 0.0, 0.0, 0.0, 0.0))
+    beyond = np.array([[640.0 + 0.5 * cal.focal_length_px, 480.0]])  # x_d = 0.5 > 2 / (3 sqrt 3) = 0.385
+    with pytest.raises(ValueError, match="does not invert"):
+        undistort_points(cal, beyond)
+
+
+def test_a_calibration_refuses_a_malformed_distortion():
+    with pytest.raises(ValueError, match="five finite numbers"):
+        _lens_calibration(distortion=(0.1, 0.0))
+    with pytest.raises(ValueError, match="five finite numbers"):
+        _lens_calibration(distortion=(np.nan, 0.0, 0.0, 0.0, 0.0))
+
+
+def test_undistort_line_L_puts_a_sides_point_back_on_plane_A():
+    from pipeline.camera import distort_points, project, ray_directions, undistort_line_L
+
+    cal = _lens_calibration(tilt=(np.deg2rad(0.4), np.deg2rad(-0.3)))
+    # a pin side: the points (x, y, z) + s (0, 1, 0) of frame R; where it crosses plane A is s = -y
+    foot = np.array([[4.0, -1.5, 6.0], [-5.5, 2.0, -3.0], [0.7, 0.8, 9.0]])
+    on_plane_a = foot * np.array([1.0, 0.0, 1.0])
+    measured = distort_points(cal, project(cal, foot))  # the distorted image of a point off L
+    carried = undistort_line_L(cal, measured)
+    assert carried == pytest.approx(project(cal, on_plane_a), abs=1e-6)
+    # its ray lies in plane A: no component along the axis
+    assert ray_directions(cal, carried)[:, 1] == pytest.approx(0.0, abs=1e-9)
