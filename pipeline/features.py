@@ -29,8 +29,10 @@ Per view (a normalised image, background about 1, pin about 0, see :func:`pipeli
    image direction of the axis (a pin's side is a straight line there).
 
 Coordinates are sensor pixels, continuous (pixel i covers [i, i + 1)); an image that is a crop
-passes its window origin.  Lens distortion is not modelled here (the caller refuses it or
-undistorts first).
+passes its window origin.  The features are found in the image as it is and returned as ideal
+(pinhole) points of the calibration: with lens distortion the tips are undistorted
+(:func:`pipeline.camera.undistort_points`) and the line-L edges undistorted and carried back onto
+L (:func:`pipeline.camera.undistort_line_L`).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .camera import Calibration, project, rotate_about_axis, to_camera
+from .camera import Calibration, project, rotate_about_axis, to_camera, undistort_line_L, undistort_points
 from .edges import EdgeOptions, profile_edges, sample_line
 
 __all__ = [
@@ -384,7 +386,7 @@ def edges_on_line_L(
         )
         count = member.sum(axis=1)
         u_l = np.where(count > 0, (member * u_carried[None, :]).sum(axis=1) / np.maximum(count, 1), u_l)
-    return np.stack((u_l, v0 + slope * (u_l - cx))), on_l.polarity
+    return undistort_line_L(calibration, np.stack((u_l, v0 + slope * (u_l - cx)), axis=-1)).T, on_l.polarity
 
 
 def _components(normalised: np.ndarray, r_lo: int, r_hi: int, step: int, level: float, min_area_px: int):
@@ -615,6 +617,7 @@ def extract_view(
                 model.tip_y_mm,
                 options,
             )
+    tips = undistort_points(calibration, tips)
     valid = np.isfinite(tips).all(axis=1) & ~merged & ~hidden
     edges, polarity = edges_on_line_L(img, calibration, (x0, y0), options.edge, options.line_band_rows)
     return ViewFeatures(tips, valid, hidden, merged, edges, polarity, shift)

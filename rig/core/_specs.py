@@ -549,6 +549,10 @@ class SensorSpec(_Model):
         OpenCV (k1, k2, p1, p2, k3) of the true lens (default all 0).
     calibration_includes_distortion : bool, optional
         False: the pipeline is told the lens has none (default True).
+    calibration_distortion : (5,) tuple of float, optional
+        OpenCV (k1, k2, p1, p2, k3) the pipeline is told, when the machine's calibration of the
+        lens differs from ``distortion`` (default: ``distortion`` itself, or five zeros when
+        ``calibration_includes_distortion`` is false; given, that flag must stay true).
     emva : EmvaSpec, optional
         The camera's EMVA 1288 figures (``[sensor.emva]``): gain, dark noise, saturation
         capacity and the fixed patterns.  Given, it replaces ``full_well_e`` and
@@ -560,6 +564,8 @@ class SensorSpec(_Model):
     ----------
     gain_dn_per_e : float
         DN per electron: ``emva.system_gain_dn_per_e``, else (2**bit_depth - 1) / full_well_e.
+    calibrated_distortion : (5,) tuple of float
+        OpenCV (k1, k2, p1, p2, k3) the pipeline is told (``calibration_distortion`` or its default).
 
     Raises
     ------
@@ -575,6 +581,13 @@ class SensorSpec(_Model):
     (12, 0.4095)
     >>> SensorSpec(bit_depth=16, full_well_e=65535.0).gain_dn_per_e
     1.0
+    >>> lens = (-0.1, 0.05, 0.0, 0.0, 0.0)
+    >>> SensorSpec(distortion=lens).calibrated_distortion
+    (-0.1, 0.05, 0.0, 0.0, 0.0)
+    >>> SensorSpec(distortion=lens, calibration_includes_distortion=False).calibrated_distortion
+    (0.0, 0.0, 0.0, 0.0, 0.0)
+    >>> SensorSpec(distortion=lens, calibration_distortion=(-0.09, 0.05, 0.0, 0.0, 0.0)).calibrated_distortion
+    (-0.09, 0.05, 0.0, 0.0, 0.0)
     """
 
     exposure: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 0.8  # background / full well
@@ -586,7 +599,18 @@ class SensorSpec(_Model):
     distortion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0, 0.0, 0.0)
     # False: the pipeline is told there is none
     calibration_includes_distortion: Annotated[bool, Field(strict=True)] = True
+    # the lens as calibrated; None: the true lens (zeros when the calibration does not include it)
+    calibration_distortion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     emva: EmvaSpec | None = None  # a camera's EMVA 1288 figures; None: full_well_e and read_noise_e
+
+    @model_validator(mode="after")
+    def _one_calibrated_lens(self) -> SensorSpec:
+        if self.calibration_distortion is not None and not self.calibration_includes_distortion:
+            raise ValueError(
+                "calibration_distortion: a calibrated lens is given, so calibration_includes_distortion "
+                "must stay true (leave out one of the two)"
+            )
+        return self
 
     @model_validator(mode="after")
     def _one_sensor_model(self) -> SensorSpec:
@@ -600,6 +624,14 @@ class SensorSpec(_Model):
                         f"(leave {legacy} out or at {default:g})"
                     )
         return self
+
+    @property
+    def calibrated_distortion(self) -> tuple[float, float, float, float, float]:
+        """OpenCV (k1, k2, p1, p2, k3) the pipeline is told: ``calibration_distortion``, else the true
+        ``distortion`` or, when the calibration does not include it, zeros."""
+        if self.calibration_distortion is not None:
+            return self.calibration_distortion
+        return self.distortion if self.calibration_includes_distortion else (0.0, 0.0, 0.0, 0.0, 0.0)
 
     @property
     def gain_dn_per_e(self) -> float:

@@ -36,8 +36,8 @@ PIXEL_CONVENTION = "pixel i covers [i, i+1); image pixel (i, j) is sensor pixel 
 def pipeline_entries(component: ComponentSpec, rig: RigSpec, commanded_deg, window_px) -> dict:
     """The manifest's entries that a pipeline run may know, in the manifest's order.
 
-    ``calibration`` (the rig's calibration, with the lens distortion when the rig's sensor says the
-    calibration includes it, else five zeros), ``commanded_deg``, ``image`` (window, resolution,
+    ``calibration`` (the rig's calibration, with the lens distortion the machine was calibrated to,
+    ``rig.sensor.calibrated_distortion``: the true lens, another one, or five zeros), ``commanded_deg``, ``image`` (window, resolution,
     pixel convention, bit depth, black and background levels in DN) and ``pins`` (their names).
     :func:`rig.render.render_dataset` writes them into manifest.json, and a rendered sweep hands
     them to the estimators in memory.
@@ -61,12 +61,8 @@ def pipeline_entries(component: ComponentSpec, rig: RigSpec, commanded_deg, wind
     >>> list(entries), entries["image"]["bit_depth"], entries["pins"]
     (['calibration', 'commanded_deg', 'image', 'pins'], 12, ['P1', 'P2'])
     """
-    include = rig.sensor.calibration_includes_distortion
     return {
-        "calibration": {
-            **asdict(rig_calibration(rig)),
-            "distortion": list(rig.sensor.distortion) if include else [0.0] * 5,
-        },
+        "calibration": {**asdict(rig_calibration(rig)), "distortion": list(rig.sensor.calibrated_distortion)},
         "commanded_deg": list(commanded_deg),
         "image": {
             "window_px": list(window_px),

@@ -147,8 +147,7 @@ def estimate_envelope_dataset(
     Raises
     ------
     rig.core.EstimateError
-        An unknown envelope or angle source, lens distortion in the calibration, or a manifest
-        without specs.
+        An unknown envelope or angle source, or a manifest without specs.
     rig.core.DatasetError
         The manifest or an image cannot be used (:func:`rig.evaluate.load_manifest`).
     rig.core.FolderBusyError

@@ -90,27 +90,25 @@ def load_manifest(folder: str | Path, verify_images: bool = True) -> dict:
 
 
 def manifest_calibration(manifest: dict) -> Calibration:
-    """The calibration the pipeline may use; refuses lens distortion, which the features do not model.
+    """The calibration the pipeline may use, lens distortion included.
 
     Parameters
     ----------
     manifest : dict
         A dataset's manifest (:func:`load_manifest`): its ``calibration`` entry (focal length and pixel
-        pitch, mm; principal point, px; axis distance, mm; axis tilt, rad; optional ``distortion``).
+        pitch, mm; principal point, px; axis distance, mm; axis tilt, rad; optional ``distortion``,
+        OpenCV's five coefficients, zeros when absent).
 
     Returns
     -------
     pipeline.camera.Calibration
-        What the pipeline may know of the camera and axis.
-
-    Raises
-    ------
-    rig.core.EstimateError
-        The calibration has non-zero lens distortion coefficients.
+        What the pipeline may know of the camera, its lens and the axis; the features are undistorted
+        with it (:func:`pipeline.camera.undistort_points`).
 
     Examples
     --------
-    A manifest's calibration is :func:`rig.sim.rig_calibration` of its rig, written as JSON:
+    A manifest's calibration is :func:`rig.sim.rig_calibration` of its rig, written as JSON, with the
+    lens as calibrated:
 
     >>> from dataclasses import asdict
     >>> from rig.core import load_rig
@@ -119,23 +117,18 @@ def manifest_calibration(manifest: dict) -> Calibration:
     >>> written = {**asdict(rig_calibration(load_rig("default"))), "distortion": [0.0] * 5}
     >>> manifest_calibration({"calibration": written})
     Calibration(focal_length_mm=16.0, pixel_pitch_mm=0.0048, principal_point_px=(640.0, 480.0),
-                axis_distance_mm=121.0, axis_tilt_rad=(0.0, 0.0))
-    >>> manifest_calibration({"calibration": {**written, "distortion": [-0.01, 0.0, 0.0, 0.0, 0.0]}})
-    ... # doctest: +IGNORE_EXCEPTION_DETAIL
-    Traceback (most recent call last):
-    ...
-    rig.core.EstimateError: the manifest's calibration has lens distortion, which rig estimate does not undistort yet
+                axis_distance_mm=121.0, axis_tilt_rad=(0.0, 0.0), distortion=(0.0, 0.0, 0.0, 0.0, 0.0))
+    >>> manifest_calibration({"calibration": {**written, "distortion": [-0.1, 0.05, 0.0, 0.0, 0.0]}}).distortion
+    (-0.1, 0.05, 0.0, 0.0, 0.0)
     """
-    cal = dict(manifest["calibration"])
-    distortion = cal.pop("distortion", [0.0] * 5)
-    if any(abs(float(k)) > 0 for k in distortion):
-        raise EstimateError("the manifest's calibration has lens distortion, which rig estimate does not undistort yet")
+    cal = manifest["calibration"]
     return Calibration(
         float(cal["focal_length_mm"]),
         float(cal["pixel_pitch_mm"]),
         tuple(float(c) for c in cal["principal_point_px"]),
         float(cal["axis_distance_mm"]),
         tuple(float(a) for a in cal["axis_tilt_rad"]),
+        tuple(float(k) for k in cal.get("distortion", [0.0] * 5)),
     )
 
 
@@ -202,7 +195,7 @@ def open_dataset(folder: str | Path):
     rig.core.DatasetError
         The manifest or an image cannot be used (:func:`load_manifest`).
     rig.core.EstimateError
-        Lens distortion in the calibration, or no specs in the manifest.
+        No specs in the manifest.
 
     Examples
     --------
@@ -375,7 +368,7 @@ def estimate_dataset(
     Raises
     ------
     rig.core.EstimateError
-        An unknown method, lens distortion in the calibration, or a manifest without specs.
+        An unknown method, or a manifest without specs.
     rig.core.DatasetError
         The manifest or an image cannot be used (:func:`load_manifest`).
     rig.core.FolderBusyError

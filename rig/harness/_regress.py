@@ -310,7 +310,7 @@ def make_baseline(folder: str | Path, *, software: dict | None = None, methods=M
         Not a complete dataset, truth.json missing, or an image that is missing or fails its
         checksum.
     rig.core.EstimateError
-        A dataset the pipeline cannot estimate (lens distortion, no specs in the manifest).
+        A dataset the pipeline cannot estimate (no specs in the manifest).
     rig.core.BaselineError
         An unknown method.
 
