@@ -8,15 +8,17 @@ true tips with the rig's camera, adding the paper's image errors (:func:`image_e
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from pipeline.camera import undistort_points
 from pipeline.pose import AnglePrior
 from rig.core import ComponentSpec, RigSpec, UsageError, check_fits
 
-from ._camera import Camera
+from ._camera import Camera, rig_calibration
 from ._motion import GripPose, angle_error_prior, points_at_views
+from ._sensor import distort_points
 from ._trial import draw_trial
 
 __all__ = ["Scenario", "AnalyticTrial", "image_errors", "simulate_trial"]
@@ -238,7 +240,10 @@ def simulate_trial(scenario: Scenario, rng: np.random.Generator) -> AnalyticTria
 
     The mechanical draws come first (:func:`draw_trial`: grip, angle errors, runout), then the
     true tips are projected at each view's true angle and runout and the image errors
-    (:func:`image_errors`) are drawn from the same generator.
+    (:func:`image_errors`) are drawn from the same generator.  A lens calibrated other than the
+    true one (``sensor.calibrated_distortion``) moves the points the pipeline sees: the true lens
+    images them and the pipeline undistorts them with its calibration
+    (:func:`pipeline.camera.undistort_points`); a calibrated lens equal to the true one undoes it.
 
     Parameters
     ----------
@@ -270,5 +275,9 @@ def simulate_trial(scenario: Scenario, rng: np.random.Generator) -> AnalyticTria
     d = draw_trial(scenario.component, scenario.rig, scenario.commanded_rad, rng, scenario.angle_error_deg)
     tips, true_angles = d.tips_mm, d.true_angles_rad
     exact = scenario.camera.project(points_at_views(tips, true_angles, d.runout_mm))
-    observed = image_errors(scenario, exact, rng)
+    sensor, seen = scenario.rig.sensor, exact
+    if sensor.calibrated_distortion != sensor.distortion:
+        calibrated = replace(rig_calibration(scenario.rig), distortion=sensor.calibrated_distortion)
+        seen = undistort_points(calibrated, distort_points(scenario.camera, sensor.distortion, exact))
+    observed = image_errors(scenario, seen, rng)
     return AnalyticTrial(d.commanded_rad, observed, true_angles, d.runout_mm, d.grip, tips, exact)

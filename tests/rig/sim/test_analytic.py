@@ -135,3 +135,26 @@ def test_simulate_json_is_reproducible(tmp_path, capsys):
     assert a == b
     assert a["angle_error_deg"] == 0.3 and a["trials"] == 40 and len(a["per_pin"]) == 2
     assert "max_error_mm" in capsys.readouterr().out
+
+
+def test_a_lens_left_out_of_the_calibration_moves_the_analytic_observations_as_opencv_distorts_them(default_rig):
+    import cv2
+
+    part, lens = load_component("table1-2pin"), (-0.1, 0.05, 0.0, 0.0, 0.0)
+
+    def trial(**sensor):
+        rig = default_rig.model_copy(update={"sensor": default_rig.sensor.model_copy(update=sensor)})
+        return simulate_trial(Scenario.from_specs(part, rig), trial_rng(4, 0))
+
+    pinhole = trial()
+    # a calibrated lens equal to the true one is undone exactly: the pinhole's observations, bit for bit
+    assert np.array_equal(trial(distortion=lens).observations_uv, pinhole.observations_uv)
+    omitted = trial(distortion=lens, calibration_includes_distortion=False)
+    # the pipeline is told of no lens: it sees the points where OpenCV's model images them
+    f, (cx, cy) = 16.0 / 0.0048, default_rig.camera.principal_point_px
+    rays = np.column_stack(((pinhole.exact_uv.reshape(-1, 2) - (cx, cy)) / f, np.ones(pinhole.exact_uv[..., 0].size)))
+    k = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    distorted = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), k, np.array(lens))[0].reshape(pinhole.exact_uv.shape)
+    shift = distorted - pinhole.exact_uv
+    assert np.abs(shift).max() > 0.1  # px: the lens matters here
+    assert omitted.observations_uv - pinhole.observations_uv == pytest.approx(shift, abs=1e-9)
