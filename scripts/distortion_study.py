@@ -79,7 +79,8 @@ def main() -> None:
                     "max_mm": float(norm.max()),
                 }
             )
-            print(f"k1 {k1:+.2f}  {name:15s} rms {rows[-1]['rms_mm'] * 1e3:6.2f} um  max {rows[-1]['max_mm'] * 1e3:6.2f} um")
+            rms_um, max_um = rows[-1]["rms_mm"] * 1e3, rows[-1]["max_mm"] * 1e3
+            print(f"k1 {k1:+.2f}  {name:15s} rms {rms_um:6.2f} um  max {max_um:6.2f} um")
     (out / "distortion.json").write_text(json.dumps({"trials": args.trials, "spp": args.spp, "rows": rows}, indent=1))
 
     import matplotlib  # heavy: only for the figure

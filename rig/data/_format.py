@@ -37,8 +37,9 @@ def pipeline_entries(component: ComponentSpec, rig: RigSpec, commanded_deg, wind
     """The manifest's entries that a pipeline run may know, in the manifest's order.
 
     ``calibration`` (the rig's calibration, with the lens distortion the machine was calibrated to,
-    ``rig.sensor.calibrated_distortion``: the true lens, another one, or five zeros), ``commanded_deg``, ``image`` (window, resolution,
-    pixel convention, bit depth, black and background levels in DN) and ``pins`` (their names).
+    ``rig.sensor.calibrated_distortion``: the true lens, another one, or five zeros),
+    ``commanded_deg``, ``image`` (window, resolution, pixel convention, bit depth, black and
+    background levels in DN) and ``pins`` (their names).
     :func:`rig.render.render_dataset` writes them into manifest.json, and a rendered sweep hands
     them to the estimators in memory.
 

@@ -115,3 +115,37 @@ def test_no_views_are_completed_without_a_readable_manifest(tmp_path, content):
     if content is not None:
         (tmp_path / "manifest.json").write_bytes(content)
     assert completed_views(tmp_path) == 0
+
+
+@pytest.mark.parametrize(
+    ("sensor", "told"),
+    [
+        ({}, [0.0] * 5),
+        ({"distortion": (-0.1, 0.05, 0.0, 0.0, 0.0)}, [-0.1, 0.05, 0.0, 0.0, 0.0]),
+        ({"distortion": (-0.1, 0.05, 0.0, 0.0, 0.0), "calibration_includes_distortion": False}, [0.0] * 5),
+        (
+            {"distortion": (-0.1, 0.05, 0.0, 0.0, 0.0), "calibration_distortion": (-0.09, 0.05, 1e-4, 0.0, 0.0)},
+            [-0.09, 0.05, 1e-4, 0.0, 0.0],
+        ),
+    ],
+)
+def test_the_manifest_tells_the_pipeline_the_lens_as_calibrated(sensor, told):
+    from rig.core import SensorSpec, load_component, load_rig
+    from rig.data import pipeline_entries
+
+    rig = load_rig("default").model_copy(update={"sensor": SensorSpec(**sensor)})
+    entries = pipeline_entries(load_component("table1-2pin"), rig, [0.0], (0, 0, 1280, 960))
+    assert entries["calibration"]["distortion"] == told
+
+
+def test_a_calibrated_lens_beside_an_excluded_calibration_is_refused():
+    from pydantic import ValidationError
+
+    from rig.core import SensorSpec
+
+    with pytest.raises(ValidationError, match="calibration_includes_distortion must stay true"):
+        SensorSpec(
+            distortion=(-0.1, 0.0, 0.0, 0.0, 0.0),
+            calibration_includes_distortion=False,
+            calibration_distortion=(-0.1, 0.0, 0.0, 0.0, 0.0),
+        )

@@ -64,7 +64,8 @@ def test_the_manifest_tells_the_pipeline_the_calibrated_lens(rendered):
     manifest, calibration, *_ = open_dataset(rendered / "lens")
     assert manifest["calibration"]["distortion"] == list(LENS)
     assert calibration.distortion == LENS
-    assert manifest_calibration(json.loads((rendered / "pinhole" / "manifest.json").read_text())).distortion == (0.0,) * 5
+    pinhole = json.loads((rendered / "pinhole" / "manifest.json").read_text())
+    assert manifest_calibration(pinhole).distortion == (0.0,) * 5
 
 
 @pytest.mark.render
