@@ -121,7 +121,7 @@ def test_native_thin_lens_matches_the_ray_method_on_the_half_pixel_grid():
     window = (int(u) - 16, 474, 32, 16)
     profiles = []
     for method in ("ray", "native"):
-        renderer = MitsubaRenderer(scene, RenderSettings(spp=256, method=method), verbose=False)
+        renderer = MitsubaRenderer(scene, RenderSettings(spp=256, method=method, sampling="full"), verbose=False)
         renderer.set_pose(part_to_axis(GripPose(0.0, 0.0, 0.0), 0.0))
         profiles.append(renderer.render(window, seed=2).mean(axis=0))
     np.testing.assert_allclose(profiles[1], profiles[0], atol=0.02)
@@ -130,7 +130,7 @@ def test_native_thin_lens_matches_the_ray_method_on_the_half_pixel_grid():
 def test_native_thin_lens_refuses_a_principal_point_off_the_half_pixel_grid():
     scene = describe_scene(_depths_part(), _rig(8.0), sections=16)
     with pytest.raises(UsageError, match="half-pixel grid"):
-        MitsubaRenderer(scene, RenderSettings(spp=4, method="native"), verbose=False)
+        MitsubaRenderer(scene, RenderSettings(spp=4, method="native", sampling="full"), verbose=False)
 
 
 @pytest.mark.render
