@@ -35,7 +35,7 @@ undistorts first).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -595,10 +595,15 @@ def extract_view(
         ok = d[rows_a, cols_a] < gate
         comp_of_pin = np.full(n, -1)
         comp_of_pin[cols_a[ok]] = rows_a[ok]
-        # a component whose column span holds the shifted tip images of several pins is merged
-        inside = (shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1) & (
+        # a component holds the pin assigned to it and every pin without a component of its own
+        # whose shifted tip image overlaps its columns; one that holds several is merged.  A pin
+        # with its own component is not counted in its neighbour's: separate components do not
+        # touch, however close the nominal prediction (off by the grip's rotation) puts them
+        overlaps = (shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1) & (
             shifted[None, :, 0] - width_px / 2 < span[:, None, 1] + 1
         )
+        inside = overlaps & (comp_of_pin < 0)[None, :]
+        inside[comp_of_pin[comp_of_pin >= 0], np.flatnonzero(comp_of_pin >= 0)] = True
         crowded = inside.sum(axis=1) >= 2
         merged = inside[crowded].any(axis=0)
         hidden = (comp_of_pin < 0) & ~merged
@@ -607,6 +612,7 @@ def extract_view(
             tips[measure] = _tip_features(
                 img,
                 span[comp_of_pin[measure]],
+                _clear_columns(span)[comp_of_pin[measure]],
                 calibration,
                 (x0, y0),
                 depth[measure],
@@ -620,27 +626,58 @@ def extract_view(
     return ViewFeatures(tips, valid, hidden, merged, edges, polarity, shift)
 
 
-def _tip_features(img, span, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
-    """(P, 2) u, v sensor px of the tip centres of P pins from their silhouettes' spans (P, 3)
-    (NaN where the edges fail); all pins' profiles are measured in one stack."""
+def _clear_columns(span: np.ndarray) -> np.ndarray:
+    """(M, 2) per component the columns [c0, c1) that no other component's pixels reach: from one
+    past the partly covered column beside the nearest component on its left to one before the
+    one beside the nearest on its right (the image's border where there is none).  A component
+    whose columns another's overlap gets an empty range."""
+    u_lo, u_hi = span[:, 0], span[:, 1]
+    other = ~np.eye(len(span), dtype=bool)
+    left = other & (u_hi[None, :] <= u_lo[:, None])
+    right = other & (u_lo[None, :] >= u_hi[:, None])
+    c0 = np.max(np.where(left, u_hi[None, :] + 1, 0), axis=1, initial=0)
+    c1 = np.min(np.where(right, u_lo[None, :] - 1, np.iinfo(np.int64).max), axis=1, initial=np.iinfo(np.int64).max)
+    overlapped = (other & ~left & ~right).any(axis=1)
+    return np.stack((np.where(overlapped, u_lo, c0), np.where(overlapped, u_lo, c1)), axis=1)
+
+
+def _tip_features(img, span, clear, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
+    """(P, 2) u, v sensor px of the tip centres of P pins from their silhouettes' spans (P, 3) and
+    clear columns (P, 2) (NaN where the edges fail); all pins' profiles are measured in one stack.
+
+    A pin whose neighbour's silhouette is closer than the edge window allows is measured with the
+    largest half window that keeps each side's window inside its clear columns (at least 1 px: the
+    area operator is exact for any window whose ends lie on the plateaus), never with samples of
+    the neighbour."""
     x0, y0 = origin
     h, w_img = img.shape
     n_pins = len(span)
     fx = calibration.focal_length_px
     cx = calibration.principal_point_px[0]
     u_lo, u_hi, bottom = span.T
-    w = options.edge.half_window_px + 2
+    half = options.edge.half_window_px
+    w = half + 2
+    # a falling edge's window starts half px before its last bright column u_lo - 1, a rising
+    # edge's ends half + 1 px after its last dark column u_hi - 1: both inside the clear columns
+    clear_lo = np.clip(clear[:, 0], 0, w_img)
+    clear_hi = np.clip(clear[:, 1], 0, w_img)
+    half_pin = np.minimum(half, np.minimum(u_lo - 1 - clear_lo, clear_hi - 1 - u_hi))
     # mid-line band: band_rows rows ending band_gap_rows above the lowest row, each across the span
     rows = bottom[:, None] - options.band_gap_rows - options.band_rows + 1 + np.arange(options.band_rows)
     in_image = rows >= 0
-    lo, hi = np.maximum(u_lo - w, 0), np.minimum(u_hi + w, w_img)
+    lo, hi = np.maximum(u_lo - w, clear_lo), np.minimum(u_hi + w, clear_hi)
     # one width for all pins: a pin's profile is padded with its last (background) column, no edge
     cols = np.minimum(lo[:, None] + np.arange(np.max(hi - lo)), hi[:, None] - 1)
     profiles = img[np.maximum(rows, 0)[:, :, None], cols[:, None, :]].reshape(-1, cols.shape[1])
     offset = np.repeat(lo, options.band_rows).astype(float)
-    left, right = (
-        e.reshape(n_pins, -1) for e in _outermost(profile_edges(profiles, options.edge), len(profiles), offset)
-    )
+    left = np.full(len(profiles), np.nan)
+    right = np.full(len(profiles), np.nan)
+    half_row = np.repeat(half_pin, options.band_rows)
+    for hw in np.unique(half_row[half_row >= 1]):  # the crowded pins' smaller windows, each in one stack
+        pick = np.flatnonzero(half_row == hw)
+        found = profile_edges(profiles[pick], replace(options.edge, half_window_px=int(hw)))
+        left[pick], right[pick] = _outermost(found, len(pick), offset[pick])
+    left, right = left.reshape(n_pins, -1), right.reshape(n_pins, -1)
     good = np.isfinite(left) & np.isfinite(right) & in_image
     a_l = (left + x0 - cx) / fx
     a_r = (right + x0 - cx) / fx

@@ -10,6 +10,7 @@ Table 2 (pitch error) and Table 3 (time per stage) beside ours.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -218,7 +219,8 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
     sigma = feature_noise_px(out, noise_source)
     pitch_um = rig.camera.pixel_pitch_um
     pin_names = [p.name for p in component.pins]
-    # analytic mode on the same seed: trial t has the same grip, angles and runout as rendered trial t
+    # analytic mode on the same seed at the rendered commanded angles (not the rig's): trial t has
+    # the same grip, angles and runout as rendered trial t
     analytic = {}
     for label, scenario in (
         (
@@ -227,6 +229,7 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
         ),
         ("analytic_rig_noise", Scenario.from_specs(component, rig)),
     ):
+        scenario = dataclasses.replace(scenario, commanded_deg=tuple(commanded))
         analytic[label] = {}
         for m in ESTIMATORS:
             s = run_cell(scenario, m, trials, seed).summary(pin_names)
