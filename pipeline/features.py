@@ -627,18 +627,16 @@ def extract_view(
 
 
 def _clear_columns(span: np.ndarray) -> np.ndarray:
-    """(M, 2) per component the columns [c0, c1) that no other component's pixels reach: from one
-    past the partly covered column beside the nearest component on its left to one before the
-    one beside the nearest on its right (the image's border where there is none).  A component
-    whose columns another's overlap gets an empty range."""
+    """(M, 2) per component the columns [c0, c1) that no component beside it reaches: from one past
+    the partly covered column next to the nearest component wholly on its left to one before the
+    one next to the nearest wholly on its right (the image's border where there is none).  A
+    component sharing columns with it lies above or below it (else they would be one), not beside
+    it, and does not bound it."""
     u_lo, u_hi = span[:, 0], span[:, 1]
-    other = ~np.eye(len(span), dtype=bool)
-    left = other & (u_hi[None, :] <= u_lo[:, None])
-    right = other & (u_lo[None, :] >= u_hi[:, None])
-    c0 = np.max(np.where(left, u_hi[None, :] + 1, 0), axis=1, initial=0)
-    c1 = np.min(np.where(right, u_lo[None, :] - 1, np.iinfo(np.int64).max), axis=1, initial=np.iinfo(np.int64).max)
-    overlapped = (other & ~left & ~right).any(axis=1)
-    return np.stack((np.where(overlapped, u_lo, c0), np.where(overlapped, u_lo, c1)), axis=1)
+    big = np.iinfo(np.int64).max
+    c0 = np.max(np.where(u_hi[None, :] <= u_lo[:, None], u_hi[None, :] + 1, 0), axis=1, initial=0)
+    c1 = np.min(np.where(u_lo[None, :] >= u_hi[:, None], u_lo[None, :] - 1, big), axis=1, initial=big)
+    return np.stack((c0, c1), axis=1)
 
 
 def _tip_features(img, span, clear, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):

@@ -28,9 +28,9 @@ def _coverage(lo, hi, n):
     return np.clip(np.minimum(hi, i + 1) - np.maximum(lo, i), 0.0, 1.0)
 
 
-def _expected(angle, pins):
+def _expected(angle, pins, model=MODEL):
     """Tip centres (sensor px) and per-pin silhouettes (u_left, u_right, v_bottom) of the model, shifted."""
-    at_view = rotate_about_axis(MODEL.nominal_tips_mm(), angle)
+    at_view = rotate_about_axis(model.nominal_tips_mm(), angle)
     z = to_camera(CAL, at_view)[:, 2]
     fx = CAL.focal_length_px
     centre = project(CAL, at_view) + SHIFT
@@ -185,3 +185,68 @@ def test_a_speck_at_a_hidden_pins_place_is_not_taken_for_it():
         f = extract_view(speck, CAL, MODEL, ANGLE, ORIGIN)
         assert f.hidden.tolist() == [False, False, True, False]
         np.testing.assert_allclose(f.tips_uv[[0, 1, 3]], centre[[0, 1, 3]], atol=0.005)
+
+
+def _model_with_p2_at(x_mm):
+    layout = MODEL.layout_xz_mm.copy()
+    layout[1, 0] = x_mm
+    return PartModel(layout, MODEL.diameters_mm, MODEL.tip_y_mm, MODEL.names)
+
+
+def _p2_x_where(image_u, of):
+    """P2's layout x (mm) that puts ``of(centre, silhouettes)`` at image_u px (bisection)."""
+    lo, hi = -12.0, 12.0
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        centre, sil = _expected(ANGLE, range(4), _model_with_p2_at(mid))
+        lo, hi = (mid, hi) if of(centre, sil) < image_u else (lo, mid)
+    return (lo + hi) / 2
+
+
+def _p2_beside_p1(gap_px, predicted_off_px=0.0):
+    """P2 placed so that its silhouette is ``gap_px`` right of P1's, and a model that predicts P2's
+    tip ``predicted_off_px`` left of it (as a grip rotation leaves the nominal prediction of one pin
+    off against the common shift).  Returns the image, the model, the true tip centres and the
+    silhouettes."""
+    p1_right = _expected(ANGLE, range(4))[1][0][1]
+    x_true = _p2_x_where(p1_right + gap_px, lambda c, s: s[1][0])
+    true, sil = _expected(ANGLE, range(4), _model_with_p2_at(x_true))
+    x_model = _p2_x_where(true[1, 0] - predicted_off_px, lambda c, s: c[1, 0]) if predicted_off_px else x_true
+    return _image(sil), _model_with_p2_at(x_model), true, sil
+
+
+@pytest.mark.parametrize("gap_px", [2.6, 3.0, 3.7, 4.5, 5.2])
+def test_a_close_neighbour_is_measured_without_its_samples(gap_px):
+    """Silhouettes a few px apart (the planned angles of a dense part): both tips measured, exact,
+    with edge windows that end before the neighbour's partly covered column."""
+    image, model, true, sil = _p2_beside_p1(gap_px)
+    assert all(sil[p][0] > sil[1][1] + 10 or sil[p][1] < sil[0][0] - 10 for p in (2, 3))  # none near the pair
+    f = extract_view(image, CAL, model, ANGLE, ORIGIN)
+    assert f.valid.all() and not f.merged.any() and not f.hidden.any()
+    np.testing.assert_allclose(f.tips_uv, true, atol=0.005)
+
+
+@pytest.mark.parametrize("gap_px", np.arange(0.2, 3.0, 0.15))
+def test_a_neighbour_too_close_for_any_window_leaves_the_tip_unmeasured_not_biased(gap_px):
+    """Below about 2.5 px no window of 1 px or more fits between the two: a tip is exact or not
+    measured (and the pins stay unmerged: the silhouettes do not touch)."""
+    image, model, true, _ = _p2_beside_p1(gap_px)
+    f = extract_view(image, CAL, model, ANGLE, ORIGIN)
+    measured = np.isfinite(f.tips_uv).all(axis=1)
+    assert measured[[2, 3]].all()
+    np.testing.assert_allclose(f.tips_uv[measured], true[measured], atol=0.005)
+    assert (f.valid == measured).all()
+
+
+@pytest.mark.parametrize("off_px", [3.0, 4.0, 5.0])
+def test_a_neighbour_with_its_own_silhouette_is_not_merged_by_an_off_prediction(off_px):
+    """The nominal prediction of P2 overlaps P1's silhouette (off by off_px, as the grip's rotation
+    leaves it), but P2 has its own silhouette 3.5 px away: neither pin is merged, both measured."""
+    image, model, true, sil = _p2_beside_p1(3.5, off_px)
+    at_view = rotate_about_axis(model.nominal_tips_mm(), ANGLE)
+    half = CAL.focal_length_px * 0.3 / to_camera(CAL, at_view)[1, 2]
+    predicted_left = project(CAL, at_view)[1, 0] + SHIFT[0] - half
+    assert predicted_left < np.ceil(sil[0][1]) + 1  # the prediction reaches into P1's columns
+    f = extract_view(image, CAL, model, ANGLE, ORIGIN)
+    assert not f.merged.any() and not f.hidden.any() and f.valid.all()
+    np.testing.assert_allclose(f.tips_uv, true, atol=0.005)
