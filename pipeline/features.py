@@ -13,14 +13,23 @@ Per view (a normalised image, background about 1, pin about 0, see :func:`pipeli
    all found-minus-predicted candidates that matches most pins, and the pins are then assigned to
    components with the Hungarian method (:func:`scipy.optimize.linear_sum_assignment`) on the
    shifted predictions, gated at a pin's image width.  A pin without a component is *hidden*; a
-   component whose span holds the shifted predictions of two or more pins is *merged*, and all of
-   those pins are withheld (``valid`` False), never averaged.
+   component that holds two or more pins -- the one assigned to it and every pin without a
+   component of its own whose shifted prediction overlaps its columns -- is *merged*, and all of
+   those pins are withheld (``valid`` False), never averaged.  A pin assigned to a component of
+   its own is never counted in a neighbour's: two components do not touch, while the nominal
+   prediction can be a few px off against the common shift (the grip's rotation and offset move
+   the pins differently) and reach into the neighbour's columns.
 3. *Tip feature* of every assigned pin: u from the silhouette's mid-line over a band of rows just
    above the tip (each row's left and right sub-pixel edges; the direction to the pin centre
-   bisects the two tangent directions, so u_c = cx + f tan((atan a_L + atan a_R) / 2)), v from the
-   bottom edge measured on the columns at the mid-line, corrected for the pin radius: the lowest
-   silhouette point is the near rim of the end face, at depth z - rho instead of z, so it images
-   at f |y| / (z - rho) from the principal row and the centre, at f |y| / z, is
+   bisects the two tangent directions, so u_c = cx + f tan((atan a_L + atan a_R) / 2)).  The
+   edges' windows stay inside the pin's *clear columns*, those no component beside it reaches
+   (up to the column before a neighbour's partly covered one): a pin whose neighbour is closer
+   than the default window allows is measured with the largest half window that fits (at least
+   1 px; the area operator is exact for any window whose ends lie on the plateaus), so
+   silhouettes 2.5-5 px apart are measured, not dropped, and never with the neighbour's samples.
+   v from the bottom edge measured on the columns at the mid-line, corrected for the pin radius:
+   the lowest silhouette point is the near rim of the end face, at depth z - rho instead of z, so
+   it images at f |y| / (z - rho) from the principal row and the centre, at f |y| / z, is
    f |y| rho / (z (z - rho)) px higher (about f |y| rho / z^2 for rho << z; f in px, |y| the
    tip's distance from plane A).
 4. *Edges on line L* (the image of plane A, the plane through the optical centre perpendicular to

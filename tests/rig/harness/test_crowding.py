@@ -53,11 +53,10 @@ class Views:
     def features(self, trial: int, view: int):
         from rig.render import render_view  # Mitsuba is loaded by the renderer
 
-        dn, _ = render_view(
-            self.renderer, self.rig, Camera.from_spec(self.rig), self.truth["trials"][trial], self.window, 0, trial, view
-        )
+        camera, truth = Camera.from_spec(self.rig), self.truth["trials"][trial]
+        dn, _ = render_view(self.renderer, self.rig, camera, truth, self.window, 0, trial, view)
         one_view = {**self.manifest, "commanded_deg": [self.commanded[view]]}
-        return view_features([dn], one_view, self.calibration, self.model)[0], dn
+        return view_features([dn], one_view, self.calibration, self.model)[0]
 
     def index(self, name: str) -> int:
         return self.model.names.index(name)
@@ -103,7 +102,7 @@ def test_dp15_planned_views_merge_no_pin_and_measure_the_close_pair(dp15, trial,
     smallest = np.min(edges[order[1:], 0] - np.maximum.accumulate(edges[order, 1])[:-1])
     assert planned == pytest.approx(smallest, abs=0.1)  # runout moves the pins by 5 um (0.14 px) at most
     assert gap > 3.0
-    features, _ = dp15.features(trial, view)
+    features = dp15.features(trial, view)
     assert not features.merged.any() and not features.hidden.any()
     exact = np.array([p["tip_center_uv"] for p in vt["pins"]])
     assert features.valid[[i, j]].all()
@@ -122,7 +121,7 @@ def test_header_pins_a_few_px_apart_are_all_measured(header, trial, view):
     order = np.argsort(edges[:, 0])
     smallest = np.min(edges[order[1:], 0] - edges[order[:-1], 1])
     assert 2.5 < smallest < 3.0
-    features, _ = header.features(trial, view)
+    features = header.features(trial, view)
     exact = np.array([p["tip_center_uv"] for p in vt["pins"]])
     assert features.valid.all() and not features.merged.any()
     np.testing.assert_allclose(features.tips_uv[:, 0], exact[:, 0], atol=0.05)
