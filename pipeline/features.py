@@ -620,8 +620,8 @@ def extract_view(
         if measure.size:
             tips[measure] = _tip_features(
                 img,
-                span[comp_of_pin[measure]],
-                _clear_columns(span)[comp_of_pin[measure]],
+                span,
+                comp_of_pin[measure],
                 calibration,
                 (x0, y0),
                 depth[measure],
@@ -635,52 +635,60 @@ def extract_view(
     return ViewFeatures(tips, valid, hidden, merged, edges, polarity, shift)
 
 
-def _clear_columns(span: np.ndarray) -> np.ndarray:
-    """(M, 2) per component the columns [c0, c1) that no component beside it reaches: from one past
-    the partly covered column next to the nearest component wholly on its left to one before the
-    one next to the nearest wholly on its right (the image's border where there is none).  A
-    component sharing columns with it lies above or below it (else they would be one), not beside
-    it, and does not bound it."""
-    u_lo, u_hi = span[:, 0], span[:, 1]
+def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pin and band row the columns [c0, c1) that no silhouette beside the pin's reaches there.
+
+    ``span`` (M, 3) all components, ``comp`` (P,) the pins' components, ``rows`` (P, B) their band
+    rows.  A component reaches every row from line L down to one below its lowest (its tip's
+    partly covered row); c0 is one past the partly covered column next to the nearest such
+    component wholly on the left, c1 one before that next to the nearest on the right (the image's
+    border where there is none).  A component sharing columns with the pin's lies above or below
+    it (else they would be one), not beside it, and does not bound it.  Returns c0, c1 (P, B).
+    """
+    u_lo, u_hi, bottom = span.T
     big = np.iinfo(np.int64).max
-    c0 = np.max(np.where(u_hi[None, :] <= u_lo[:, None], u_hi[None, :] + 1, 0), axis=1, initial=0)
-    c1 = np.min(np.where(u_lo[None, :] >= u_hi[:, None], u_lo[None, :] - 1, big), axis=1, initial=big)
-    return np.stack((c0, c1), axis=1)
+    reaches = bottom[None, None, :] + 1 >= rows[:, :, None]  # (P, B, M)
+    on_left = (u_hi[None, :] <= u_lo[comp][:, None])[:, None, :] & reaches
+    on_right = (u_lo[None, :] >= u_hi[comp][:, None])[:, None, :] & reaches
+    c0 = np.max(np.where(on_left, u_hi + 1, 0), axis=2, initial=0)
+    c1 = np.min(np.where(on_right, u_lo - 1, big), axis=2, initial=big)
+    return c0, c1
 
 
-def _tip_features(img, span, clear, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
-    """(P, 2) u, v sensor px of the tip centres of P pins from their silhouettes' spans (P, 3) and
-    clear columns (P, 2) (NaN where the edges fail); all pins' profiles are measured in one stack.
+def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
+    """(P, 2) u, v sensor px of the tip centres of P pins, whose silhouettes are components
+    ``comp`` (P,) of ``span_all`` (M, 3) (NaN where the edges fail); all pins' profiles are measured
+    in one stack.
 
-    A pin whose neighbour's silhouette is closer than the edge window allows is measured with the
-    largest half window that keeps each side's window inside its clear columns (at least 1 px: the
-    area operator is exact for any window whose ends lie on the plateaus), never with samples of
-    the neighbour."""
+    Each band row's edge windows stay inside that row's clear columns (:func:`_clear_columns`): a
+    pin whose neighbour is closer there than the default window allows is measured with the
+    largest half window that fits (at least 1 px: the area operator is exact for any window whose
+    ends lie on the plateaus), never with samples of the neighbour."""
     x0, y0 = origin
     h, w_img = img.shape
+    span = span_all[comp]
     n_pins = len(span)
     fx = calibration.focal_length_px
     cx = calibration.principal_point_px[0]
     u_lo, u_hi, bottom = span.T
     half = options.edge.half_window_px
     w = half + 2
-    # a falling edge's window starts half px before its last bright column u_lo - 1, a rising
-    # edge's ends half + 1 px after its last dark column u_hi - 1: both inside the clear columns
-    clear_lo = np.clip(clear[:, 0], 0, w_img)
-    clear_hi = np.clip(clear[:, 1], 0, w_img)
-    half_pin = np.minimum(half, np.minimum(u_lo - 1 - clear_lo, clear_hi - 1 - u_hi))
     # mid-line band: band_rows rows ending band_gap_rows above the lowest row, each across the span
     rows = bottom[:, None] - options.band_gap_rows - options.band_rows + 1 + np.arange(options.band_rows)
     in_image = rows >= 0
-    lo, hi = np.maximum(u_lo - w, clear_lo), np.minimum(u_hi + w, clear_hi)
-    # one width for all pins: a pin's profile is padded with its last (background) column, no edge
+    # a falling edge's window starts half px before its last bright column u_lo - 1, a rising
+    # edge's ends half + 1 px after its last dark column u_hi - 1: both inside the clear columns
+    clear_lo, clear_hi = (np.clip(c, 0, w_img) for c in _clear_columns(span_all, comp, rows))
+    half_row = np.minimum(half, np.minimum(u_lo[:, None] - 1 - clear_lo, clear_hi - 1 - u_hi[:, None])).ravel()
+    lo = np.maximum(u_lo[:, None] - w, clear_lo).ravel()
+    hi = np.minimum(u_hi[:, None] + w, clear_hi).ravel()
+    # one width for all rows: a row's profile is padded with its last (background) column, no edge
     cols = np.minimum(lo[:, None] + np.arange(np.max(hi - lo)), hi[:, None] - 1)
-    profiles = img[np.maximum(rows, 0)[:, :, None], cols[:, None, :]].reshape(-1, cols.shape[1])
-    offset = np.repeat(lo, options.band_rows).astype(float)
+    profiles = img[np.maximum(rows, 0).reshape(-1, 1), cols]
+    offset = lo.astype(float)
     left = np.full(len(profiles), np.nan)
     right = np.full(len(profiles), np.nan)
-    half_row = np.repeat(half_pin, options.band_rows)
-    for hw in np.unique(half_row[half_row >= 1]):  # the crowded pins' smaller windows, each in one stack
+    for hw in np.unique(half_row[half_row >= 1]):  # rows beside a close neighbour: smaller windows, a stack each
         pick = np.flatnonzero(half_row == hw)
         found = profile_edges(profiles[pick], replace(options.edge, half_window_px=int(hw)))
         left[pick], right[pick] = _outermost(found, len(pick), offset[pick])
