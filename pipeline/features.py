@@ -22,8 +22,9 @@ Per view (a normalised image, background about 1, pin about 0, see :func:`pipeli
 3. *Tip feature* of every assigned pin: u from the silhouette's mid-line over a band of rows just
    above the tip (each row's left and right sub-pixel edges; the direction to the pin centre
    bisects the two tangent directions, so u_c = cx + f tan((atan a_L + atan a_R) / 2)).  The
-   edges' windows stay inside the pin's *clear columns*, those no component beside it reaches
-   (up to the column before a neighbour's partly covered one): a pin whose neighbour is closer
+   edges' windows stay inside the row's *clear columns*, those no silhouette beside the pin's
+   reaches in that row (up to the column before a neighbour's partly covered one; a neighbour
+   whose tip ends higher bounds only the rows down to its tip): a pin whose neighbour is closer
    than the default window allows is measured with the largest half window that fits (at least
    1 px; the area operator is exact for any window whose ends lie on the plateaus), so
    silhouettes 2.5-5 px apart are measured, not dropped, and never with the neighbour's samples.
