@@ -27,7 +27,9 @@ Per view (a normalised image, background about 1, pin about 0, see :func:`pipeli
    whose tip ends higher bounds only the rows down to its tip): a pin whose neighbour is closer
    than the default window allows is measured with the largest half window that fits (at least
    1 px; the area operator is exact for any window whose ends lie on the plateaus), so
-   silhouettes 2.5-5 px apart are measured, not dropped, and never with the neighbour's samples.
+   silhouettes 3-5 px apart are measured, not dropped, and never with the neighbour's samples (a
+   1 px half window needs two clear columns between the partly covered ones: a gap of 2-3 px,
+   by the sub-pixel phase).
    v from the bottom edge measured on the columns at the mid-line, corrected for the pin radius:
    the lowest silhouette point is the near rim of the end face, at depth z - rho instead of z, so
    it images at f |y| / (z - rho) from the principal row and the centre, at f |y| / z, is
