@@ -13,14 +13,26 @@ Per view (a normalised image, background about 1, pin about 0, see :func:`pipeli
    all found-minus-predicted candidates that matches most pins, and the pins are then assigned to
    components with the Hungarian method (:func:`scipy.optimize.linear_sum_assignment`) on the
    shifted predictions, gated at a pin's image width.  A pin without a component is *hidden*; a
-   component whose span holds the shifted predictions of two or more pins is *merged*, and all of
-   those pins are withheld (``valid`` False), never averaged.
+   component that holds two or more pins -- the one assigned to it and every pin without a
+   component of its own whose shifted prediction overlaps its columns -- is *merged*, and all of
+   those pins are withheld (``valid`` False), never averaged.  A pin assigned to a component of
+   its own is never counted in a neighbour's: two components do not touch, while the nominal
+   prediction can be a few px off against the common shift (the grip's rotation and offset move
+   the pins differently) and reach into the neighbour's columns.
 3. *Tip feature* of every assigned pin: u from the silhouette's mid-line over a band of rows just
    above the tip (each row's left and right sub-pixel edges; the direction to the pin centre
-   bisects the two tangent directions, so u_c = cx + f tan((atan a_L + atan a_R) / 2)), v from the
-   bottom edge measured on the columns at the mid-line, corrected for the pin radius: the lowest
-   silhouette point is the near rim of the end face, at depth z - rho instead of z, so it images
-   at f |y| / (z - rho) from the principal row and the centre, at f |y| / z, is
+   bisects the two tangent directions, so u_c = cx + f tan((atan a_L + atan a_R) / 2)).  The
+   edges' windows stay inside the row's *clear columns*, those no silhouette beside the pin's
+   reaches in that row (up to the column before a neighbour's partly covered one; a neighbour
+   whose tip ends higher bounds only the rows down to its tip): a pin whose neighbour is closer
+   than the default window allows is measured with the largest half window that fits (at least
+   1 px; the area operator is exact for any window whose ends lie on the plateaus), so
+   silhouettes 3-5 px apart are measured, not dropped, and never with the neighbour's samples (a
+   1 px half window needs two clear columns between the partly covered ones: a gap of 2-3 px,
+   by the sub-pixel phase).
+   v from the bottom edge measured on the columns at the mid-line, corrected for the pin radius:
+   the lowest silhouette point is the near rim of the end face, at depth z - rho instead of z, so
+   it images at f |y| / (z - rho) from the principal row and the centre, at f |y| / z, is
    f |y| rho / (z (z - rho)) px higher (about f |y| rho / z^2 for rho << z; f in px, |y| the
    tip's distance from plane A).
 4. *Edges on line L* (the image of plane A, the plane through the optical centre perpendicular to
@@ -37,7 +49,7 @@ L (:func:`pipeline.camera.undistort_line_L`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -597,10 +609,15 @@ def extract_view(
         ok = d[rows_a, cols_a] < gate
         comp_of_pin = np.full(n, -1)
         comp_of_pin[cols_a[ok]] = rows_a[ok]
-        # a component whose column span holds the shifted tip images of several pins is merged
-        inside = (shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1) & (
+        # a component holds the pin assigned to it and every pin without a component of its own
+        # whose shifted tip image overlaps its columns; one that holds several is merged.  A pin
+        # with its own component is not counted in its neighbour's: separate components do not
+        # touch, however close the nominal prediction (off by the grip's rotation) puts them
+        overlaps = (shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1) & (
             shifted[None, :, 0] - width_px / 2 < span[:, None, 1] + 1
         )
+        inside = overlaps & (comp_of_pin < 0)[None, :]
+        inside[comp_of_pin[comp_of_pin >= 0], np.flatnonzero(comp_of_pin >= 0)] = True
         crowded = inside.sum(axis=1) >= 2
         merged = inside[crowded].any(axis=0)
         hidden = (comp_of_pin < 0) & ~merged
@@ -608,7 +625,8 @@ def extract_view(
         if measure.size:
             tips[measure] = _tip_features(
                 img,
-                span[comp_of_pin[measure]],
+                span,
+                comp_of_pin[measure],
                 calibration,
                 (x0, y0),
                 depth[measure],
@@ -623,27 +641,64 @@ def extract_view(
     return ViewFeatures(tips, valid, hidden, merged, edges, polarity, shift)
 
 
-def _tip_features(img, span, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
-    """(P, 2) u, v sensor px of the tip centres of P pins from their silhouettes' spans (P, 3)
-    (NaN where the edges fail); all pins' profiles are measured in one stack."""
+def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pin and band row the columns [c0, c1) that no silhouette beside the pin's reaches there.
+
+    ``span`` (M, 3) all components, ``comp`` (P,) the pins' components, ``rows`` (P, B) their band
+    rows.  A component reaches every row from line L down to one below its lowest (its tip's
+    partly covered row); c0 is one past the partly covered column next to the nearest such
+    component wholly on the left, c1 one before that next to the nearest on the right (the image's
+    border where there is none).  A component sharing columns with the pin's lies above or below
+    it (else they would be one), not beside it, and does not bound it.  Returns c0, c1 (P, B).
+    """
+    u_lo, u_hi, bottom = span.T
+    big = np.iinfo(np.int64).max
+    reaches = bottom[None, None, :] + 1 >= rows[:, :, None]  # (P, B, M)
+    on_left = (u_hi[None, :] <= u_lo[comp][:, None])[:, None, :] & reaches
+    on_right = (u_lo[None, :] >= u_hi[comp][:, None])[:, None, :] & reaches
+    c0 = np.max(np.where(on_left, u_hi + 1, 0), axis=2, initial=0)
+    c1 = np.min(np.where(on_right, u_lo - 1, big), axis=2, initial=big)
+    return c0, c1
+
+
+def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
+    """(P, 2) u, v sensor px of the tip centres of P pins, whose silhouettes are components
+    ``comp`` (P,) of ``span_all`` (M, 3) (NaN where the edges fail); all pins' profiles are measured
+    in one stack.
+
+    Each band row's edge windows stay inside that row's clear columns (:func:`_clear_columns`): a
+    pin whose neighbour is closer there than the default window allows is measured with the
+    largest half window that fits (at least 1 px: the area operator is exact for any window whose
+    ends lie on the plateaus), never with samples of the neighbour."""
     x0, y0 = origin
     h, w_img = img.shape
+    span = span_all[comp]
     n_pins = len(span)
     fx = calibration.focal_length_px
     cx = calibration.principal_point_px[0]
     u_lo, u_hi, bottom = span.T
-    w = options.edge.half_window_px + 2
+    half = options.edge.half_window_px
+    w = half + 2
     # mid-line band: band_rows rows ending band_gap_rows above the lowest row, each across the span
     rows = bottom[:, None] - options.band_gap_rows - options.band_rows + 1 + np.arange(options.band_rows)
     in_image = rows >= 0
-    lo, hi = np.maximum(u_lo - w, 0), np.minimum(u_hi + w, w_img)
-    # one width for all pins: a pin's profile is padded with its last (background) column, no edge
+    # a falling edge's window starts half px before its last bright column u_lo - 1, a rising
+    # edge's ends half + 1 px after its last dark column u_hi - 1: both inside the clear columns
+    clear_lo, clear_hi = (np.clip(c, 0, w_img) for c in _clear_columns(span_all, comp, rows))
+    half_row = np.minimum(half, np.minimum(u_lo[:, None] - 1 - clear_lo, clear_hi - 1 - u_hi[:, None])).ravel()
+    lo = np.maximum(u_lo[:, None] - w, clear_lo).ravel()
+    hi = np.minimum(u_hi[:, None] + w, clear_hi).ravel()
+    # one width for all rows: a row's profile is padded with its last (background) column, no edge
     cols = np.minimum(lo[:, None] + np.arange(np.max(hi - lo)), hi[:, None] - 1)
-    profiles = img[np.maximum(rows, 0)[:, :, None], cols[:, None, :]].reshape(-1, cols.shape[1])
-    offset = np.repeat(lo, options.band_rows).astype(float)
-    left, right = (
-        e.reshape(n_pins, -1) for e in _outermost(profile_edges(profiles, options.edge), len(profiles), offset)
-    )
+    profiles = img[np.maximum(rows, 0).reshape(-1, 1), cols]
+    offset = lo.astype(float)
+    left = np.full(len(profiles), np.nan)
+    right = np.full(len(profiles), np.nan)
+    for hw in np.unique(half_row[half_row >= 1]):  # rows beside a close neighbour: smaller windows, a stack each
+        pick = np.flatnonzero(half_row == hw)
+        found = profile_edges(profiles[pick], replace(options.edge, half_window_px=int(hw)))
+        left[pick], right[pick] = _outermost(found, len(pick), offset[pick])
+    left, right = left.reshape(n_pins, -1), right.reshape(n_pins, -1)
     good = np.isfinite(left) & np.isfinite(right) & in_image
     a_l = (left + x0 - cx) / fx
     a_r = (right + x0 - cx) / fx
