@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import platform
+import signal
 import sys
 from pathlib import Path
 
@@ -14,10 +16,16 @@ from rig import __version__
 from rig.core import (
     SCENES_DIR,
     FolderOccupiedError,
+    Interrupted,
     RigError,
     StderrOfTheMoment,
     UsageError,
+    announce_stop,
+    end_child_processes,
+    exit_code,
     software_versions,
+    stop_handlers,
+    work_done,
     write_json_atomic,
 )
 from rig.evaluate import ESTIMATORS
@@ -34,7 +42,7 @@ from . import _report as cli_report
 from . import _sweep as cli_sweep
 from ._common import EXIT_USAGE, add_spec_arguments, require_at_least
 
-__all__ = ["format_simulation", "cmd_simulate", "cmd_demo", "cmd_info", "build_parser", "main"]
+__all__ = ["format_simulation", "cmd_simulate", "cmd_demo", "cmd_info", "build_parser", "stop_line", "main"]
 
 
 def format_simulation(payload: dict) -> str:
@@ -191,17 +199,56 @@ def _log_to_stderr() -> None:
 # the flag that resolves a fault, added to the library's description of it
 _FLAG_HINTS = {FolderOccupiedError: " (rig render --force replaces it, removing only the rig's own files)"}
 
+# what a rerun of a command that a signal stopped does (the others keep nothing partial)
+_RESUMES = {
+    "render": "finished views are kept",
+    "validate": "finished views and the estimate's checkpointed trials are kept",
+    "estimate": "checkpointed trials are kept",
+    "sweep": "finished trials are kept",
+}
+
+
+def stop_line(command: str, signum: int) -> str:
+    """The one line of a run that a signal stopped: what was done, and what a rerun does.
+
+    Examples
+    --------
+    >>> import signal
+    >>> from rig.cli._main import stop_line
+    >>> stop_line("sweep", signal.SIGTERM)
+    'rig: stopped by SIGTERM; run the same command again to resume (finished trials are kept)'
+    >>> stop_line("regress", signal.SIGINT)
+    'rig: stopped by SIGINT; it keeps nothing partial: run the same command again to start over'
+    """
+    done = work_done()
+    head = f"rig: stopped by {signal.Signals(signum).name}" + (f" (done: {done})" if done else "")
+    if command in _RESUMES:
+        return f"{head}; run the same command again to resume ({_RESUMES[command]})"
+    return f"{head}; it keeps nothing partial: run the same command again to start over"
+
 
 def main(argv: list[str] | None = None) -> int:
-    """The ``rig`` command: run one subcommand; a :class:`rig.core.RigError` is one line, exit 2."""
+    """The ``rig`` command: run one subcommand; a :class:`rig.core.RigError` is one line, exit 2.
+
+    SIGINT and SIGTERM stop it within :data:`rig.core.STOP_GRACE_S` s (:func:`rig.core.stop_handlers`):
+    one line (:func:`stop_line`), the worker processes it started ended, exit 130 or 143.  As
+    the process's own command (``argv`` None) it then leaves at once (``os._exit``), so that no
+    library's exit hook can delay the stop.
+    """
     _log_to_stderr()
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except RigError as exc:
-        print(f"rig: error: {exc}{_FLAG_HINTS.get(type(exc), '')}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("rig: interrupted", file=sys.stderr)
-        return 130
+    with stop_handlers(lambda signum: stop_line(args.command, signum)):
+        try:
+            return args.func(args)
+        except RigError as exc:
+            print(f"rig: error: {exc}{_FLAG_HINTS.get(type(exc), '')}", file=sys.stderr)
+            return EXIT_USAGE
+        except Interrupted as exc:
+            announce_stop(exc.signum)
+            end_child_processes()
+            if argv is not None:
+                return exit_code(exc.signum)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(exit_code(exc.signum))

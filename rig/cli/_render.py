@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from rig.core import check_fits, load_component, load_rig, software_versions, write_json_atomic
-from rig.data import completed_views, refuse_dataset_file
+from rig.data import refuse_dataset_file
 from rig.harness import check_render
 from rig.render import render_dataset
 from rig.sim import commanded_angles, component_meshes, export_ply
@@ -27,8 +27,7 @@ def cmd_render(args) -> int:
     if args.spp is not None:
         require_at_least("--spp", args.spp, 1)
     refuse_dataset_file(args.baseline, args.out)
-    done_before = completed_views(args.out)  # views a killed run finished: verified, not rendered again
-    manifest = render_dataset(
+    run = render_dataset(
         component,
         rig,
         args.out,
@@ -42,13 +41,13 @@ def cmd_render(args) -> int:
         software=software_versions(),
         force=args.force,
     )
-    rendered = completed_views(args.out) - done_before
+    # (the views a killed run of the same dataset finished are verified, not rendered again)
     print(
-        f"wrote {manifest.parent} ({args.trials} trials x {len(angles)} views; rendered {rendered}, "
-        f"{done_before} already complete)"
+        f"wrote {run.manifest.parent} ({args.trials} trials x {len(angles)} views; rendered {run.rendered}, "
+        f"{run.verified} already complete)"
     )
     if args.baseline is not None:  # the current pipeline's statistics on the finished set, for rig regress
-        print(f"wrote {write_baseline(manifest.parent, args.baseline)} (baseline for rig regress)")
+        print(f"wrote {write_baseline(run.manifest.parent, args.baseline)} (baseline for rig regress)")
     return 0
 
 

@@ -1,4 +1,5 @@
-"""Core layer: the specs, the errors, file writing, JSON, provenance, progress and the papers' published figures.
+"""Core layer: the specs, the errors, file writing, stopping on a signal, JSON, provenance, progress
+and the papers' published figures.
 
 Every other layer of the rig may import it; it imports nothing of the rig.
 """
@@ -20,6 +21,18 @@ from ._errors import (
 )
 from ._figures import COLOURS, figure_png, pyplot
 from ._files import atomic_path, folder_lock, is_temporary, remove_temporaries, write_bytes_atomic, write_json_atomic
+from ._interrupt import (
+    STOP_GRACE_S,
+    Interrupted,
+    announce_stop,
+    end_child_processes,
+    exit_code,
+    raise_if_stopped,
+    shielded_children,
+    stop_handlers,
+    stop_signal,
+    work_done,
+)
 from ._json import json_digest, json_line, json_text, round_trip
 from ._progress import LOG_INTERVAL_S, StderrOfTheMoment, progress_bar
 from ._provenance import machine_info, software_versions
@@ -67,6 +80,16 @@ __all__ = [
     "write_json_atomic",
     "remove_temporaries",
     "folder_lock",
+    "STOP_GRACE_S",
+    "Interrupted",
+    "exit_code",
+    "stop_handlers",
+    "stop_signal",
+    "raise_if_stopped",
+    "work_done",
+    "announce_stop",
+    "end_child_processes",
+    "shielded_children",
     "json_text",
     "json_digest",
     "json_line",

@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ._errors import DiskFullError, FolderBusyError
+from ._interrupt import track_temporary
 from ._json import json_text
 
 __all__ = [
@@ -122,6 +123,7 @@ def atomic_path(path: str | os.PathLike):
         if exc.errno in _FULL:
             raise DiskFullError(path) from exc
         raise
+    track_temporary(tmp, True)  # a stop that cannot wait for this block removes it
     try:
         yield Path(tmp)
         # flush the data before the rename: after a crash the name holds the old or the new file
@@ -137,6 +139,8 @@ def atomic_path(path: str | os.PathLike):
         if not isinstance(exc, DiskFullError) and _is_disk_full(exc):
             raise DiskFullError(path) from exc
         raise
+    finally:
+        track_temporary(tmp, False)
 
 
 def _is_disk_full(exc: BaseException) -> bool:

@@ -16,6 +16,8 @@ import sys
 
 from tqdm import tqdm
 
+from ._interrupt import track_progress
+
 __all__ = ["LOG_INTERVAL_S", "StderrOfTheMoment", "progress_bar"]
 
 LOG_INTERVAL_S = 30.0
@@ -35,6 +37,16 @@ class StderrOfTheMoment:
 
     def fileno(self) -> int:  # for the terminal's width
         return sys.stderr.fileno()
+
+
+class _Bar(tqdm):
+    """tqdm that counts its units also when disabled (a stop reports them: :func:`rig.core.work_done`)."""
+
+    def update(self, n=1):
+        if self.disable:
+            self.n += n
+            return None
+        return super().update(n)
 
 
 class _LogLinesOfTheMoment(StderrOfTheMoment):
@@ -89,4 +101,6 @@ def progress_bar(total: int, description: str, *, unit: str = "trial", initial: 
             "delay": LOG_INTERVAL_S,
             "file": _LogLinesOfTheMoment(),
         }
-    return tqdm(total=total, desc=description, unit=unit, initial=initial, disable=not enabled, **style)
+    bar = _Bar(total=total, desc=description, unit=unit, initial=initial, disable=not enabled, **style)
+    track_progress(description, unit, bar)
+    return bar

@@ -4,11 +4,12 @@ The only layer that imports mitsuba or drjit, and only inside :mod:`rig.render._
 first use.  It imports :mod:`rig.data`, :mod:`rig.sim` and :mod:`rig.core`.
 """
 
-from ._dataset import render_dataset, render_view
+from ._dataset import RenderRun, render_dataset, render_view
 from ._llvm import ensure_libllvm
 from ._mitsuba import MitsubaRenderer, RenderSettings, mitsuba_variants, render_silhouettes
 
 __all__ = [
+    "RenderRun",
     "render_dataset",
     "render_view",
     "ensure_libllvm",

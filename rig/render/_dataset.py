@@ -26,6 +26,7 @@ import logging
 import os
 from dataclasses import asdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,6 +38,7 @@ from rig.core import (
     folder_lock,
     is_temporary,
     progress_bar,
+    raise_if_stopped,
     remove_temporaries,
     round_trip,
     write_bytes_atomic,
@@ -67,11 +69,20 @@ from rig.sim import (
 
 from ._mitsuba import MitsubaRenderer, RenderSettings, announce_variant, choose_variant
 
-__all__ = ["RENDER_RETRIES", "render_dataset", "render_view"]
+__all__ = ["RENDER_RETRIES", "RenderRun", "render_dataset", "render_view"]
 
 _log = logging.getLogger(__name__)
 
 RENDER_RETRIES = 1  # extra attempts for a view whose render raises
+
+
+class RenderRun(NamedTuple):
+    """What :func:`render_dataset` did: the manifest's path, the views it rendered and the views of
+    an earlier run of the same dataset that it verified and kept (a replaced dataset's are not counted)."""
+
+    manifest: Path
+    rendered: int
+    verified: int
 
 
 def _view_rngs(seed: int, trial: int, view: int) -> tuple[np.random.Generator, int]:
@@ -147,8 +158,9 @@ def render_dataset(
 
     Returns
     -------
-    pathlib.Path
-        The manifest's path, ``out/manifest.json``.
+    RenderRun
+        ``manifest``, the manifest's path ``out/manifest.json``; ``rendered``, the views rendered
+        now; ``verified``, the views an earlier run had finished (checked by checksum, kept).
 
     Raises
     ------
@@ -174,10 +186,11 @@ def render_dataset(
         from rig.core import load_component, load_rig
         from rig.render import render_dataset
 
-        manifest = render_dataset(
+        run = render_dataset(
             load_component("dp15"), load_rig("default"), "outputs/dp15-set",
             trials=30, commanded_deg=[45.0 * k for k in range(8)],
         )
+        run.manifest, run.rendered, run.verified  # outputs/dp15-set/manifest.json, 240, 0
     """
 
     out = Path(out)
@@ -216,8 +229,10 @@ def render_dataset(
     with folder_lock(out, "rig render"):
         # a killed run may have left temporaries beside the images: never listed, removed here
         remove_temporaries(out, recursive=True)
-        _render_missing(out, manifest, truth, component, rig, settings, variant, factory, window, seed, exr, progress)
-    return manifest_path
+        rendered, verified = _render_missing(
+            out, manifest, truth, component, rig, settings, variant, factory, window, seed, exr, progress
+        )
+    return RenderRun(manifest_path, rendered, verified)
 
 
 def _render_missing(
@@ -233,11 +248,12 @@ def _render_missing(
     seed: int,
     exr: bool,
     progress: bool,
-) -> None:
+) -> tuple[int, int]:
     """Render every view the manifest has no checksum for, in order, recording each one's checksum
     (and so its completion) in the manifest right after its files are in place; views already
     listed are verified, never rendered again.  A kill between a view's files and its manifest
-    entry leaves a view that is not listed: the rerun renders it again, to identical bytes."""
+    entry leaves a view that is not listed: the rerun renders it again, to identical bytes.
+    Returns (views rendered, views verified)."""
 
     manifest_path = out / "manifest.json"
     camera = Camera.from_spec(rig)
@@ -245,6 +261,7 @@ def _render_missing(
     checksums = manifest["checksums"]
     n_views = len(manifest["commanded_deg"])
     jobs = [(t, k) for t in range(len(truth["trials"])) for k in range(n_views)]
+    rendered = verified = 0
     order = [n for t, k in jobs for n in [image_path(t, k)] + ([image_path(t, k, ".exr")] if exr else [])]
     with progress_bar(len(jobs), f"render {component.name}", unit="view", enabled=progress) as bar:
         for t, k in jobs:
@@ -256,6 +273,7 @@ def _render_missing(
                             f"{out / n} is missing or does not match its checksum in the manifest "
                             f"(modified?); refusing to overwrite it"
                         )
+                verified += 1
                 bar.update()
                 continue
             if renderer is None:
@@ -270,9 +288,11 @@ def _render_missing(
             # is byte for byte an uninterrupted one's
             manifest["checksums"] = checksums = {n: checksums[n] for n in order if n in checksums}
             write_json_atomic(manifest_path, manifest)
+            rendered += 1
             bar.update()
     manifest["complete"] = True
     write_json_atomic(manifest_path, manifest)
+    return rendered, verified
 
 
 def _resume_or_replace(out: Path, record: dict, truth: dict, force: bool) -> dict | None:
@@ -405,6 +425,7 @@ def _render_view(renderer, pose, window, render_seed: int, label: str) -> np.nda
         try:
             image = renderer.render(window, render_seed)
         except Exception as exc:  # noqa: BLE001 - a renderer failure is retried, then reported
+            raise_if_stopped()  # (a stop that a renderer turned into its own error is no failure to retry)
             if attempt == RENDER_RETRIES:
                 raise DatasetError(f"{label} failed to render after {attempt + 1} attempts: {exc}") from exc
             continue

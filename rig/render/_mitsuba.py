@@ -22,7 +22,8 @@ Two ways to integrate a pixel:
   statistically equal to the full frame.
 
 Variant: ``cuda_ad_mono`` where a GPU works, else ``llvm_ad_mono``, else ``scalar_rgb``
-(``scalar_mono`` is not in this Mitsuba build); the choice is logged (under the logger ``rig``).
+(``scalar_mono`` is not in this Mitsuba build); the choice is logged once (under the logger
+``rig``), as the device it renders on and, when that is not the GPU, why.
 """
 
 from __future__ import annotations
@@ -107,9 +108,10 @@ def mitsuba_variants() -> list[str]:
 def choose_variant(requested: str | None = None, verbose: bool = True) -> str:
     """Set and return the Mitsuba variant: ``requested``, or the first of :data:`VARIANTS` that works.
 
-    The choice is made once per process and request; its note ("Mitsuba variant ...", with the
-    variants that did not start) is logged once, here when ``verbose``, else by a later
-    :func:`announce_variant`.
+    The choice is made once per process and request; its note is one line: the device it renders
+    on and, for each variant before it, why not, in plain words (``Mitsuba renders on the CPU
+    (llvm_ad_mono, 2 threads, libLLVM /usr/lib/.../libLLVM.so.19); not cuda_ad_mono: no usable
+    CUDA GPU here``).  It is logged once, here when ``verbose``, else by a later :func:`announce_variant`.
 
     Raises
     ------
@@ -134,27 +136,52 @@ def announce_variant(requested: str | None = None) -> None:
         _log.info(_chosen[requested][1])
 
 
+def _device(dr, variant: str) -> str:
+    """Where a variant renders, in words."""
+    if variant.startswith("cuda"):
+        return f"the GPU ({variant}, CUDA)"
+    if variant.startswith("llvm"):
+        return f"the CPU ({variant}, {dr.thread_count()} threads, libLLVM {os.environ.get('DRJIT_LIBLLVM_PATH')})"
+    return f"the CPU ({variant}, one ray at a time: slow)"
+
+
+def _not_started(dr, variant: str, exc: Exception | None) -> str:
+    """Why a variant did not start, in plain words (the backend's own first line only when no
+    plainer cause is known)."""
+    if exc is None:
+        return "not built"
+    if variant.startswith("cuda") and not dr.has_backend(dr.JitBackend.CUDA):
+        return "no usable CUDA GPU here"
+    if variant.startswith("llvm") and not os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return "needs libLLVM >= 16, and none was found"
+    first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return f"did not start ({first})"
+
+
 def _first_working(mi, requested: str | None) -> tuple[str, str]:
     """(the first candidate variant that starts, the note on the choice)."""
+    import drjit as dr  # deferred: with mitsuba, whose variant it serves
+
     candidates = [requested] if requested else list(VARIANTS)
     failures = []
     for variant in candidates:
         if variant not in mi.variants():
-            failures.append(f"{variant}: not built")
+            failures.append((variant, None))
+            continue
+        if variant.startswith("cuda") and not dr.has_backend(dr.JitBackend.CUDA):
+            failures.append((variant, RuntimeError("no CUDA backend")))  # no GPU: not even tried
             continue
         try:
             mi.set_variant(variant)
-            import drjit as dr  # deferred: with mitsuba, whose variant it serves
-
             probe = mi.Float(1.0) + 1.0  # starts the backend: fails here without a GPU/LLVM
             dr.eval(probe)
         except Exception as exc:  # noqa: BLE001 - any backend failure means "try the next one"
-            failures.append(f"{variant}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+            failures.append((variant, exc))
             continue
-        skipped = f"; not {'; '.join(failures)}" if failures else ""
-        llvm = f" with libLLVM {os.environ.get('DRJIT_LIBLLVM_PATH')}" if variant.startswith("llvm") else ""
-        return variant, f"Mitsuba variant {variant}{llvm}{skipped}"
-    raise RendererError(f"no usable Mitsuba variant: {'; '.join(failures)} (built: {', '.join(mi.variants())})")
+        why = "".join(f"; not {v}: {_not_started(dr, v, e)}" for v, e in failures)
+        return variant, f"Mitsuba renders on {_device(dr, variant)}{why}"
+    reasons = "; ".join(f"{v}: {_not_started(dr, v, e)}" for v, e in failures)
+    raise RendererError(f"no usable Mitsuba variant: {reasons} (built: {', '.join(mi.variants())})")
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,11 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
 import time
 from asyncio import CancelledError
 from collections import Counter
+from contextlib import suppress
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -25,6 +27,7 @@ import numpy as np
 
 from rig.core import (
     FolderBusyError,
+    Interrupted,
     SweepError,
     atomic_path,
     folder_lock,
@@ -32,6 +35,7 @@ from rig.core import (
     json_text,
     progress_bar,
     round_trip,
+    shielded_children,
     write_bytes_atomic,
     write_json_atomic,
 )
@@ -53,6 +57,8 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 WORKER_WAIT_S = 120  # how long a run waits for the first worker of a remote scheduler
+
+STOP_CLOSE_S = 0.5  # how long a stopped run waits for its cluster, then its client, to close
 
 
 def results_path(out: Path, cell: int, trial: int) -> Path:
@@ -160,10 +166,31 @@ def open_client(scheduler: str | None, workers: int | None):
             raise SweepError(f"no Dask worker joined the scheduler at {scheduler} within {WORKER_WAIT_S} s") from None
         return client, None, scheduler
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
-    )
+    with shielded_children():  # a Ctrl-C stops this process, which ends the workers (rig.core)
+        cluster = LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
+        )
     return Client(cluster), cluster, f"LocalCluster({n})"
+
+
+def _stop_cluster(client, cluster) -> None:
+    """A stop signal: end a LocalCluster's worker processes at once (their trials in flight are
+    dropped, and computed by a rerun), then close it and the client, each within a second (the
+    command ends what is left).  Dask's complaints about the abandoned work are silenced: the stop
+    has its one line."""
+    for name in [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    for nanny in list(cluster.workers.values()) if cluster is not None else []:
+        nanny.auto_restart = False  # a worker that dies now is not replaced
+        pid = getattr(getattr(nanny, "process", None), "pid", None)
+        if pid:
+            with suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+    for close in [cluster.close] if cluster is not None else []:
+        with suppress(TimeoutError):
+            close(timeout=STOP_CLOSE_S)
+    with suppress(TimeoutError):
+        client.close(timeout=STOP_CLOSE_S)
 
 
 def _now() -> str:
@@ -274,12 +301,18 @@ def _run_locked(sweep: Sweep, out: Path, scheduler, workers, client, progress: b
         else:
             cluster, label = None, "given client"
         run["cluster_start_s"] = time.perf_counter() - t0
+        stopped = False
         try:
             info = client.scheduler_info(n_workers=-1)["workers"]
             run.update(scheduler=label, workers=len(info), worker_threads=sum(w["nthreads"] for w in info.values()))
             _compute(sweep, out, client, todo, images_dir, results, run, progress)
-        finally:
+        except Interrupted:
+            stopped = True
             if own:
+                _stop_cluster(client, cluster)
+            raise
+        finally:
+            if own and not stopped:
                 client.close()
                 if cluster is not None:
                     cluster.close()
