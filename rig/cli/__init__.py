@@ -1,9 +1,25 @@
 """Command-line layer: parsing arguments and printing results, nothing else.
 
 Each subcommand is a thin layer over the library; :func:`main` catches :class:`rig.core.RigError`
-once and prints it as one line, exit 2.
+once and prints it as one line, exit 2.  A stop signal (SIGINT, SIGTERM) ends a command within
+two seconds with one line and exit 130 or 143 (:func:`rig.core.stop_handlers`); run as the ``rig``
+command, that holds from the first line here, before the seconds of imports below.
 """
 
-from ._main import main
+import os
+import signal
+import sys
+
+
+def _stopped_while_starting(signum, frame) -> None:
+    os.write(2, f"rig: stopped by {signal.Signals(signum).name} while starting; nothing was done\n".encode())
+    os._exit(128 + signum)
+
+
+if os.path.basename(sys.argv[0]) == "rig":  # the rig command, not a library import
+    for _s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_s, _stopped_while_starting)
+
+from ._main import main  # noqa: E402 - after the handlers: importing takes seconds
 
 __all__ = ["main"]

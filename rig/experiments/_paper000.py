@@ -31,7 +31,15 @@ import numpy as np
 
 from pipeline.bounds import tip_crb
 from pipeline.pose import PoseFit
-from rig.core import TABLE2_PINS, TABLE2_VIEWS, load_component, load_rig, progress_bar
+from rig.core import (
+    TABLE2_PINS,
+    TABLE2_VIEWS,
+    Interrupted,
+    load_component,
+    load_rig,
+    progress_bar,
+    shielded_children,
+)
 from rig.evaluate import max_error_statistic, run_estimator
 from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
@@ -386,8 +394,15 @@ def run_plan(plan: Plan, workers: int | None = None, progress: bool = False) -> 
             for task in tasks:
                 collect(task, _task(*task))
         else:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-                futures = {pool.submit(_task, *task): task for task in tasks}
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+            try:
+                with shielded_children():  # the processes start here; a Ctrl-C stops this one, which ends them
+                    futures = {pool.submit(_task, *task): task for task in tasks}
                 for future in as_completed(futures):
                     collect(futures[future], future.result())
+            except Interrupted:
+                # a stop signal: no waiting for the cells in flight (the command ends the processes)
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown()
     return {"cells": cells, "table2": table2, "wall_s": time.perf_counter() - start, "workers": workers}
