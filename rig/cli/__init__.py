@@ -3,7 +3,8 @@
 Each subcommand is a thin layer over the library; :func:`main` catches :class:`rig.core.RigError`
 once and prints it as one line, exit 2.  A stop signal (SIGINT, SIGTERM) ends a command within
 two seconds with one line and exit 130 or 143 (:func:`rig.core.stop_handlers`); run as the ``rig``
-command, that holds from the first line here, before the seconds of imports below.
+command, that holds from the first line here, before the seconds of imports below, and the
+command's worker processes leave a Ctrl-C to it.
 """
 
 import os
@@ -16,9 +17,15 @@ def _stopped_while_starting(signum, frame) -> None:
     os._exit(128 + signum)
 
 
-if os.path.basename(sys.argv[0]) == "rig":  # the rig command, not a library import
-    for _s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(_s, _stopped_while_starting)
+if os.path.basename(sys.argv[0]) == "rig":  # the rig command (or its worker), not a library import
+    if "__mp_main__" in sys.modules:
+        # a worker process of the command (multiprocessing's spawn runs the command's script as
+        # __mp_main__): a terminal's Ctrl-C reaches the whole process group, and the command, which
+        # gets it too, ends its workers; each dying on its own would print its own traceback
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    else:
+        for _s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(_s, _stopped_while_starting)
 
 from ._main import main  # noqa: E402 - after the handlers: importing takes seconds
 

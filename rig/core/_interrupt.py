@@ -44,7 +44,6 @@ __all__ = [
     "work_done",
     "announce_stop",
     "end_child_processes",
-    "shielded_children",
 ]
 
 STOP_GRACE_S = 1.5  # seconds from the signal until the watchdog ends the process itself
@@ -181,38 +180,6 @@ def end_child_processes(wait_s: float = 0.3) -> list[int]:
 def _resource_tracker_pid() -> int | None:
     tracker = sys.modules.get("multiprocessing.resource_tracker")
     return getattr(getattr(tracker, "_resource_tracker", None), "_pid", None)
-
-
-@contextmanager
-def shielded_children():
-    """Start worker processes inside this block: they keep SIGINT and SIGTERM blocked for life.
-
-    A context manager.  A Ctrl-C goes to the terminal's whole process group; shielded, the
-    workers ignore it and this process, which gets it too, ends them itself (:func:`end_child_processes`),
-    instead of each worker dying on its own with a traceback of its own.  The signals are blocked
-    in the calling thread during the block and so in the threads and processes started from it
-    (also a thread that starts processes later, such as a Dask cluster's event loop); a signal to
-    this process meanwhile waits until the block ends (the watchdog still ends the process in time).
-    Outside the main thread it does nothing.
-
-    Examples
-    --------
-    >>> import signal
-    >>> from rig.core import shielded_children
-    >>> with shielded_children():
-    ...     signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
-    True
-    >>> signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
-    False
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _on_signal(signum, frame) -> None:

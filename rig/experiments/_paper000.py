@@ -38,7 +38,6 @@ from rig.core import (
     load_component,
     load_rig,
     progress_bar,
-    shielded_children,
 )
 from rig.evaluate import max_error_statistic, run_estimator
 from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
@@ -396,8 +395,7 @@ def run_plan(plan: Plan, workers: int | None = None, progress: bool = False) -> 
         else:
             pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
             try:
-                with shielded_children():  # the processes start here; a Ctrl-C stops this one, which ends them
-                    futures = {pool.submit(_task, *task): task for task in tasks}
+                futures = {pool.submit(_task, *task): task for task in tasks}
                 for future in as_completed(futures):
                     collect(futures[future], future.result())
             except Interrupted:

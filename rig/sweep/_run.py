@@ -35,7 +35,6 @@ from rig.core import (
     json_text,
     progress_bar,
     round_trip,
-    shielded_children,
     write_bytes_atomic,
     write_json_atomic,
 )
@@ -166,10 +165,9 @@ def open_client(scheduler: str | None, workers: int | None):
             raise SweepError(f"no Dask worker joined the scheduler at {scheduler} within {WORKER_WAIT_S} s") from None
         return client, None, scheduler
     n = workers or os.cpu_count() or 1
-    with shielded_children():  # a Ctrl-C stops this process, which ends the workers (rig.core)
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
-        )
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
+    )
     return Client(cluster), cluster, f"LocalCluster({n})"
 
 
