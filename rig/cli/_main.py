@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import platform
 import signal
 import sys
@@ -23,6 +22,7 @@ from rig.core import (
     announce_stop,
     end_child_processes,
     exit_code,
+    leave,
     software_versions,
     stop_handlers,
     work_done,
@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
 
     SIGINT and SIGTERM stop it within :data:`rig.core.STOP_GRACE_S` s (:func:`rig.core.stop_handlers`):
     one line (:func:`stop_line`), the worker processes it started ended, exit 130 or 143.  As
-    the process's own command (``argv`` None) it then leaves at once (``os._exit``), so that no
+    the process's own command (``argv`` None) it then leaves at once (:func:`rig.core.leave`), so that no
     library's exit hook can delay the stop.
     """
     _log_to_stderr()
@@ -249,6 +249,4 @@ def main(argv: list[str] | None = None) -> int:
             end_child_processes()
             if argv is not None:
                 return exit_code(exc.signum)
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(exit_code(exc.signum))
+            leave(exit_code(exc.signum))

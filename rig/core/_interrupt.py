@@ -44,6 +44,7 @@ __all__ = [
     "work_done",
     "announce_stop",
     "end_child_processes",
+    "leave",
 ]
 
 STOP_GRACE_S = 1.5  # seconds from the signal until the watchdog ends the process itself
@@ -213,9 +214,22 @@ def _watchdog(sock: socket.socket, released: threading.Event) -> None:
     for tmp in list(_State.temporaries):
         with suppress(OSError):
             Path(tmp).unlink(missing_ok=True)
-    with suppress(OSError, ValueError):
-        sys.stdout.flush()
-    os._exit(exit_code(signum))
+    leave(exit_code(signum))
+
+
+def leave(code: int) -> None:
+    """Exit the process at once with ``code`` (``os._exit``: no library's exit hook can hold a stop
+    up), after flushing stdout and stderr and releasing what multiprocessing holds (its exit
+    function, which a normal exit runs: the semaphores of a process pool's queues, which its
+    resource tracker would otherwise report as leaked)."""
+    util = sys.modules.get("multiprocessing.util")
+    if util is not None:
+        with suppress(Exception):
+            util._exit_function()
+    for stream in (sys.stdout, sys.stderr):
+        with suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)
 
 
 @contextmanager
