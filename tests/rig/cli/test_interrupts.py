@@ -67,9 +67,10 @@ def stop(cmd, ready, delay_s: float, signum=signal.SIGINT, group=False, timeout_
     """Run ``cmd``; once its handlers are in place and ``ready(pid)`` holds, wait ``delay_s`` and send
     ``signum`` (to the process, or its process group).  Checks the exit code, the time to stop,
     the one line and that no process it started is left; returns its stderr."""
-    with open(os.devnull, "w") as null, subprocess.Popen(
-        cmd, stdout=null, stderr=subprocess.PIPE, text=True, start_new_session=True
-    ) as proc:
+    with (
+        open(os.devnull, "w") as null,
+        subprocess.Popen(cmd, stdout=null, stderr=subprocess.PIPE, text=True, start_new_session=True) as proc,
+    ):
         seen: dict[int, psutil.Process] = {}
         try:
             end = time.monotonic() + timeout_s
