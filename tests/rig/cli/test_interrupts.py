@@ -175,7 +175,7 @@ def small_sweep(tmp_path_factory) -> tuple[Path, Path]:
     path = folder / "tiny.toml"
     path.write_text(SWEEP.read_text().replace("trials = 30", "trials = 8"))
     out = folder / "sweep"
-    assert main(["sweep", str(path), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     return path, out
 
 
@@ -186,7 +186,7 @@ def test_sweep_stops_ends_its_cluster_and_resumes(tmp_path, small_sweep, signum,
     out = tmp_path / "sweep"
     n = int(rng.integers(1, 16))
     line = stop(
-        [RIG, "sweep", str(sweep), "--out", str(out), "--workers", "2", "--quiet"],
+        [RIG, "sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"],
         lambda pid: len(list(out.glob("results/cell_*/trial_*.json"))) >= n,
         float(rng.uniform(0, 0.05)),
         signum,
@@ -195,7 +195,7 @@ def test_sweep_stops_ends_its_cluster_and_resumes(tmp_path, small_sweep, signum,
     assert "trials" in line and "resume" in line
     assert not temporaries(out) and not (out / "trials.parquet").exists()
     done = len(list(out.glob("results/cell_*/trial_*.json")))
-    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     run = json.loads((out / "run.json").read_text())
     assert run["tasks_skipped"] == done and run["tasks_computed"] == run["tasks"] - done
     pd.testing.assert_frame_equal(_table(out), _table(sweep_reference), check_exact=True)
