@@ -51,6 +51,7 @@ from itertools import combinations
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .camera import Calibration, ray_directions, rotate_xz
 
@@ -519,22 +520,27 @@ def _clip(polygons: np.ndarray, counts: np.ndarray, a: np.ndarray, b: np.ndarray
     p_count, m = polygons.shape[:2]
     if p_count == 0:
         return polygons, counts
-    g = np.einsum("pmi,pi->pm", polygons, a) - b[:, None]
+    g = polygons[..., 0] * a[:, None, 0] + polygons[..., 1] * a[:, None, 1] - b[:, None]
     real = np.arange(m)[None] < counts[:, None]
-    nxt = np.roll(polygons, -1, axis=1)
-    g_nxt = np.roll(g, -1, axis=1)
+    following = np.r_[1:m, 0]  # vertex i + 1 (the padding repeats vertex 0)
+    nxt = polygons[:, following]
+    g_nxt = g[:, following]
     cross = real & (((g < 0) & (g_nxt > 0)) | ((g_nxt < 0) & (g > 0)))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(cross, g / (g - g_nxt), 0.0)
-    # slot 2i: vertex i if inside; slot 2i + 1: the crossing on edge i -> i + 1
-    cand = np.stack((polygons, polygons + t[..., None] * (nxt - polygons)), axis=2).reshape(p_count, 2 * m, 2)
-    keep = np.stack((real & (g <= 0), cross), axis=2).reshape(p_count, 2 * m)
-    order = np.argsort(~keep, axis=1, kind="stable")
+    inside = real & (g <= 0)
+    # slot 2i: vertex i if inside; slot 2i + 1: the crossing on edge i -> i + 1; the kept slots
+    # move to the front in order, the rest are copies of the first kept one
+    keep = np.stack((inside, cross), axis=2).reshape(p_count, 2 * m)
     new_counts = keep.sum(axis=1)
     width = max(int(new_counts.max()), 1)
-    out = np.take_along_axis(cand, order[:, :width, None], axis=1)
-    first = out[:, :1]
-    out = np.where((np.arange(width)[None] < new_counts[:, None])[..., None], out, first)
+    slot = (np.cumsum(keep, axis=1) - 1).reshape(p_count, m, 2)
+    out = np.zeros((p_count, width, 2))
+    rows, cols = np.nonzero(inside)
+    out[rows, slot[rows, cols, 0]] = polygons[rows, cols]
+    rows, cols = np.nonzero(cross)
+    g_r, g_n = g[rows, cols], g_nxt[rows, cols]
+    p, q = polygons[rows, cols], nxt[rows, cols]
+    out[rows, slot[rows, cols, 1]] = p + (g_r / (g_r - g_n))[:, None] * (q - p)
+    out = np.where((np.arange(width)[None] < new_counts[:, None])[..., None], out, out[:, :1])
     return out, new_counts
 
 
@@ -1150,7 +1156,10 @@ def coarse_pose(
         return prior
     shifts = region_centres[r_idx] - turned[n_idx]  # (C, 2)
     cand = turned[None] + shifts[:, None]  # (C, N, 2)
-    dist = np.linalg.norm(cand[:, :, None] - region_centres[None, None], axis=-1).min(axis=2)
+    # each moved pin's nearest region, searched only within the tolerance (inf beyond it): a tree
+    # instead of all C x N x R distances
+    bound = np.nextafter(match_tolerance_mm, np.inf)
+    dist = cKDTree(region_centres).query(cand.reshape(-1, 2), distance_upper_bound=bound)[0].reshape(cand.shape[:2])
     hits = dist <= match_tolerance_mm
     score = hits.sum(axis=1) - 1e-6 * np.where(hits, dist**2, 0).sum(axis=1) / match_tolerance_mm**2
     best = shifts[np.argmax(score)]
@@ -1165,17 +1174,29 @@ def coarse_pose(
 
 
 def _distance_to_polygons(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
-    """Euclidean distances (N, P) from points (N, 2) to padded convex polygons (P, M, 2) (see
-    :func:`_pad`), mm, 0 inside."""
-    a = polygons[None]
-    ab = np.roll(polygons, -1, axis=1)[None] - a
-    ap = points[:, None, None] - a  # (N, P, M, 2)
+    """Euclidean distances (Q,) from points (Q, 2) to padded convex polygons (Q, M, 2) (see
+    :func:`_pad`), pair by pair, mm, 0 inside."""
+    a = polygons
+    ab = np.roll(polygons, -1, axis=1) - a
+    ap = points[:, None] - a  # (Q, M, 2)
     length2 = np.sum(ab * ab, axis=-1)
     t = np.clip(np.sum(ap * ab, axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
     edge_d = np.linalg.norm(ap - t[..., None] * ab, axis=-1).min(axis=-1)
     cross = ab[..., 0] * ap[..., 1] - ab[..., 1] * ap[..., 0]
     inside = (cross >= 0).all(axis=-1) | (cross <= 0).all(axis=-1)
     return np.where(inside, 0.0, edge_d)
+
+
+def _polygon_distances(points: np.ndarray, polygons: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Distances (N, P) from points (N, 2) to padded convex polygons (P, M, 2), mm, exact where a
+    point's bounding-box distance to the polygon is within its ``reach`` (N,), inf elsewhere
+    (the box distance is a lower bound, so those pairs are farther than ``reach``)."""
+    lo, hi = polygons.min(axis=1), polygons.max(axis=1)  # (P, 2)
+    gap = np.maximum(np.maximum(lo[None] - points[:, None], points[:, None] - hi[None]), 0.0)  # (N, P, 2)
+    i, j = np.nonzero(np.hypot(gap[..., 0], gap[..., 1]) <= reach[:, None] + 1e-9)
+    dist = np.full((len(points), len(polygons)), np.inf)
+    dist[i, j] = _distance_to_polygons(points[i], polygons[j])
+    return dist
 
 
 def assign_regions(layout: Layout, regions: list[Region], pose: Correction, reach_fraction: float = 0.9):
@@ -1230,7 +1251,7 @@ def assign_regions(layout: Layout, regions: list[Region], pose: Correction, reac
     if not regions:
         dist = np.full((len(predicted), 0), np.inf)
     elif regions[0].polygon_xz is not None:
-        dist = _distance_to_polygons(predicted, _pad([r.polygon_xz for r in regions])[0])
+        dist = _polygon_distances(predicted, _pad([r.polygon_xz for r in regions])[0], reach)
     else:
         dist = np.array([[np.min(np.linalg.norm(r.cells - p, axis=1)) for r in regions] for p in predicted])
     cands = [list(np.flatnonzero(row <= rho)) for row, rho in zip(dist, reach)]
