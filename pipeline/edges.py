@@ -331,14 +331,14 @@ def refine(profiles: np.ndarray, identified, options: EdgeOptions = EdgeOptions(
     window = prof[rows[:, None], left[:, None] + offsets]  # (n, 2w + 2)
     n = window.shape[1]
     ends = min(2, w)
-    first = window[:, :ends].mean(axis=1)
-    last = window[:, -ends:].mean(axis=1)
+    first = window[:, :ends].sum(axis=1) / ends  # the means, without np.mean's overhead
+    last = window[:, -ends:].sum(axis=1) / ends
     bright = np.maximum(first, last)
     dark = np.minimum(first, last)
     contrast = bright - dark
     falling = polarity < 0
     if options.operator == "area":
-        frac = np.clip((window - dark[:, None]) / np.maximum(contrast, 1e-12)[:, None], -0.5, 1.5)
+        frac = np.minimum(np.maximum((window - dark[:, None]) / np.maximum(contrast, 1e-12)[:, None], -0.5), 1.5)
         bright_len = frac.sum(axis=1)
         position = np.where(falling, start + bright_len, start + n - bright_len)
     elif options.operator == "moment":
@@ -388,7 +388,8 @@ def profile_edges(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()) ->
     >>> np.round(edges.position_px, 9)
     array([12.3, 27.6, 12.4, 27.7])
     """
-    return refine(profiles, identify(profiles, options), options)
+    prof = np.atleast_2d(np.asarray(profiles, dtype=np.float64))  # converted once for both stages
+    return refine(prof, identify(prof, options), options)
 
 
 def sample_line(normalised: np.ndarray, start_uv, end_uv, step_px: float = 1.0):
