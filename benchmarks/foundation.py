@@ -1,24 +1,98 @@
-"""Benchmark of the foundation issue's targets (analytic mode, default rig).
+"""Benchmark of the foundation issue's targets (analytic mode, default rig) and the DP15 pipeline's time.
 
     python benchmarks/foundation.py [--trials 2000] [--json outputs/bench-foundation.json]
+    python benchmarks/foundation.py --timings-only [--dp15 DIR]
+    python benchmarks/foundation.py --compare main [--repeats 5] [--dp15 DIR]
 
-Prints max_error_mm per part, amplitude and estimator, checks each target and reports met/missed.
+Prints max_error_mm per part, amplitude and estimator, checks each target and reports met/missed,
+then the DP15 pipeline per part (rendered images; median over the trials, image reading
+excluded): the envelope with commanded and with fitted angles and its stages, and the joint and
+MAP pose methods (features + fit); and the 8 pins x 8 views solve times.  ``--dp15 DIR`` times a
+rendered DP15 set (``rig render --component dp15``); without it a small one (``--dp15-trials``,
+``--spp``) is rendered into a temporary folder first.  ``--compare REV`` times only these, on
+this checkout and on git revision REV alternately, on the same images (benchmarks/_compare.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+from _compare import add_compare_args, child_argv, compare, write_timings
 
 from rig.core import load_component, load_rig, software_versions, write_json_atomic
-from rig.evaluate import ESTIMATORS
+from rig.data import read_png
+from rig.evaluate import ESTIMATORS, envelope_trial, estimate_trial, layout_of, open_dataset, run_estimator
 from rig.harness import run_cell
-from rig.sim import Scenario
+from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
 AMPLITUDES = (0.05, 0.1, 0.2, 0.3, 0.5)
+
+
+def render_dp15(folder: Path, trials: int, spp: int) -> Path:
+    """A small rendered DP15 set (paper angles) for the pipeline timings."""
+    subprocess.run(
+        [str(Path(sys.executable).parent / "rig"), "render", "--component", "dp15", "--trials", str(trials)]
+        + ["--spp", str(spp), "--out", str(folder)],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    return folder
+
+
+def pipeline_timings(folder: Path, passes: int = 2) -> dict[str, float]:
+    """The DP15 pipeline per part on a rendered set, s: medians over ``passes`` x trials of the
+    records' own times (image reading excluded), after one warm-up trial."""
+    manifest, calibration, component, rig, model = open_dataset(folder)
+    scenario, layout = Scenario.from_specs(component, rig), layout_of(component)
+    parts = [[read_png(folder / name) for name in v["files"]] for v in manifest["views"]]
+    envelope_trial(parts[0], manifest, calibration, model, scenario, layout, "exact", "fitted")  # warm-up
+    times: dict[str, list[float]] = {}
+    for _ in range(passes):
+        for images in parts:
+            for angles in ("commanded", "fitted"):
+                rec = envelope_trial(images, manifest, calibration, model, scenario, layout, "exact", angles)
+                k = len(images)
+                times.setdefault(f"dp15 envelope {angles}: per part", []).append(rec["total_ms"])
+                times.setdefault(f"dp15 envelope {angles}: edges", []).append(rec["edges_ms_per_image"] * k)
+                times.setdefault(f"dp15 envelope {angles}: envelope", []).append(rec["envelope_ms"])
+                if angles == "fitted":
+                    times.setdefault("dp15 envelope fitted: joint fit", []).append(rec["fit_ms"])
+            for method in ("joint", "map"):
+                rec = estimate_trial(images, method, manifest, calibration, model, scenario)
+                times.setdefault(f"dp15 {method}: per part", []).append(rec["features_ms"] + rec["fit_ms"])
+    return {name: float(np.median(v)) * 1e-3 for name, v in times.items()}
+
+
+def solve_timings(trials: int, seed: int, rig_name: str) -> dict[str, float]:
+    """Median solve time per estimator, 8 pins x 8 views, s, as ``rig bench`` measures it (runout
+    modelled, one warm-up solve, the simulation not timed)."""
+    rig = load_rig(rig_name)
+    scenario = Scenario.from_specs(load_component("table1-8pin"), rig)
+    calibration = rig_calibration(rig)
+    parts = [simulate_trial(scenario, trial_rng(seed, t)) for t in range(trials)]
+    out = {}
+    for name in ESTIMATORS:
+        times = []
+        for part in parts[:1] + parts:
+            start = time.perf_counter()
+            run_estimator(name, scenario, part.observations_uv, part.commanded_rad, calibration, model_runout=True)
+            times.append(time.perf_counter() - start)
+        out[f"8x8 solve {name}"] = float(np.median(times[1:]))
+    return out
+
+
+def timings(args, folder: Path) -> dict[str, float]:
+    out = pipeline_timings(folder)
+    out.update(solve_timings(args.solve_trials, args.seed, args.rig))
+    return out
 
 
 def main() -> int:
@@ -27,7 +101,34 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rig", default="default")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--dp15", type=Path, default=None, help="rendered DP15 set to time the pipeline on")
+    ap.add_argument("--dp15-trials", type=int, default=3, help="trials of the DP15 set rendered without --dp15")
+    ap.add_argument("--spp", type=int, default=16, help="samples per pixel of that set")
+    ap.add_argument("--solve-trials", type=int, default=200, help="solves timed per estimator, 8 pins x 8 views")
+    ap.add_argument("--timings-only", action="store_true", help="only the DP15 pipeline and solve timings")
+    add_compare_args(ap)
     args = ap.parse_args()
+    tmp = None
+    if args.dp15 is None:
+        tmp = Path(tempfile.mkdtemp(prefix="rig-bench-dp15-"))
+        args.dp15 = render_dp15(tmp / "dp15", args.dp15_trials, args.spp)
+    try:
+        if args.compare:
+            argv = [a for a in child_argv(sys.argv[1:]) if a != "--timings-only"]
+            return compare(__file__, [*argv, "--timings-only", "--dp15", str(args.dp15)], args.compare, args.repeats)
+        if args.timings_only:
+            measured = timings(args, args.dp15)
+            write_timings(args.timings_out, measured)
+            for name, sec in measured.items():
+                print(f"{name}: {sec * 1e3:.3f} ms")
+            return 0
+        return accuracy(args)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def accuracy(args) -> int:
     rig = load_rig(args.rig)
     cells = {}
     checks = []
@@ -90,6 +191,10 @@ def main() -> int:
             f"{slowest['cell_s']:.2f} s",
         )
     )
+    measured = timings(args, args.dp15)
+    print()
+    for name, sec in measured.items():
+        print(f"{name}: {sec * 1e3:.3f} ms")
     print()
     for name, ok, value in checks:
         print(f"{'met   ' if ok else 'MISSED'}  {name}: {value}")
@@ -101,6 +206,7 @@ def main() -> int:
                 "seed": args.seed,
                 "cells": cells,
                 "ms_per_solve_8x8": timing,
+                "timings_ms": {k: v * 1e3 for k, v in measured.items()},
                 "checks": [{"target": n, "met": ok, "value": v} for n, ok, v in checks],
                 "software": software_versions(),
             },

@@ -1,6 +1,7 @@
 """rig sweep at scale on this machine: completion, kill-and-resume, Dask overhead, local vs scheduler.
 
 Run: .venv/bin/python benchmarks/sweep.py [--json PATH] [--workers 2] [--sweeps analytic-200 rendered-16]
+     [--compare REV [--repeats N]]
 
 For each sweep in scenes/sweeps/ (default: the 200-trial analytic and the 16-trial rendered one):
 
@@ -13,7 +14,9 @@ For each sweep in scenes/sweeps/ (default: the 200-trial analytic and the 16-tri
 3. the same sweep through ``--scheduler`` on a real ``dask scheduler`` with two ``dask worker``
    processes (one thread each) on localhost: trials/s, and the same numbers as 1.
 
-Every run's output folder is under a temporary directory, removed at the end.
+Every run's output folder is under a temporary directory, removed at the end.  ``--compare REV``
+runs all of it on this checkout and on git revision REV alternately and tabulates the wall times
+of the uninterrupted runs (benchmarks/_compare.py).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+from _compare import add_compare_args, child_argv, compare, write_timings
 
 from rig.core import write_json_atomic
 from rig.sweep import TIMING_COLUMNS
@@ -161,11 +165,16 @@ def main() -> None:
     parser.add_argument("--sweeps", nargs="+", default=["analytic-200", "rendered-16"])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None)
+    add_compare_args(parser, repeats=3)
     args = parser.parse_args()
+    if args.compare:  # this checkout against REV, alternating
+        compare(__file__, child_argv(sys.argv[1:]), args.compare, args.repeats, "s", 1.0)
+        return
     tmp = Path(tempfile.mkdtemp(prefix="rig-bench-sweep-"))
     os.environ.setdefault("HOME", str(tmp))
     sched = Scheduler(tmp)
     report = {"workers": args.workers, "sweeps": {}}
+    timings = {}
     try:
         for name in args.sweeps:
             sweep = ROOT / "scenes" / "sweeps" / f"{name}.toml"
@@ -182,6 +191,8 @@ def main() -> None:
                 "kill_and_resume": resume,
             }
             report["sweeps"][name] = entry
+            timings[f"{name} LocalCluster({args.workers}) wall"] = entry["local"]["wall_s"]
+            timings[f"{name} two-worker scheduler wall"] = entry["scheduler_2_workers"]["wall_s"]
             lo, re_ = entry["local"], entry["scheduler_2_workers"]
             print(
                 f"{name}: {tasks} trials; LocalCluster({args.workers}) {lo['trials_per_s']:.2f} trials/s, "
@@ -195,6 +206,7 @@ def main() -> None:
     finally:
         sched.close()
         shutil.rmtree(tmp, ignore_errors=True)
+    write_timings(args.timings_out, timings)
     if args.json:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json}")
