@@ -115,7 +115,9 @@ def main() -> int:
     try:
         if args.compare:
             argv = [a for a in child_argv(sys.argv[1:]) if a != "--timings-only"]
-            return compare(__file__, [*argv, "--timings-only", "--dp15", str(args.dp15)], args.compare, args.repeats)
+            if tmp is not None:  # both sides time the same images
+                argv += ["--dp15", str(args.dp15)]
+            return compare(__file__, [*argv, "--timings-only"], args.compare, args.repeats)
         if args.timings_only:
             measured = timings(args, args.dp15)
             write_timings(args.timings_out, measured)
