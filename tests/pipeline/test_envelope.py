@@ -221,3 +221,62 @@ def test_a_split_region_is_reported(default_rig, method):
     )
     assert list(res.status) == ["split", "ok"]
     assert np.isnan(res.centres_xz[0]).all()
+
+
+def _clip_one(polygon, a, b):
+    """Sutherland-Hodgman of one polygon by {p : a . p <= b}, one vertex at a time (the reference)."""
+    out = []
+    for i, p in enumerate(polygon):
+        q = polygon[(i + 1) % len(polygon)]
+        gp, gq = a @ p - b, a @ q - b
+        if gp <= 0:
+            out.append(p)
+        if (gp < 0 < gq) or (gq < 0 < gp):
+            out.append(p + gp / (gp - gq) * (q - p))
+    return np.array(out).reshape(-1, 2)
+
+
+def test_batched_clipping_matches_one_polygon_at_a_time():
+    from pipeline.envelope import _clip, _pad
+
+    rng = np.random.default_rng(3)
+    polygons = []
+    for _ in range(40):  # random convex polygons of 3 to 9 vertices
+        t = np.sort(rng.uniform(0, 2 * np.pi, rng.integers(3, 10)))
+        polygons.append(rng.normal(0, 1, 2) + rng.uniform(0.5, 2) * np.column_stack((np.cos(t), np.sin(t))))
+    normal = rng.normal(size=(40, 2))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    offset = rng.normal(0, 1, 40)
+    padded, counts = _pad(polygons)
+    clipped, new_counts = _clip(padded, counts, normal, offset)
+    for k, polygon in enumerate(polygons):
+        expected = _clip_one(polygon, normal[k], offset[k])
+        assert new_counts[k] == len(expected)
+        np.testing.assert_allclose(clipped[k, : new_counts[k]], expected, rtol=0, atol=1e-12)
+        if new_counts[k]:  # padding repeats the first vertex
+            assert (clipped[k, new_counts[k] :] == clipped[k, 0]).all()
+
+
+def test_pruned_polygon_distances_agree_with_all_pairs_within_reach():
+    from pipeline.envelope import _pad, _polygon_distances
+
+    rng = np.random.default_rng(4)
+    polygons = []
+    for _ in range(30):
+        t = np.sort(rng.uniform(0, 2 * np.pi, 6))
+        polygons.append(rng.uniform(-5, 5, 2) + 0.3 * np.column_stack((np.cos(t), np.sin(t))))
+    points = rng.uniform(-5, 5, (25, 2))
+    reach = np.full(25, 0.8)
+    got = _polygon_distances(points, _pad(polygons)[0], reach)
+    for i, p in enumerate(points):
+        for j, poly in enumerate(polygons):
+            # the distance to a convex polygon, computed here from its edges (0 inside)
+            e0, e1 = poly, np.roll(poly, -1, axis=0)
+            t = np.clip(np.sum((p - e0) * (e1 - e0), 1) / np.sum((e1 - e0) ** 2, 1), 0, 1)
+            d = np.min(np.linalg.norm(p - (e0 + t[:, None] * (e1 - e0)), axis=1))
+            cross = (e1 - e0)[:, 0] * (p - e0)[:, 1] - (e1 - e0)[:, 1] * (p - e0)[:, 0]
+            d = 0.0 if (cross >= 0).all() or (cross <= 0).all() else d
+            if d <= reach[i]:
+                assert got[i, j] == pytest.approx(d, abs=1e-12)
+            else:
+                assert got[i, j] > reach[i]
