@@ -47,28 +47,37 @@ def render_dp15(folder: Path, trials: int, spp: int) -> Path:
     return folder
 
 
-def pipeline_timings(folder: Path, passes: int = 2) -> dict[str, float]:
-    """The DP15 pipeline per part on a rendered set, s: medians over ``passes`` x trials of the
-    records' own times (image reading excluded), after one warm-up trial."""
+def pipeline_timings(folder: Path, passes: int = 3) -> dict[str, float]:
+    """The DP15 pipeline per part on a rendered set, s: medians over ``passes`` x trials, after one
+    warm-up trial.  ``per part`` is the records' own wall time (image reading excluded) and its
+    stages; ``CPU per part`` the process's CPU time of the same call, which a loaded machine's
+    waits for a core do not inflate."""
     manifest, calibration, component, rig, model = open_dataset(folder)
     scenario, layout = Scenario.from_specs(component, rig), layout_of(component)
     parts = [[read_png(folder / name) for name in v["files"]] for v in manifest["views"]]
     envelope_trial(parts[0], manifest, calibration, model, scenario, layout, "exact", "fitted")  # warm-up
     times: dict[str, list[float]] = {}
+
+    def add(name: str, ms: float) -> None:
+        times.setdefault(name, []).append(ms)
+
     for _ in range(passes):
         for images in parts:
             for angles in ("commanded", "fitted"):
+                cpu = time.process_time()
                 rec = envelope_trial(images, manifest, calibration, model, scenario, layout, "exact", angles)
-                k = len(images)
-                times.setdefault(f"dp15 envelope {angles}: per part", []).append(rec["total_ms"])
-                times.setdefault(f"dp15 envelope {angles}: edges", []).append(rec["edges_ms_per_image"] * k)
-                times.setdefault(f"dp15 envelope {angles}: envelope", []).append(rec["envelope_ms"])
+                add(f"dp15 envelope {angles}: CPU per part", (time.process_time() - cpu) * 1e3)
+                add(f"dp15 envelope {angles}: per part", rec["total_ms"])
+                add(f"dp15 envelope {angles}: edges", rec["edges_ms_per_image"] * len(images))
+                add(f"dp15 envelope {angles}: envelope", rec["envelope_ms"])
                 if angles == "fitted":
-                    times.setdefault("dp15 envelope fitted: joint fit", []).append(rec["fit_ms"])
+                    add("dp15 envelope fitted: joint fit", rec["fit_ms"])
             for method in ("joint", "map"):
+                cpu = time.process_time()
                 rec = estimate_trial(images, method, manifest, calibration, model, scenario)
-                times.setdefault(f"dp15 {method}: per part", []).append(rec["features_ms"] + rec["fit_ms"])
-    return {name: float(np.median(v)) * 1e-3 for name, v in times.items()}
+                add(f"dp15 {method}: CPU per part", (time.process_time() - cpu) * 1e3)
+                add(f"dp15 {method}: per part", rec["features_ms"] + rec["fit_ms"])
+    return {name: float(np.median(v)) * 1e-3 for name, v in sorted(times.items())}
 
 
 def solve_timings(trials: int, seed: int, rig_name: str) -> dict[str, float]:
