@@ -15,7 +15,9 @@ over a turn, true angles off the commanded ones by up to 0.3 deg; ms per fit.
 same grids of round 0.6 mm pins in 8 views (45 deg apart, the default rig's camera): ms per part,
 and how many pins came out ``ok`` (the others' silhouettes merge in some view).
 
-Each figure is the median of ``--repeats`` timings after one warm-up.  Run it with
+Each figure is the median of ``--repeats`` timings after one warm-up: wall time for the renders
+(Mitsuba's LLVM backend runs several threads), the process's CPU time for the fit and the envelope
+(single-threaded; on a shared machine the wall time adds the waits for a core).  Run it with
 ``OPENBLAS_NUM_THREADS=1`` on a shared machine: the fit's normal equations above about 40 pins
 are large enough for OpenBLAS to start threads, and on a loaded machine those threads wait on
 each other (the 50-pin fit was 10 to 200 times slower with them on the 2-core machine used here).
@@ -41,13 +43,14 @@ RENDER_WINDOWS = ((160, 120), (320, 240), (640, 480), (1280, 960))
 CALIBRATION = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)  # the default rig's camera, untilted
 
 
-def _median_time(repeats: int, fn, *args) -> float:
+def _median_time(repeats: int, fn, *args, clock=time.process_time) -> float:
+    """Median over ``repeats`` calls of ``fn(*args)`` after one warm-up, s of ``clock``."""
     fn(*args)  # warm-up
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         fn(*args)
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return float(np.median(times))
 
 
@@ -104,7 +107,7 @@ def envelope_table(repeats: int) -> str:
         ms = _median_time(repeats, estimate_envelope, CALIBRATION, edges, angles, layout) * 1e3
         ok = int((result.status == "ok").sum())
         rows.append(f"| {n} | {ms:.2f} | {len(result.regions)} | {ok} |")
-    return "\n".join(["| pins | ms per part | regions | pins ok |", "|---|---|---|---|", *rows])
+    return "\n".join(["| pins | CPU ms per part | regions | pins ok |", "|---|---|---|---|", *rows])
 
 
 def render_table(repeats: int, spp: int) -> str:
@@ -121,7 +124,7 @@ def render_table(repeats: int, spp: int) -> str:
         cells = []
         for w, h in RENDER_WINDOWS:
             window = ((1280 - w) // 2, (960 - h) // 2, w, h)
-            cells.append(_median_time(repeats, renderer.render, window, 0))
+            cells.append(_median_time(repeats, renderer.render, window, 0, clock=time.perf_counter))
         rows.append(f"| {name} ({len(component.pins)}) | " + " | ".join(f"{c:.3f}" for c in cells) + " |")
     head = "| part (pins) \\ window | " + " | ".join(f"{w}x{h} ({w * h / 1e3:.0f} kpx)" for w, h in RENDER_WINDOWS)
     return "\n".join([head + " |", "|" + "---|" * (len(RENDER_WINDOWS) + 1), *rows])
@@ -137,9 +140,9 @@ def main() -> None:
     if "render" in args.tables:
         print(f"Render, s per image ({args.spp} spp):\n\n{render_table(args.repeats, args.spp)}\n", flush=True)
     if "fit" in args.tables:
-        print(f"Joint fit, ms per fit:\n\n{fit_table(args.repeats)}\n", flush=True)
+        print(f"Joint fit, CPU ms per fit:\n\n{fit_table(args.repeats)}\n", flush=True)
     if "envelope" in args.tables:
-        print(f"Exact envelope, 8 views:\n\n{envelope_table(args.repeats)}\n", flush=True)
+        print(f"Exact envelope, 8 views, CPU ms per part:\n\n{envelope_table(args.repeats)}\n", flush=True)
 
 
 if __name__ == "__main__":

@@ -547,7 +547,8 @@ def _clip(polygons: np.ndarray, counts: np.ndarray, a: np.ndarray, b: np.ndarray
 def _area(polygons: np.ndarray) -> np.ndarray:
     """Areas (P,) of padded polygons (P, M, 2), mm^2."""
     x, z = polygons[..., 0], polygons[..., 1]
-    return 0.5 * np.abs(np.sum(x * np.roll(z, -1, axis=1) - z * np.roll(x, -1, axis=1), axis=1))
+    following = np.r_[1 : polygons.shape[1], 0]
+    return 0.5 * np.abs(np.sum(x * z[:, following] - z * x[:, following], axis=1))
 
 
 def exact_regions(
@@ -614,7 +615,10 @@ def exact_regions(
         keep = (counts >= 3) & (_area(polys) > min_area_mm2)
         polys, counts = polys[keep], counts[keep]
         chosen = np.column_stack((chosen[pi[keep]], wi[keep]))
-    return [Region(p[:c].mean(axis=0), w, polygon_xz=p[:c]) for p, c, w in zip(polys, counts, chosen)]
+    # vertex means: the real vertices summed in order (the padding masked out) over their count
+    real = (np.arange(polys.shape[1])[None] < counts[:, None])[..., None]
+    means = np.where(real, polys, 0.0).sum(axis=1) / counts[:, None]
+    return [Region(m, w, polygon_xz=p[:c]) for m, p, c, w in zip(means, polys, counts, chosen)]
 
 
 def _chebyshev(a: np.ndarray, b: np.ndarray, feasibility_mm: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
