@@ -39,15 +39,17 @@ ROOT = Path(__file__).resolve().parent.parent
 __all__ = ["add_compare_args", "child_argv", "compare", "pair_stats", "summarise", "format_table", "write_timings"]
 
 
-def add_compare_args(parser: argparse.ArgumentParser, repeats: int = 5) -> None:
-    """Add ``--compare REV``, ``--repeats N`` and the children's ``--timings-out FILE``."""
+def add_compare_args(parser: argparse.ArgumentParser, repeats: int | None = 5) -> None:
+    """Add ``--compare REV``, ``--repeats N`` (default ``repeats``; None: the script has its own
+    ``--repeats``) and the children's ``--timings-out FILE``."""
     parser.add_argument(
         "--compare",
         metavar="REV",
         default=None,
         help="time this checkout against git revision REV (or a checkout's path), alternating",
     )
-    parser.add_argument("--repeats", type=int, default=repeats, help="repeats per side in --compare mode")
+    if repeats is not None:
+        parser.add_argument("--repeats", type=int, default=repeats, help="repeats per side in --compare mode")
     parser.add_argument("--timings-out", default=None, help=argparse.SUPPRESS)
 
 

@@ -3,6 +3,18 @@
 Run: .venv/bin/python benchmarks/render.py [--trials N] [--spp N] [--compare REV [--repeats N]]
 Prints, per mode, the seconds of a trial (scene loaded and kernels compiled beforehand, as in a
 multi-trial dataset run), the truth computation time, and the process's peak resident memory.
+
+    .venv/bin/python benchmarks/render.py --compare-sampling [--trials N] [--repeats N]
+
+compares adaptive and full sampling (issue 16) side by side, alternating: per 8-view DP15 trial
+(crop windows, poses included) the wall time and rays traced of each; every view's pixels (linear
+and the digital numbers of a noise-free 12-bit sensor); a view's adaptive crop against its
+adaptive full frame; and ``rig check-render``'s bias and spread of each on the check set.
+
+    .venv/bin/python benchmarks/render.py --truth-only [--repeats N]
+
+times the analytic truth of one DP15 trial (``rig.data.truth_payload``) alone; it uses only what
+main has too, so running it with PYTHONPATH at a worktree of main times the old implementation.
 """
 
 from __future__ import annotations
@@ -26,10 +38,16 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=2)
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--variant", default=None)
-    add_compare_args(parser, repeats=3)
+    parser.add_argument("--compare-sampling", action="store_true", help="adaptive vs full sampling (issue 16)")
+    parser.add_argument("--truth-only", action="store_true", help="time the truth of one DP15 trial only")
+    parser.add_argument("--repeats", type=int, default=3, help="alternating repeats of --compare-sampling/--truth-only")
+    add_compare_args(parser, repeats=None)  # --compare REV uses --repeats above
     args = parser.parse_args()
     if args.compare:  # this checkout against REV, alternating (benchmarks/_compare.py)
         compare(__file__, child_argv(sys.argv[1:]), args.compare, args.repeats, "s", 1.0)
+        return
+    if args.truth_only or args.compare_sampling:
+        (time_truth if args.truth_only else compare_sampling)(args)
         return
     timings = {}
     component, rig = load_component("dp15"), load_rig("default")
@@ -56,6 +74,103 @@ def main() -> None:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS {peak_mb:.0f} MB")
     write_timings(args.timings_out, timings)
+
+
+def time_truth(args) -> None:
+    """Seconds of the analytic truth of one 8-view DP15 trial, best and median of ``--repeats``."""
+    repeats = args.repeats
+    component, rig = load_component("dp15"), load_rig("default")
+    commanded = np.deg2rad(rig.shooting.angles_deg)
+    times = []
+    for r in range(repeats):
+        start = time.perf_counter()
+        truth_payload(component, rig, commanded, r, 1)
+        times.append(time.perf_counter() - start)
+    print(f"truth of one DP15 trial: best {min(times):.4f} s, median {np.median(times):.4f} s over {repeats}")
+
+
+def _quiet(rig):
+    """The rig with a noise-free sensor (the quantisation step is the only difference left)."""
+    from rig.core import SensorSpec
+
+    sensor = rig.sensor.model_dump()
+    sensor.update(shot_noise=False, read_noise_e=0.0)
+    return rig.model_copy(update={"sensor": SensorSpec(**sensor)})
+
+
+def compare_sampling(args) -> None:
+    """Adaptive vs full sampling on an 8-view DP15 trial and the check set, side by side."""
+    from rig.harness import measure
+
+    component, rig = load_component("dp15"), _quiet(load_rig("default"))
+    commanded = np.deg2rad(rig.shooting.angles_deg)
+    scene = describe_scene(component, rig)
+    window = crop_window(component, rig)
+    renderers = {
+        mode: MitsubaRenderer(scene, RenderSettings(args.spp, sampling=mode), args.variant, verbose=mode == "full")
+        for mode in ("full", "adaptive")
+    }
+    for renderer in renderers.values():  # compile every kernel first
+        renderer.set_pose(part_to_axis(GripPose(0, 0, 0), 0.0))
+        renderer.render(window, 0)
+    seconds = {mode: [] for mode in renderers}
+    posing = {mode: [] for mode in renderers}  # of which in set_pose (the scene's update)
+    rays = {mode: 0 for mode in renderers}
+    images = {mode: {} for mode in renderers}
+    for repeat in range(args.repeats):
+        order = ("full", "adaptive") if repeat % 2 == 0 else ("adaptive", "full")
+        for t in range(args.trials):
+            d = draw_trial(component, rig, commanded, trial_rng(0, t))
+            for mode in order:
+                renderer = renderers[mode]
+                renderer.rays_traced = 0
+                start, pose_s = time.perf_counter(), 0.0
+                for k, angle in enumerate(d.true_angles_rad):
+                    pose_start = time.perf_counter()
+                    renderer.set_pose(part_to_axis(d.grip, angle, d.runout_mm[k]))
+                    pose_s += time.perf_counter() - pose_start
+                    images[mode][t, k] = renderer.render(window, 1000 * t + k)
+                seconds[mode].append(time.perf_counter() - start)
+                posing[mode].append(pose_s)
+                rays[mode] = renderer.rays_traced
+    for mode in renderers:
+        print(
+            f"{mode:>8}: 8-view DP15 trial (crop {window}) median {np.median(seconds[mode]):.3f} s "
+            f"(best {min(seconds[mode]):.3f} s, {len(seconds[mode])} runs; set_pose {np.median(posing[mode]):.3f} s "
+            f"of it), {rays[mode]:,} rays per trial"
+        )
+    ratio = np.median(seconds["adaptive"]) / np.median(seconds["full"])
+    rendering = [np.median(np.subtract(seconds[m], posing[m])) for m in ("adaptive", "full")]
+    print(
+        f"adaptive / full: wall {ratio:.3f} (median; renders alone {rendering[0] / rendering[1]:.3f}), "
+        f"rays 1/{rays['full'] / rays['adaptive']:.2f}"
+    )
+    worst_linear, worst_dn, differing = 0.0, 0, 0
+    for key, full in images["full"].items():
+        adaptive = images["adaptive"][key]
+        worst_linear = max(worst_linear, float(np.max(np.abs(adaptive - full))))
+        differing += int(np.count_nonzero(adaptive != full))
+        dn = [to_digital(im, rig.sensor, np.random.default_rng(0)).astype(np.int64) for im in (full, adaptive)]
+        worst_dn = max(worst_dn, int(np.max(np.abs(dn[0] - dn[1]))))
+    step = 1.0 / (rig.sensor.exposure * (2**rig.sensor.bit_depth - 1))  # one DN, in linear units
+    print(
+        f"pixels: {differing} of {sum(im.size for im in images['full'].values())} differ; max |linear| "
+        f"{worst_linear:.3g} (one 12-bit step {step:.3g}); max |DN| {worst_dn} (noise-free sensor)"
+    )
+    d = draw_trial(component, rig, commanded, trial_rng(0, 0))
+    adaptive = renderers["adaptive"]
+    adaptive.set_pose(part_to_axis(d.grip, d.true_angles_rad[3], d.runout_mm[3]))
+    frame = adaptive.render(None, 3)
+    x0, y0, w, h = window
+    same = np.array_equal(adaptive.render(window, 3), frame[y0 : y0 + h, x0 : x0 + w])
+    print(f"adaptive crop == adaptive full frame on the crop: {same}")
+    for mode in ("full", "adaptive"):
+        result = measure(load_rig("default"), RenderSettings(64, sampling=mode), variant=args.variant)
+        print(
+            f"check-render {mode:>8}: bias L {result['bias_px'].get('left', float('nan')):+.5f} "
+            f"R {result['bias_px'].get('right', float('nan')):+.5f} px, std {result['std_px']:.5f} px, "
+            f"{result['rays']:,} rays, {result['render_s']:.2f} s"
+        )
 
 
 if __name__ == "__main__":
