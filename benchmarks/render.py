@@ -1,6 +1,6 @@
 """Timing and memory of rendering: an 8-view DP15 trial with crop windows and full frames.
 
-Run: .venv/bin/python benchmarks/render.py [--trials N] [--spp N] [--compare REV [--repeats N]]
+Run: .venv/bin/python benchmarks/render.py [--trials N] [--spp N]
 Prints, per mode, the seconds of a trial (scene loaded and kernels compiled beforehand, as in a
 multi-trial dataset run), the truth computation time, and the process's peak resident memory.
 
@@ -35,23 +35,23 @@ from rig.sim import GripPose, crop_window, describe_scene, draw_trial, part_to_a
 
 def main() -> None:
     parser = argparse.ArgumentParser()
+    add_compare_args(parser, repeats=None)  # --compare REV [--repeats N]: this checkout against REV
     parser.add_argument("--trials", type=int, default=2)
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--variant", default=None)
     parser.add_argument("--compare-sampling", action="store_true", help="adaptive vs full sampling (issue 16)")
     parser.add_argument("--truth-only", action="store_true", help="time the truth of one DP15 trial only")
     parser.add_argument("--repeats", type=int, default=3, help="alternating repeats of --compare-sampling/--truth-only")
-    add_compare_args(parser, repeats=None)  # --compare REV uses --repeats above
     args = parser.parse_args()
-    if args.compare:  # this checkout against REV, alternating (benchmarks/_compare.py)
-        compare(__file__, child_argv(sys.argv[1:]), args.compare, args.repeats, "s", 1.0)
-        return
     if args.truth_only or args.compare_sampling:
         (time_truth if args.truth_only else compare_sampling)(args)
         return
-    timings = {}
     component, rig = load_component("dp15"), load_rig("default")
     commanded = np.deg2rad(rig.shooting.angles_deg)
+    if args.compare:  # alternating child runs of this script on both checkouts (benchmarks/_compare.py)
+        compare(__file__, child_argv(sys.argv[1:]), args.compare, args.repeats, "s", 1.0)
+        return
+    timings = {}
     start = time.perf_counter()
     truth_payload(component, rig, commanded, 0, 1)
     timings["truth of one trial"] = time.perf_counter() - start
@@ -72,8 +72,8 @@ def main() -> None:
             timings[f"{label} 8-view trial {t}"] = time.perf_counter() - start
             print(f"{label} {window}: 8-view trial {t} in {time.perf_counter() - start:.2f} s")
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak RSS {peak_mb:.0f} MB")
     write_timings(args.timings_out, timings)
+    print(f"peak RSS {peak_mb:.0f} MB")
 
 
 def time_truth(args) -> None:
