@@ -50,3 +50,4 @@ nav:
       - regress: commands/regress.md
   - Reliability: reliability.md
   - Reproducing the figures: reproduce.md
+  - Benchmarks: benchmarks.md

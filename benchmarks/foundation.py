@@ -3,6 +3,7 @@
     python benchmarks/foundation.py [--trials 2000] [--json outputs/bench-foundation.json]
     python benchmarks/foundation.py --timings-only [--dp15 DIR]
     python benchmarks/foundation.py --compare main [--repeats 5] [--dp15 DIR]
+    python benchmarks/foundation.py --profile [--dp15 DIR]
 
 Prints max_error_mm per part, amplitude and estimator, checks each target and reports met/missed,
 then the DP15 pipeline per part (rendered images; median over the trials, image reading
@@ -11,6 +12,7 @@ MAP pose methods (features + fit); and the 8 pins x 8 views solve times.  ``--dp
 rendered DP15 set (``rig render --component dp15``); without it a small one (``--dp15-trials``,
 ``--spp``) is rendered into a temporary folder first.  ``--compare REV`` times only these, on
 this checkout and on git revision REV alternately, on the same images (benchmarks/_compare.py).
+``--profile`` prints the CPU time per part of each pipeline stage (envelope, fitted angles).
 """
 
 from __future__ import annotations
@@ -80,6 +82,56 @@ def pipeline_timings(folder: Path, passes: int = 3) -> dict[str, float]:
     return {name: float(np.median(v)) * 1e-3 for name, v in sorted(times.items())}
 
 
+# the stages --profile times, by module: the pipeline functions one DP15 part runs through
+PROFILED = {
+    "pipeline.features": (
+        "_components",
+        "_common_shift",
+        "_tip_features",
+        "edges_on_line_L",
+        "profile_edges",
+        "sample_line",
+        "linear_sum_assignment",
+    ),
+    "rig.evaluate._estimate": ("normalise", "extract_view"),
+    "pipeline.envelope": ("view_wedges", "exact_regions", "coarse_pose", "assign_regions", "chebyshev_centres"),
+}
+
+
+def stage_profile(folder: Path, passes: int = 3) -> dict[str, float]:
+    """CPU ms per part of each stage of the envelope with fitted angles, by wrapping the functions
+    of :data:`PROFILED` where they are called from (nested stages overlap: ``profile_edges`` runs
+    inside ``_tip_features`` and ``edges_on_line_L``); ``whole part`` is the call itself."""
+    import importlib  # deferred: only --profile patches modules
+
+    manifest, calibration, component, rig, model = open_dataset(folder)
+    scenario, layout = Scenario.from_specs(component, rig), layout_of(component)
+    parts = [[read_png(folder / name) for name in v["files"]] for v in manifest["views"]]
+    total: dict[str, float] = {}
+
+    def timed(name, fn):
+        def call(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                total[name] = total.get(name, 0.0) + time.process_time() - start
+
+        return call
+
+    for module_name, names in PROFILED.items():
+        module = importlib.import_module(module_name)
+        for name in names:
+            setattr(module, name, timed(name, getattr(module, name)))
+    run = timed("whole part", envelope_trial)
+    run(parts[0], manifest, calibration, model, scenario, layout, "exact", "fitted")  # warm-up
+    total.clear()
+    for _ in range(passes):
+        for images in parts:
+            run(images, manifest, calibration, model, scenario, layout, "exact", "fitted")
+    return {k: v * 1e3 / (passes * len(parts)) for k, v in sorted(total.items(), key=lambda kv: -kv[1])}
+
+
 def solve_timings(trials: int, seed: int, rig_name: str) -> dict[str, float]:
     """Median solve time per estimator, 8 pins x 8 views, s, as ``rig bench`` measures it (runout
     modelled, one warm-up solve, the simulation not timed)."""
@@ -115,6 +167,7 @@ def main() -> int:
     ap.add_argument("--spp", type=int, default=16, help="samples per pixel of that set")
     ap.add_argument("--solve-trials", type=int, default=200, help="solves timed per estimator, 8 pins x 8 views")
     ap.add_argument("--timings-only", action="store_true", help="only the DP15 pipeline and solve timings")
+    ap.add_argument("--profile", action="store_true", help="CPU ms per part of each DP15 pipeline stage, only")
     add_compare_args(ap)
     args = ap.parse_args()
     tmp = None
@@ -127,6 +180,10 @@ def main() -> int:
             if tmp is not None:  # both sides time the same images
                 argv += ["--dp15", str(args.dp15)]
             return compare(__file__, [*argv, "--timings-only"], args.compare, args.repeats)
+        if args.profile:
+            for name, ms in stage_profile(args.dp15).items():
+                print(f"{name:24s} {ms:7.2f} CPU ms per part")
+            return 0
         if args.timings_only:
             measured = timings(args, args.dp15)
             write_timings(args.timings_out, measured)
