@@ -11,7 +11,7 @@ excluded): the envelope with commanded and with fitted angles and its stages, an
 MAP pose methods (features + fit); and the 8 pins x 8 views solve times.  ``--dp15 DIR`` times a
 rendered DP15 set (``rig render --component dp15``); without it a small one (``--dp15-trials``,
 ``--spp``) is rendered into a temporary folder first.  ``--compare REV`` times only these, on
-this checkout and on git revision REV alternately, on the same images (benchmarks/_compare.py).
+this checkout and on git revision REV alternately, on the same images (benchmarks/compare.py).
 ``--profile`` prints the CPU time per part of each pipeline stage (envelope, fitted angles).
 """
 
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _compare import add_compare_args, child_argv, compare, write_timings
+from compare import add_compare_args, child_argv, compare, write_timings
 
 from rig.core import load_component, load_rig, software_versions, write_json_atomic
 from rig.data import read_png

@@ -25,7 +25,7 @@ import sys
 import time
 
 import numpy as np
-from _compare import add_compare_args, child_argv, compare, write_timings
+from compare import add_compare_args, child_argv, compare, write_timings
 
 from rig.core import load_component, load_rig
 from rig.data import truth_payload
@@ -48,7 +48,7 @@ def main() -> None:
         return
     component, rig = load_component("dp15"), load_rig("default")
     commanded = np.deg2rad(rig.shooting.angles_deg)
-    if args.compare:  # alternating child runs of this script on both checkouts (benchmarks/_compare.py)
+    if args.compare:  # alternating child runs of this script on both checkouts (benchmarks/compare.py)
         compare(__file__, child_argv(sys.argv[1:]), args.compare, args.repeats, "s", 1.0)
         return
     timings = {}

@@ -16,7 +16,7 @@ For each sweep in scenes/sweeps/ (default: the 200-trial analytic and the 16-tri
 
 Every run's output folder is under a temporary directory, removed at the end.  ``--compare REV``
 runs all of it on this checkout and on git revision REV alternately and tabulates the wall times
-of the uninterrupted runs (benchmarks/_compare.py).
+of the uninterrupted runs (benchmarks/compare.py).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
-from _compare import add_compare_args, child_argv, compare, write_timings
+from compare import add_compare_args, child_argv, compare, write_timings
 
 from rig.core import write_json_atomic
 from rig.sweep import TIMING_COLUMNS

@@ -1,4 +1,4 @@
-"""benchmarks/_compare.py: the per-pair statistics, the children's arguments, and a compare run."""
+"""benchmarks/compare.py: the per-pair statistics, the children's arguments, and a compare run."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location("bench_compare", ROOT / "benchmarks" / "_compare.py")
+_spec = importlib.util.spec_from_file_location("bench_compare", ROOT / "benchmarks" / "compare.py")
 cmp = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(cmp)
 
@@ -43,7 +43,7 @@ def test_compare_runs_both_checkouts_alternately(tmp_path):
     script.write_text(
         "import argparse, sys\n"
         f"sys.path.insert(0, {str(ROOT / 'benchmarks')!r})\n"
-        "from _compare import add_compare_args, child_argv, compare, write_timings\n"
+        "from compare import add_compare_args, child_argv, compare, write_timings\n"
         "import rig\n"
         "p = argparse.ArgumentParser(); add_compare_args(p); a = p.parse_args()\n"
         "if a.compare:\n"
