@@ -53,3 +53,4 @@ nav:
   - "Tutorial: validate your own part": tutorial.md
   - Reliability: reliability.md
   - Reproducing the figures: reproduce.md
+  - Benchmarks: benchmarks.md

@@ -21,9 +21,11 @@ from __future__ import annotations
 
 import argparse
 import resource
+import sys
 import time
 
 import numpy as np
+from compare import add_compare_args, child_argv, compare, write_timings
 
 from rig.core import load_component, load_rig
 from rig.data import truth_payload
@@ -33,6 +35,7 @@ from rig.sim import GripPose, crop_window, describe_scene, draw_trial, part_to_a
 
 def main() -> None:
     parser = argparse.ArgumentParser()
+    add_compare_args(parser, repeats=None)  # --compare REV [--repeats N]: this checkout against REV
     parser.add_argument("--trials", type=int, default=2)
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--variant", default=None)
@@ -45,9 +48,14 @@ def main() -> None:
         return
     component, rig = load_component("dp15"), load_rig("default")
     commanded = np.deg2rad(rig.shooting.angles_deg)
+    if args.compare:  # alternating child runs of this script on both checkouts (benchmarks/compare.py)
+        compare(__file__, child_argv(sys.argv[1:]), args.compare, args.repeats, "s", 1.0)
+        return
+    timings = {}
     start = time.perf_counter()
     truth_payload(component, rig, commanded, 0, 1)
-    print(f"truth of one trial: {time.perf_counter() - start:.2f} s")
+    timings["truth of one trial"] = time.perf_counter() - start
+    print(f"truth of one trial: {timings['truth of one trial']:.2f} s")
     start = time.perf_counter()
     renderer = MitsubaRenderer(describe_scene(component, rig), RenderSettings(args.spp), args.variant)
     print(f"scene load: {time.perf_counter() - start:.2f} s ({renderer.variant})")
@@ -61,8 +69,10 @@ def main() -> None:
                 renderer.set_pose(part_to_axis(d.grip, angle, d.runout_mm[k]))
                 image = renderer.render(window, 1000 * t + k)
                 to_digital(image, rig.sensor, np.random.default_rng(k))
+            timings[f"{label} 8-view trial {t}"] = time.perf_counter() - start
             print(f"{label} {window}: 8-view trial {t} in {time.perf_counter() - start:.2f} s")
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    write_timings(args.timings_out, timings)
     print(f"peak RSS {peak_mb:.0f} MB")
 
 
