@@ -435,9 +435,11 @@ def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float
     """The shift of all found-minus-predicted candidates that brings the most pins within the gate
     (ties: smallest summed distance), refined as the median over the matched pairs."""
     cand = (found_uv[:, None, :] - predicted_uv[None, :, :]).reshape(-1, 2)  # (C, 2)
-    # distance of every found tip to every shifted prediction, per candidate: (C, M, N)
-    d = np.linalg.norm(found_uv[None, :, None, :] - predicted_uv[None, None, :, :] - cand[:, None, None, :], axis=-1)
-    nearest = d.min(axis=2)
+    # squared distance of every found tip to every shifted prediction, per candidate (C, M, N), by
+    # coordinate; the root of the smallest is the nearest distance (the root is monotonic)
+    dx = found_uv[None, :, None, 0] - predicted_uv[None, None, :, 0] - cand[:, None, None, 0]
+    dy = found_uv[None, :, None, 1] - predicted_uv[None, None, :, 1] - cand[:, None, None, 1]
+    nearest = np.sqrt((dx * dx + dy * dy).min(axis=2))
     within = nearest < gate_px
     score = within.sum(axis=1) - np.where(within, nearest, 0).sum(axis=1) / (gate_px * (within.sum(axis=1) + 1))
     best = cand[int(np.argmax(score))]
