@@ -43,6 +43,8 @@ __all__ = [
     "EmvaSpec",
     "SensorSpec",
     "RenderSpec",
+    "OpticsSpec",
+    "BacklightSpec",
     "RigSpec",
     "resolve",
     "validation_reason",
@@ -637,6 +639,120 @@ class RenderSpec(_Model):
     sampler: Literal["multijitter", "stratified", "independent"] = "multijitter"
 
 
+class OpticsSpec(_Model):
+    """The lens's diffraction and vignetting (``[optics]``; docs/specs.md, "Diffraction and vignetting").
+
+    Parameters
+    ----------
+    diffraction : bool, optional
+        Blur the renders by the incoherent Airy PSF of the camera's circular aperture (default
+        false).  Needs ``camera.f_number`` > 0: the aperture that sets the depth of field sets the
+        Airy pattern, at the working f-number F / D (camera constant over pupil diameter).
+    wavelength_nm : float, optional
+        The light's wavelength, nm, in [200, 2000] (default 550).
+    wavelength_band_nm : (2,) tuple of float, optional
+        (shortest, longest) wavelength of a flat spectrum, nm, each in [200, 2000], shortest
+        first: the PSF is the band's average of the Airy patterns (default none: one wavelength).
+        Given, it replaces ``wavelength_nm`` (which must then stay at its default).
+    vignetting_cos4 : bool, optional
+        Natural vignetting: the image's irradiance falls as cos^4 of the chief ray's field angle
+        (default false).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A wavelength out of range, a band whose ends are not in order, ``wavelength_nm`` off its
+        default beside a band, or a non-boolean flag.
+
+    Examples
+    --------
+    >>> from rig.core import OpticsSpec, load_rig
+    >>> load_rig("default").optics
+    OpticsSpec(diffraction=False, wavelength_nm=550.0, wavelength_band_nm=None, vignetting_cos4=False)
+    >>> OpticsSpec(diffraction=True, wavelength_band_nm=(450.0, 650.0)).wavelengths_nm(3)
+    (450.0, 550.0, 650.0)
+    """
+
+    diffraction: Annotated[bool, Field(strict=True)] = False
+    wavelength_nm: Annotated[float, Field(ge=200, le=2000, allow_inf_nan=False, strict=True)] = 550.0
+    wavelength_band_nm: (
+        tuple[
+            Annotated[float, Field(ge=200, le=2000, allow_inf_nan=False, strict=True)],
+            Annotated[float, Field(ge=200, le=2000, allow_inf_nan=False, strict=True)],
+        ]
+        | None
+    ) = None  # a flat spectrum over (shortest, longest)
+    vignetting_cos4: Annotated[bool, Field(strict=True)] = False
+
+    @model_validator(mode="after")
+    def _one_spectrum(self) -> OpticsSpec:
+        if self.wavelength_band_nm is not None:
+            low, high = self.wavelength_band_nm
+            if low > high:
+                raise ValueError(f"wavelength_band_nm: shortest first (got {low:g}, {high:g})")
+            default = type(self).model_fields["wavelength_nm"].default
+            if self.wavelength_nm != default:
+                raise ValueError(
+                    f"wavelength_nm: wavelength_band_nm gives the spectrum (leave wavelength_nm out or at {default:g})"
+                )
+        return self
+
+    def wavelengths_nm(self, count: int) -> tuple[float, ...]:
+        """The spectrum's wavelengths, nm: ``wavelength_nm``, or ``count`` evenly spaced across the band."""
+        if self.wavelength_band_nm is None:
+            return (self.wavelength_nm,)
+        return tuple(float(w) for w in np.linspace(*self.wavelength_band_nm, count))
+
+
+class BacklightSpec(_Model):
+    """The backlight's non-uniformity and the lens's veiling glare (``[backlight]``; docs/specs.md).
+
+    Every field's default leaves the backlight uniform (radiance 1) and the lens glare-free.
+
+    Parameters
+    ----------
+    falloff_at_corner : float, optional
+        Smooth radial fall-off of the backlight's radiance about its centre: the fraction lost
+        where the sensor's corner sees it (radiance 1 - falloff (rho / rho_corner)^2), in [0, 0.9]
+        (default 0).
+    texture_amplitude : float, optional
+        The diffuser's texture: standard deviation of its multiplicative, band-limited noise, a
+        fraction of the radiance, in [0, 0.2] (default 0).
+    texture_scale_mm : float, optional
+        The texture's correlation length l on the backlight, mm, in [0.05, 100] (default 2):
+        correlation exp(-d^2 / (2 l^2)) at distance d.
+    texture_seed : int, optional
+        Seeds the texture (default 0): one backlight's texture is the same in every view and trial.
+    veiling_glare_fraction : float, optional
+        Veiling glare: this fraction of the sensor's mean backlight level is added to every pixel,
+        in [0, 0.5] (default 0).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of its range or of the wrong type.
+
+    Examples
+    --------
+    >>> from rig.core import BacklightSpec, load_rig
+    >>> load_rig("default").backlight.veiling_glare_fraction
+    0.0
+    >>> BacklightSpec(falloff_at_corner=0.05, texture_amplitude=0.01).texture_scale_mm
+    2.0
+    """
+
+    falloff_at_corner: Annotated[float, Field(ge=0, le=0.9, allow_inf_nan=False, strict=True)] = 0.0
+    texture_amplitude: Annotated[float, Field(ge=0, le=0.2, allow_inf_nan=False, strict=True)] = 0.0
+    texture_scale_mm: Annotated[float, Field(ge=0.05, le=100, allow_inf_nan=False, strict=True)] = 2.0
+    texture_seed: Annotated[int, Field(ge=0, strict=True)] = 0
+    veiling_glare_fraction: Annotated[float, Field(ge=0, le=0.5, allow_inf_nan=False, strict=True)] = 0.0
+
+    @property
+    def uniform(self) -> bool:
+        """Whether the backlight is uniform and glare-free (every effect off)."""
+        return self.falloff_at_corner == 0 and self.texture_amplitude == 0 and self.veiling_glare_fraction == 0
+
+
 class RigSpec(_Model):
     """A whole rig: camera, axis, shooting angles, shaft, runout, grip, image errors, sensor and render.
 
@@ -662,6 +778,10 @@ class RigSpec(_Model):
         Analytic mode's ``noise_um``, ``quantisation_px`` and ``model`` (``paper`` or ``round``).
     sensor : SensorSpec, optional
     render : RenderSpec, optional
+    optics : OpticsSpec, optional
+        Diffraction (needs ``camera.f_number`` > 0) and vignetting; default off.
+    backlight : BacklightSpec, optional
+        The backlight's fall-off and texture and the veiling glare; default uniform, no glare.
 
     Raises
     ------
@@ -690,6 +810,16 @@ class RigSpec(_Model):
     image: ImageSpec = ImageSpec()
     sensor: SensorSpec = SensorSpec()
     render: RenderSpec = RenderSpec()
+    optics: OpticsSpec = OpticsSpec()
+    backlight: BacklightSpec = BacklightSpec()
+
+    @model_validator(mode="after")
+    def _diffraction_has_an_aperture(self) -> RigSpec:
+        if self.optics.diffraction and self.camera.f_number <= 0:
+            raise ValueError(
+                "optics.diffraction: needs camera.f_number > 0 (the aperture sets the Airy pattern; 0 is a pinhole)"
+            )
+        return self
 
 
 _UNIT_HINTS = {

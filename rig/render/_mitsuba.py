@@ -27,6 +27,14 @@ Two ways to integrate a pixel:
   samples and sums of ``full`` sampling, and the decision for a pixel depends only on the pixel,
   its neighbours and the pose, so the image stays crop-invariant and deterministic.
   :attr:`MitsubaRenderer.rays_traced` counts the rays.
+  Diffraction (a scene with :attr:`rig.sim.SceneDescription.diffraction`): the pixel's value
+  is the radiance convolved with the Airy PSF and integrated over the pixel, so each sample's
+  image-plane position is drawn from the pixel's kernel box * PSF instead of the box alone:
+  the sample's own stratified point (du, dv) is warped by inverting the tabulated kernel
+  (:meth:`rig.sim.Diffraction.pixel_kernel`, sampled by Mitsuba's ``MarginalContinuous2D0``:
+  marginal then conditional, each monotonic, so the strata of the pattern stay strata of the
+  kernel).  The cost per ray barely changes; adaptive sampling widens its edge marks by the
+  PSF's truncation radius, as it does by the thin lens's blur.
 * ``native``: ``mi.render`` with Mitsuba's own film, reconstruction filter and sampler (kept for
   the scalar variant, which has no vectorised ray API, and for comparisons in
   ``rig check-render``).  Its sample streams depend on the film's crop, so a crop is only
@@ -437,6 +445,17 @@ class MitsubaRenderer:
             [(self._base[k], scene.meshes[name][1]) for name, k in zip(scene.meshes, self._keys)]
         )
         self._sensors: dict = {}
+        self._psf = self._psf_warp(scene)
+
+    def _psf_warp(self, scene: SceneDescription):
+        """(the warp of a uniform point to the pixel's kernel box * PSF, the kernel's half extent px),
+        or None without diffraction."""
+        if scene.diffraction is None:
+            return None
+        if self.settings.method != "ray":
+            raise UsageError("diffraction needs the ray render method (a JIT variant: cuda_ad_mono or llvm_ad_mono)")
+        table, half_extent_px = scene.diffraction.pixel_kernel()
+        return self._mi.MarginalContinuous2D0(np.ascontiguousarray(table, np.float32)), half_extent_px
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
         """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``.
@@ -542,7 +561,9 @@ class MitsubaRenderer:
         depths = [(e.reshape(-1, 3) @ to_camera[:3, :3].T + to_camera[:3, 3])[:, 2] for e in (ends, border)]
         if min(d.min() for d in depths if d.size) <= 1.0:  # behind the near plane: no projection, integrate all
             return np.ones((h, w), bool)
-        grow, border_grow = (int(math.ceil(self._blur_px(d).max(initial=0.0))) for d in depths)
+        # a sample sees the scene within the blur radius plus, with diffraction, the PSF's truncation radius
+        reach_px = 0.0 if scene.diffraction is None else scene.diffraction.radius_px
+        grow, border_grow = (int(math.ceil(self._blur_px(d).max(initial=0.0) + reach_px)) for d in depths)
         # the backlight fills the view: its border, blurred, reaching the window is not expected
         reach = border_grow + 1
         if len(_points_along(camera.project(border), (x0 - reach, y0 - reach, x0 + w + reach, y0 + h + reach))):
@@ -558,10 +579,13 @@ class MitsubaRenderer:
                 marks[row[keep], col[keep]] = True
         if grow == 0:
             return marks
+        # the square dilation, separably: along the rows, then along the columns
+        rows = np.zeros((h + 2 * grow, w), bool)
+        for dx in range(2 * grow + 1):
+            rows |= marks[:, dx : dx + w]
         out = np.zeros((h, w), bool)
         for dy in range(2 * grow + 1):
-            for dx in range(2 * grow + 1):
-                out |= marks[dy : dy + h, dx : dx + w]
+            out |= rows[dy : dy + h]
         return out
 
     def _blur_px(self, depth_mm: np.ndarray) -> np.ndarray:
@@ -650,6 +674,10 @@ class MitsubaRenderer:
             dv = (mi.Float(sample // side) + uniform(1)) / side
         else:
             du, dv = uniform(0), uniform(1)
+        if self._psf is not None:  # the sample's point in the pixel's kernel box * PSF, about the pixel's centre
+            warp, half_extent = self._psf
+            point, _ = warp.sample(mi.Point2f(du, dv))
+            du, dv = 0.5 + (2.0 * point.x - 1.0) * half_extent, 0.5 + (2.0 * point.y - 1.0) * half_extent
         position = mi.Point2f((mi.Float(u_px) + du) / width, (mi.Float(v_px) + dv) / height)
         ray, _ = self.scene.sensors()[0].sample_ray(0.0, 0.5, position, mi.Point2f(uniform(2), uniform(3)))
         si = self.scene.ray_intersect(ray)

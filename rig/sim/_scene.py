@@ -21,6 +21,7 @@ from rig.core import ComponentSpec, RigSpec
 from ._camera import Camera
 from ._mesh import component_meshes
 from ._motion import GripPose
+from ._optics import BACKLIGHT_BEHIND_MM, Diffraction, diffraction_of
 
 __all__ = [
     "BACKLIGHT_BEHIND_MM",
@@ -29,8 +30,6 @@ __all__ = [
     "describe_scene",
     "crop_window",
 ]
-
-BACKLIGHT_BEHIND_MM = 60.0  # distance of the backlight behind the rotation axis
 
 
 def part_to_axis(grip: GripPose, view_angle_rad: float, runout_mm=(0.0, 0.0)) -> np.ndarray:
@@ -91,6 +90,8 @@ class SceneDescription:
         Maps the unit square [-1, 1]^2 (normal +z) to the backlight rectangle in frame R.
     meshes : dict name -> (vertices (V, 3) float64 mm, faces (F, 3) int)
         The part in the component frame.
+    diffraction : rig.sim.Diffraction or None
+        The lens's Airy PSF (``[optics]`` ``diffraction``), or None (default) for none.
 
     Examples
     --------
@@ -109,6 +110,7 @@ class SceneDescription:
     focus_distance_mm: float
     backlight_to_axis: np.ndarray
     meshes: dict = field(repr=False)
+    diffraction: Diffraction | None = None
 
     @property
     def resolution_px(self) -> tuple[int, int]:
@@ -171,6 +173,7 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
         rig.camera.focus_distance_mm or lz,
         light,
         meshes,
+        diffraction_of(rig),
     )
 
 
