@@ -61,6 +61,7 @@ from rig.sim import (
     describe_scene,
     distort_image,
     has_distortion,
+    illuminate,
     part_to_axis,
     to_digital,
 )
@@ -364,7 +365,9 @@ def render_view(
     dn : ndarray of uint16, shape (h, w)
         Digital numbers as the camera delivers them (not shifted: a 12-bit camera gives 0..4095).
     linear : ndarray of float32, shape (h, w)
-        The linear render (after distortion, before noise): background 1, pin 0.
+        The linear image (after distortion, before noise): background 1, pin 0, unless the rig's
+        ``[backlight]`` or vignetting (:func:`rig.sim.illuminate`) shapes the background and its
+        glare lifts the pins.
 
     Raises
     ------
@@ -401,6 +404,8 @@ def render_view(
     linear = _render_view(renderer, pose, window, render_seed, f"trial {trial} view {view}")
     if has_distortion(rig.sensor):
         linear = distort_image(linear, camera, rig.sensor.distortion, window)
+    # the backlight's fall-off and texture, vignetting and glare ([backlight], [optics]); none by default
+    linear = illuminate(linear, rig, window)
     return to_digital(linear, rig.sensor, noise_rng, window), linear
 
 

@@ -343,7 +343,7 @@ def veiling_glare(rig: RigSpec) -> float:
 def _glare(light: BacklightSpec, cos4: bool, camera: Camera) -> float:
     width, height = camera.resolution_px
     step = GLARE_GRID_PX
-    v, u = np.mgrid[step / 2 : height : step, step / 2 : width : step]
+    v, u = np.mgrid[step // 2 + 0.5 : height : step, step // 2 + 0.5 : width : step]  # pixel centres
     return light.veiling_glare_fraction * float(_field_at(light, cos4, camera, u, v).mean())
 
 
