@@ -11,6 +11,22 @@ compares adaptive and full sampling (issue 16) side by side, alternating: per 8-
 and the digital numbers of a noise-free 12-bit sensor); a view's adaptive crop against its
 adaptive full frame; and ``rig check-render``'s bias and spread of each on the check set.
 
+    .venv/bin/python benchmarks/render.py --psf [--trials N] [--repeats N]
+
+compares renders with and without diffraction (issue 14) side by side, alternating: the default
+rig's lens at f/8 (a thin lens focused at Lz) with and without ``[optics] diffraction`` (550 nm),
+per 8-view DP15 trial (crop windows), with full and with adaptive sampling: wall time and rays.
+
+    .venv/bin/python benchmarks/render.py --backlight
+
+measures the edge bias that the backlight's non-uniformity, vignetting and veiling glare cause
+in the pipeline (issue 14): TABLE1-4PIN at 4 angles, 24 rows about line L rendered once per
+view (pinhole, 64 spp), then per variant of ``[backlight]`` / ``vignetting_cos4`` the linear image
+is illuminated (:func:`rig.sim.illuminate`), digitised by a noise-free 12-bit sensor, normalised
+with the scalar background level as the pipeline does (``pipeline.edges.normalise``) and its edges
+found with the pipeline's default operator (``area``, 4 px half window) on every row; residuals
+against the analytic silhouettes.
+
     .venv/bin/python benchmarks/render.py --truth-only [--repeats N]
 
 times the analytic truth of one DP15 trial (``rig.data.truth_payload``) alone; it uses only what
@@ -38,8 +54,13 @@ def main() -> None:
     parser.add_argument("--variant", default=None)
     parser.add_argument("--compare-sampling", action="store_true", help="adaptive vs full sampling (issue 16)")
     parser.add_argument("--truth-only", action="store_true", help="time the truth of one DP15 trial only")
+    parser.add_argument("--psf", action="store_true", help="renders with vs without diffraction (issue 14)")
+    parser.add_argument("--backlight", action="store_true", help="edge bias of backlight non-uniformity (issue 14)")
     parser.add_argument("--repeats", type=int, default=3, help="alternating repeats of --compare-sampling/--truth-only")
     args = parser.parse_args()
+    if args.psf or args.backlight:
+        (compare_psf if args.psf else backlight_bias)(args)
+        return
     if args.truth_only or args.compare_sampling:
         (time_truth if args.truth_only else compare_sampling)(args)
         return
@@ -160,6 +181,125 @@ def compare_sampling(args) -> None:
             f"check-render {mode:>8}: bias L {result['bias_px'].get('left', float('nan')):+.5f} "
             f"R {result['bias_px'].get('right', float('nan')):+.5f} px, std {result['std_px']:.5f} px, "
             f"{result['rays']:,} rays, {result['render_s']:.2f} s"
+        )
+
+
+def compare_psf(args) -> None:
+    """Renders of an 8-view DP15 trial at f/8 with and without diffraction, side by side, alternating."""
+    from rig.core import OpticsSpec
+
+    component, base = load_component("dp15"), load_rig("default")
+    lens = base.camera.model_copy(update={"f_number": 8.0})
+    rigs = {
+        "no psf": base.model_copy(update={"camera": lens}),
+        "psf": base.model_copy(update={"camera": lens, "optics": OpticsSpec(diffraction=True)}),
+    }
+    commanded = np.deg2rad(base.shooting.angles_deg)
+    window = crop_window(component, base)
+    for sampling in ("full", "adaptive"):
+        renderers = {}
+        for name, rig in rigs.items():
+            start = time.perf_counter()
+            renderers[name] = MitsubaRenderer(
+                describe_scene(component, rig), RenderSettings(args.spp, sampling=sampling), args.variant, verbose=False
+            )
+            renderers[name].set_pose(part_to_axis(GripPose(0, 0, 0), 0.0))
+            renderers[name].render(window, 0)  # compile
+            print(f"{sampling:>8} {name:>6}: scene load and first render {time.perf_counter() - start:.2f} s")
+        seconds = {name: [] for name in renderers}
+        rays = dict.fromkeys(renderers, 0)
+        for repeat in range(args.repeats):
+            order = list(renderers) if repeat % 2 == 0 else list(renderers)[::-1]
+            for t in range(args.trials):
+                d = draw_trial(component, base, commanded, trial_rng(0, t))
+                for name in order:
+                    renderer = renderers[name]
+                    renderer.rays_traced = 0
+                    start = time.perf_counter()
+                    for k, angle in enumerate(d.true_angles_rad):
+                        renderer.set_pose(part_to_axis(d.grip, angle, d.runout_mm[k]))
+                        renderer.render(window, 1000 * t + k)
+                    seconds[name].append(time.perf_counter() - start)
+                    rays[name] = renderer.rays_traced
+        for name in renderers:
+            print(
+                f"{sampling:>8} {name:>6}: 8-view DP15 trial (crop {window}) median {np.median(seconds[name]):.3f} s "
+                f"(best {min(seconds[name]):.3f} s, {len(seconds[name])} runs), {rays[name]:,} rays per trial"
+            )
+        ratio = np.median(seconds["psf"]) / np.median(seconds["no psf"])
+        per_ray = ratio * rays["no psf"] / rays["psf"]
+        print(
+            f"{sampling:>8} psf / no psf: wall {ratio:.3f} (median), rays {rays['psf'] / rays['no psf']:.3f}, "
+            f"time per ray {per_ray:.3f}"
+        )
+
+
+BACKLIGHT_VARIANTS = {
+    "uniform": {},
+    "fall-off 5 %": {"falloff_at_corner": 0.05},
+    "fall-off 20 %": {"falloff_at_corner": 0.2},
+    "texture 1 %, 2 mm": {"texture_amplitude": 0.01},
+    "texture 3 %, 0.5 mm": {"texture_amplitude": 0.03, "texture_scale_mm": 0.5},
+    "cos4 vignetting": "cos4",
+    "glare 1 %": {"veiling_glare_fraction": 0.01},
+    "glare 3 %": {"veiling_glare_fraction": 0.03},
+    "all: 5 %, 1 %, cos4, glare 2 %": {
+        "falloff_at_corner": 0.05,
+        "texture_amplitude": 0.01,
+        "veiling_glare_fraction": 0.02,
+        "cos4": True,
+    },
+}
+
+
+def backlight_bias(args) -> None:
+    """The pipeline's edge residuals on rendered rows under each backlight variant."""
+    from pipeline.edges import EdgeOptions, normalise, profile_edges
+    from rig.core import BacklightSpec, OpticsSpec
+    from rig.sim import Camera, background_dn, edge_u_at_row, illuminate, view_truth
+
+    component, rig = load_component("table1-4pin"), _quiet(load_rig("default"))
+    camera = Camera.from_spec(rig)
+    renderer = MitsubaRenderer(describe_scene(component, rig), RenderSettings(args.spp), args.variant)
+    x0, _, w, _ = crop_window(component, rig)
+    y0, rows = 468, 24
+    views = []
+    for angle in (0.0, 40.0, 100.0, 230.0):
+        renderer.set_pose(part_to_axis(GripPose(0, 0, 0), np.deg2rad(angle)))
+        linear = renderer.render((x0, y0, w, rows), int(angle))
+        truth = view_truth(camera, component, GripPose(0, 0, 0), rig.grip.tip_y_mm, np.deg2rad(angle), (0.0, 0.0))
+        edges = [
+            [edge_u_at_row(t["silhouette_lines_uv"][s], y0 + j + 0.5) for j in range(rows)]
+            for t in truth
+            for s in range(2)
+        ]
+        views.append((linear, np.array(edges)))
+    background = background_dn(rig.sensor)
+    for name, variant in BACKLIGHT_VARIANTS.items():
+        fields = dict(variant) if isinstance(variant, dict) else {}
+        cos4 = variant == "cos4" or bool(fields.pop("cos4", False))
+        lit = rig.model_copy(update={"backlight": BacklightSpec(**fields), "optics": OpticsSpec(vignetting_cos4=cos4)})
+        residuals, per_edge = [], []
+        for linear, truth_u in views:
+            dn = to_digital(illuminate(linear, lit, (x0, y0, w, rows)), lit.sensor, np.random.default_rng(0))
+            found = profile_edges(normalise(dn, lit.sensor.black_level_dn, background), EdgeOptions())
+            u = found.position_px + x0
+            for e in range(len(truth_u)):
+                errors = []
+                for j in range(rows):
+                    near = found.profile == j
+                    if not near.any():
+                        continue
+                    k = np.argmin(np.abs(u[near] - truth_u[e, j]))
+                    gap = np.min(np.abs(np.delete(truth_u[:, j], e) - truth_u[e, j]))
+                    if abs(u[near][k] - truth_u[e, j]) < 1.0 and gap > 12:  # isolated edges only
+                        errors.append(u[near][k] - truth_u[e, j])
+                if errors:
+                    residuals += errors
+                    per_edge.append(np.mean(errors))
+        print(
+            f"{name:>32}: bias {np.mean(residuals):+.4f} px, max |edge bias| {np.max(np.abs(per_edge)):.4f} px, "
+            f"std {np.std(residuals):.4f} px ({len(per_edge)} edges, {len(residuals)} rows)"
         )
 
 
