@@ -384,6 +384,9 @@ class MitsubaRenderer:
     ValueError
         Settings that :meth:`RenderSettings.check` refuses, or no usable Mitsuba variant (or the
         requested one is not built or does not start).
+    rig.core.UsageError
+        A scene with diffraction and the ``native`` method (or a scalar variant, which falls back
+        to it).
 
     Examples
     --------

@@ -8,6 +8,7 @@ pixel's box by Simpson's rule.  Truth is the cylinder's silhouette from its radi
 
 import functools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +19,8 @@ from rig.core import ComponentSpec, OpticsSpec, load_rig
 from rig.sim import GripPose, part_to_axis
 
 pytestmark = pytest.mark.render
+
+ROOT = Path(__file__).parents[3]
 
 F_NUMBER = 8.0
 WAVELENGTH_MM = 0.00055
@@ -201,3 +204,41 @@ def test_diffraction_changes_nothing_when_off_and_needs_the_ray_method():
     assert not np.array_equal(plain, blurred)
     with pytest.raises(UsageError, match="diffraction needs the ray render method"):
         MitsubaRenderer(describe_scene(component, _rig(121.0)), RenderSettings(16, method="native", sampling="full"))
+
+
+def test_a_dataset_records_the_backlight_and_its_images_carry_it(tmp_path):
+    """``rig render``'s path with a stand-in renderer that sees only the backlight: the manifest
+    records ``[backlight]``, truth.json does not change, and the PNGs hold field x background + glare."""
+    from rig.core import BacklightSpec, load_component
+    from rig.data import image_path, read_json, read_png
+    from rig.render import render_dataset
+    from rig.sim import background_dn, crop_window, illumination_field, veiling_glare
+
+    class Backlight:
+        def set_pose(self, part_to_axis_m):
+            pass
+
+        def render(self, window, seed):
+            return np.ones((window[3], window[2]), np.float32)
+
+    quiet = load_rig(ROOT / "tests/data/regress-4pin.rig.toml")
+    lit = quiet.model_copy(update={"backlight": BacklightSpec(falloff_at_corner=0.2, veiling_glare_fraction=0.02)})
+    component = load_component("table1-2pin")
+    for name, rig in (("plain", quiet), ("lit", lit)):
+        render_dataset(
+            component,
+            rig,
+            tmp_path / name,
+            trials=1,
+            commanded_deg=[0.0, 45.0],
+            progress=False,
+            renderer_factory=lambda scene, settings, variant: Backlight(),
+        )
+    manifest = read_json(tmp_path / "lit" / "manifest.json")
+    assert manifest["settings"]["rig"]["backlight"]["falloff_at_corner"] == 0.2
+    assert read_json(tmp_path / "lit" / "truth.json") == read_json(tmp_path / "plain" / "truth.json")
+    window = crop_window(component, lit)
+    expected = (illumination_field(lit, window) + veiling_glare(lit)) * background_dn(lit.sensor)
+    dn = read_png(tmp_path / "lit" / image_path(0, 1)).astype(np.float64)
+    assert np.max(np.abs(dn - expected)) <= 0.5 + 1e-9  # the noise-free sensor rounds
+    assert np.all(read_png(tmp_path / "plain" / image_path(0, 1)) == round(background_dn(quiet.sensor)))
