@@ -31,10 +31,10 @@ Two ways to integrate a pixel:
   is the radiance convolved with the Airy PSF and integrated over the pixel, so each sample's
   image-plane position is drawn from the pixel's kernel box * PSF instead of the box alone:
   the sample's own stratified point (du, dv) is warped by inverting the tabulated kernel
-  (:meth:`rig.sim.Diffraction.pixel_kernel`, sampled by Mitsuba's ``MarginalContinuous2D0``:
-  marginal then conditional, each monotonic, so the strata of the pattern stay strata of the
-  kernel).  The cost per ray barely changes; adaptive sampling widens its edge marks by the
-  PSF's truncation radius, as it does by the thin lens's blur.
+  (:meth:`rig.sim.Diffraction.sampling_tables`: x from the x-marginal's quantiles at du, then y
+  from the quantiles at x at dv, each monotonic, so the strata of the pattern stay strata of the
+  kernel; eight gathers from tables of about 1.4 MB).  Adaptive sampling widens its edge marks by
+  the PSF's truncation radius, as it does by the thin lens's blur.
 * ``native``: ``mi.render`` with Mitsuba's own film, reconstruction filter and sampler (kept for
   the scalar variant, which has no vectorised ray API, and for comparisons in
   ``rig check-render``).  Its sample streams depend on the film's crop, so a crop is only
@@ -451,14 +451,46 @@ class MitsubaRenderer:
         self._psf = self._psf_warp(scene)
 
     def _psf_warp(self, scene: SceneDescription):
-        """(the warp of a uniform point to the pixel's kernel box * PSF, the kernel's half extent px),
-        or None without diffraction."""
+        """The sampling tables of the pixel's kernel box * PSF (:meth:`rig.sim.Diffraction.sampling_tables`)
+        on the device: (x quantiles, y quantiles flat, first x node px, x node spacing px, x node
+        count), or None without diffraction."""
         if scene.diffraction is None:
             return None
         if self.settings.method != "ray":
             raise UsageError("diffraction needs the ray render method (a JIT variant: cuda_ad_mono or llvm_ad_mono)")
-        table, half_extent_px = scene.diffraction.pixel_kernel()
-        return self._mi.MarginalContinuous2D0(np.ascontiguousarray(table, np.float32)), half_extent_px
+        x_quantiles, y_quantiles, x_nodes = scene.diffraction.sampling_tables()
+        mi = self._mi
+        return (
+            mi.Float(np.asarray(x_quantiles, np.float32)),
+            mi.Float(np.asarray(y_quantiles, np.float32).ravel()),
+            float(x_nodes[0]),
+            float(x_nodes[1] - x_nodes[0]),
+            len(x_nodes),
+        )
+
+    def _kernel_offset(self, du, dv):
+        """The pixel's kernel box * PSF at the uniform point (du, dv): (x, y) px about the pixel's
+        centre, x from the x-marginal's quantiles at du, y from the quantiles at x at dv (each
+        linear between quantiles, y also between the x nodes): monotonic in du and in dv."""
+        mi = self._mi
+        import drjit as dr  # deferred: with mitsuba, only a render needs it
+
+        x_quantiles, y_quantiles, first, step, count = self._psf
+        q = dr.width(x_quantiles) - 1
+        t = du * q
+        i = dr.minimum(mi.UInt32(dr.floor(t)), q - 1)
+        f = t - mi.Float(i)
+        x = dr.lerp(dr.gather(mi.Float, x_quantiles, i), dr.gather(mi.Float, x_quantiles, i + 1), f)
+        c = dr.clip((x - first) / step, 0.0, count - 1.0)
+        j = dr.minimum(mi.UInt32(dr.floor(c)), count - 2)
+        g = c - mi.Float(j)
+        qc = dr.width(y_quantiles) // count - 1
+        s = dv * qc
+        k = dr.minimum(mi.UInt32(dr.floor(s)), qc - 1)
+        e = s - mi.Float(k)
+        rows = [j * (qc + 1) + k, (j + 1) * (qc + 1) + k]
+        ys = [dr.lerp(dr.gather(mi.Float, y_quantiles, r), dr.gather(mi.Float, y_quantiles, r + 1), e) for r in rows]
+        return x, dr.lerp(ys[0], ys[1], g)
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
         """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``.
@@ -678,9 +710,8 @@ class MitsubaRenderer:
         else:
             du, dv = uniform(0), uniform(1)
         if self._psf is not None:  # the sample's point in the pixel's kernel box * PSF, about the pixel's centre
-            warp, half_extent = self._psf
-            point, _ = warp.sample(mi.Point2f(du, dv))
-            du, dv = 0.5 + (2.0 * point.x - 1.0) * half_extent, 0.5 + (2.0 * point.y - 1.0) * half_extent
+            x, y = self._kernel_offset(du, dv)
+            du, dv = 0.5 + x, 0.5 + y
         position = mi.Point2f((mi.Float(u_px) + du) / width, (mi.Float(v_px) + dv) / height)
         ray, _ = self.scene.sensors()[0].sample_ray(0.0, 0.5, position, mi.Point2f(uniform(2), uniform(3)))
         si = self.scene.ray_intersect(ray)

@@ -33,8 +33,10 @@ from ._occlusion import (
 )
 from ._optics import (
     BAND_WAVELENGTHS,
+    CONDITIONAL_QUANTILES,
     GLARE_GRID_PX,
     KERNEL_NODES_PER_LAMBDA_N,
+    MARGINAL_QUANTILES,
     PSF_ENCIRCLED_ENERGY,
     TEXTURE_MODES,
     Diffraction,
@@ -92,6 +94,8 @@ __all__ = [
     "PSF_ENCIRCLED_ENERGY",
     "BAND_WAVELENGTHS",
     "KERNEL_NODES_PER_LAMBDA_N",
+    "MARGINAL_QUANTILES",
+    "CONDITIONAL_QUANTILES",
     "TEXTURE_MODES",
     "GLARE_GRID_PX",
     "airy_psf",

@@ -16,9 +16,10 @@ A pixel's value is the radiance convolved with the PSF and integrated over the p
 renderer integrates it by Monte Carlo, each sample's image-plane position drawn from the
 pixel's *kernel* K = box * PSF (:meth:`Diffraction.pixel_kernel`), tabulated on a grid of
 :data:`KERNEL_NODES_PER_LAMBDA_N` nodes per lambda N (and a whole, even number per pixel), and
-sampled by inverting its bilinear interpolation.  K is symmetric about the pixel's centre, so
-the expected pixel value is exactly that of the convolution of the tabulated kernel: no edge is
-moved by the tabulation.
+sampled by inversion (:meth:`Diffraction.sampling_tables`): x from the quantiles of its
+x-marginal, then y from the quantiles of its distribution in y at that x (interpolated between
+the nodes), both linear between quantiles.  The tables are symmetric about the pixel's centre
+in x and in y, so the sampled kernel is too: no edge is moved by the tabulation.
 
 *Illumination* (:func:`illuminate`), on the linear image before the sensor: the backlight's
 smooth radial fall-off and its diffuser's texture (a multiplicative field, where the chief ray
@@ -50,6 +51,8 @@ __all__ = [
     "PSF_ENCIRCLED_ENERGY",
     "BAND_WAVELENGTHS",
     "KERNEL_NODES_PER_LAMBDA_N",
+    "MARGINAL_QUANTILES",
+    "CONDITIONAL_QUANTILES",
     "TEXTURE_MODES",
     "GLARE_GRID_PX",
     "airy_psf",
@@ -69,6 +72,10 @@ PSF_ENCIRCLED_ENERGY = 0.995  # the PSF is truncated at the radius holding this 
 BAND_WAVELENGTHS = 21  # wavelengths averaged across a band (a flat spectrum)
 
 KERNEL_NODES_PER_LAMBDA_N = 16  # nodes of the tabulated pixel kernel per lambda N (at least)
+
+MARGINAL_QUANTILES = 4096  # quantiles of the kernel's x-marginal in the renderer's sampling table
+
+CONDITIONAL_QUANTILES = 256  # quantiles of the kernel's y-distribution per x node
 
 TEXTURE_MODES = 256  # plane waves summed into the diffuser's texture
 
@@ -220,6 +227,52 @@ class Diffraction:
         table = convolve1d(convolve1d(psf, box, axis=0, mode="constant"), box, axis=1, mode="constant")
         table.flags.writeable = False
         return table, half_nodes / m
+
+    @functools.cache  # noqa: B019 - one table per (frozen, hashable) PSF, kept for the process
+    def sampling_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the renderer samples the pixel's kernel from, by inversion.
+
+        Returns
+        -------
+        x_quantiles : (MARGINAL_QUANTILES + 1,) ndarray of float64
+            The quantiles k / Q of the kernel's x-marginal, px about the pixel's centre: a sample's
+            x is their linear interpolation at a uniform u * Q.
+        y_quantiles : (n, CONDITIONAL_QUANTILES + 1) ndarray of float64
+            Per x node, the quantiles of the kernel's distribution in y at that x, px: a sample's y
+            is their interpolation at its x (linear between nodes) and at a uniform v * Q'.
+        x_nodes : (n,) ndarray of float64
+            The x nodes, px (evenly spaced; the columns of the kernel that hold any mass).
+
+        Examples
+        --------
+        >>> from rig.sim import Diffraction
+        >>> x_q, y_q, x_nodes = Diffraction((0.00055,), 8.0, 0.0048).sampling_tables()
+        >>> float(x_q[2048]), float(y_q[len(x_nodes) // 2, 128])  # the medians: the pixel's centre
+        (0.0, 0.0)
+        """
+        table, half = self.pixel_kernel()
+        nodes = (np.arange(table.shape[1]) - (table.shape[1] - 1) / 2) * (half / ((table.shape[1] - 1) / 2))
+        columns = table.sum(axis=0)
+        keep = np.flatnonzero(columns > 0)
+        keep = np.arange(keep[0], keep[-1] + 1)
+        x_quantiles = _quantiles(columns[keep], nodes[keep], MARGINAL_QUANTILES)
+        y_quantiles = np.stack([_quantiles(table[:, j], nodes, CONDITIONAL_QUANTILES) for j in keep])
+        # exactly symmetric (the sums above round differently from either side)
+        x_quantiles = (x_quantiles - x_quantiles[::-1]) / 2
+        y_quantiles = (y_quantiles - y_quantiles[:, ::-1]) / 2
+        y_quantiles = (y_quantiles + y_quantiles[::-1]) / 2
+        for array in (x_quantiles, y_quantiles):
+            array.flags.writeable = False
+        return x_quantiles, y_quantiles, nodes[keep]
+
+
+def _quantiles(masses: np.ndarray, centres: np.ndarray, count: int) -> np.ndarray:
+    """The ``count + 1`` quantiles k / count of a histogram (cell masses at ``centres``, cells
+    of the centres' spacing), linear between the cells' edges."""
+    step = centres[1] - centres[0]
+    edges = np.append(centres - step / 2, centres[-1] + step / 2)
+    cdf = np.append(0.0, np.cumsum(masses))
+    return np.interp(np.linspace(0.0, 1.0, count + 1) * cdf[-1], cdf, edges)
 
 
 def diffraction_of(rig: RigSpec) -> Diffraction | None:

@@ -131,6 +131,21 @@ def test_an_isolated_edge_has_the_airy_edge_spread_function(isolated_edges):
     assert np.max(np.abs(rendered[near] - np.clip(centres[near] - edge + 0.5, 0, 1))) > 0.05
 
 
+def test_a_horizontal_edge_has_the_airy_edge_spread_function_too():
+    """The body's far bottom edge (a 19 mm box, its bottom face 3 mm above plane A seen from below):
+    the kernel's y is sampled from the quantiles at x, not the marginal; it holds within 1 % too."""
+    depth = 121.0 + 9.5  # the far bottom edge: the silhouette's lower boundary
+    rig = _rig(focus_mm=depth)
+    component = _part([{"name": "P", "x_mm": 8.0, "z_mm": 8.0, "diameter_mm": 0.6, "length_mm": 8.0}])
+    f_px = rig.camera.focal_length_mm / (rig.camera.pixel_pitch_um * 1e-3)
+    edge = rig.camera.principal_point[1] - f_px * (rig.grip.tip_y_mm + 8.0) / depth
+    y0 = int(edge) - 24
+    _, image = _render(component, rig, (600, y0, 80, 48))
+    centres = y0 + np.arange(48) + 0.5
+    expected = _pixel_values(_lambda_n_px(rig), [edge, 1e9], centres)  # the backlight below the edge
+    assert np.max(np.abs(image.mean(axis=1) - expected)) <= 0.01
+
+
 def test_an_isolated_edge_keeps_its_position(isolated_edges):
     """The dark area of each row of the 48 px windows (levels 0 and 1): over the 1000 rows of both
     edges the mean is the silhouette to 0.005 px (the Monte Carlo spread of a row is about 0.07 px

@@ -178,3 +178,32 @@ def test_the_pins_still_block_the_backlight_and_glare_lifts_them():
     assert np.allclose(seen[:, :30], full[450:510, 600:630] + glare, atol=1e-6)
     assert seen.dtype == np.float32
     assert illuminate(linear, load_rig("default"), window) is linear
+
+
+def test_the_sampling_tables_invert_the_kernel_and_are_symmetric():
+    """Draws through the tables (inverse-transform sampling, as the renderer does) have the
+    kernel's marginals in x and y, to the quantiles' resolution."""
+    psf = Diffraction((LAMBDA_MM,), N, 0.0048)
+    table, half = psf.pixel_kernel()
+    x_q, y_q, x_nodes = psf.sampling_tables()
+    assert np.array_equal(x_q, -x_q[::-1]) and np.array_equal(y_q, -y_q[:, ::-1])
+    assert np.array_equal(y_q, y_q[::-1])
+    rng = np.random.default_rng(1)
+    u, v = rng.random(2_000_000), rng.random(2_000_000)
+    x = np.interp(u * (len(x_q) - 1), np.arange(len(x_q)), x_q)
+    column = np.interp(x, x_nodes, np.arange(len(x_nodes)))
+    j = np.minimum(column.astype(int), len(x_nodes) - 2)
+    g = column - j
+    k = v * (y_q.shape[1] - 1)
+    k0 = np.minimum(k.astype(int), y_q.shape[1] - 2)
+    e = k - k0
+    at = lambda jj: y_q[jj, k0] * (1 - e) + y_q[jj, k0 + 1] * e  # noqa: E731
+    y = at(j) * (1 - g) + at(j + 1) * g
+    nodes = (np.arange(table.shape[0]) - (table.shape[0] - 1) / 2) * half / ((table.shape[0] - 1) / 2)
+    step = nodes[1] - nodes[0]
+    for samples, marginal in ((x, table.sum(axis=0)), (y, table.sum(axis=1))):
+        cdf = np.cumsum(marginal) / marginal.sum()  # at the cells' right ends
+        for t in (-3.0, -1.0, -0.5, 0.25, 0.75, 2.0, 6.0):
+            expected = np.interp(t, nodes + step / 2, cdf)
+            assert np.mean(samples <= t) == pytest.approx(expected, abs=0.001 + 1 / 256)
+    assert abs(np.mean(x)) < 0.01 and abs(np.mean(y)) < 0.01
