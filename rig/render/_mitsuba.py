@@ -33,7 +33,7 @@ Two ways to integrate a pixel:
   the sample's own stratified point (du, dv) is warped by inverting the tabulated kernel
   (:meth:`rig.sim.Diffraction.sampling_tables`: x from the x-marginal's quantiles at du, then y
   from the quantiles at x at dv, each monotonic, so the strata of the pattern stay strata of the
-  kernel; eight gathers from tables of about 1.4 MB).  Adaptive sampling widens its edge marks by
+  kernel; four gathers from tables of about 1.4 MB).  Adaptive sampling widens its edge marks by
   the PSF's truncation radius, as it does by the thin lens's blur.
 * ``native``: ``mi.render`` with Mitsuba's own film, reconstruction filter and sampler (kept for
   the scalar variant, which has no vectorised ray API, and for comparisons in
@@ -470,8 +470,8 @@ class MitsubaRenderer:
 
     def _kernel_offset(self, du, dv):
         """The pixel's kernel box * PSF at the uniform point (du, dv): (x, y) px about the pixel's
-        centre, x from the x-marginal's quantiles at du, y from the quantiles at x at dv (each
-        linear between quantiles, y also between the x nodes): monotonic in du and in dv."""
+        centre, x from the x-marginal's quantiles at du, y from the quantiles of the x node nearest
+        x at dv (each linear between quantiles): monotonic in du, and in dv."""
         mi = self._mi
         import drjit as dr  # deferred: with mitsuba, only a render needs it
 
@@ -479,18 +479,14 @@ class MitsubaRenderer:
         q = dr.width(x_quantiles) - 1
         t = du * q
         i = dr.minimum(mi.UInt32(dr.floor(t)), q - 1)
-        f = t - mi.Float(i)
-        x = dr.lerp(dr.gather(mi.Float, x_quantiles, i), dr.gather(mi.Float, x_quantiles, i + 1), f)
-        c = dr.clip((x - first) / step, 0.0, count - 1.0)
-        j = dr.minimum(mi.UInt32(dr.floor(c)), count - 2)
-        g = c - mi.Float(j)
+        x = dr.lerp(dr.gather(mi.Float, x_quantiles, i), dr.gather(mi.Float, x_quantiles, i + 1), t - mi.Float(i))
+        j = mi.UInt32(dr.clip(dr.round((x - first) / step), 0.0, count - 1.0))
         qc = dr.width(y_quantiles) // count - 1
         s = dv * qc
         k = dr.minimum(mi.UInt32(dr.floor(s)), qc - 1)
-        e = s - mi.Float(k)
-        rows = [j * (qc + 1) + k, (j + 1) * (qc + 1) + k]
-        ys = [dr.lerp(dr.gather(mi.Float, y_quantiles, r), dr.gather(mi.Float, y_quantiles, r + 1), e) for r in rows]
-        return x, dr.lerp(ys[0], ys[1], g)
+        row = j * (qc + 1) + k
+        y = dr.lerp(dr.gather(mi.Float, y_quantiles, row), dr.gather(mi.Float, y_quantiles, row + 1), s - mi.Float(k))
+        return x, y
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
         """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``.

@@ -17,8 +17,8 @@ renderer integrates it by Monte Carlo, each sample's image-plane position drawn 
 pixel's *kernel* K = box * PSF (:meth:`Diffraction.pixel_kernel`), tabulated on a grid of
 :data:`KERNEL_NODES_PER_LAMBDA_N` nodes per lambda N (and a whole, even number per pixel), and
 sampled by inversion (:meth:`Diffraction.sampling_tables`): x from the quantiles of its
-x-marginal, then y from the quantiles of its distribution in y at that x (interpolated between
-the nodes), both linear between quantiles.  The tables are symmetric about the pixel's centre
+x-marginal, then y from the quantiles of its distribution in y at the x node nearest that x,
+both linear between quantiles.  The tables are symmetric about the pixel's centre
 in x and in y, so the sampled kernel is too: no edge is moved by the tabulation.
 
 *Illumination* (:func:`illuminate`), on the linear image before the sensor: the backlight's
@@ -239,7 +239,7 @@ class Diffraction:
             x is their linear interpolation at a uniform u * Q.
         y_quantiles : (n, CONDITIONAL_QUANTILES + 1) ndarray of float64
             Per x node, the quantiles of the kernel's distribution in y at that x, px: a sample's y
-            is their interpolation at its x (linear between nodes) and at a uniform v * Q'.
+            is the nearest node's, linearly interpolated at a uniform v * Q'.
         x_nodes : (n,) ndarray of float64
             The x nodes, px (evenly spaced; the columns of the kernel that hold any mass).
 

@@ -191,14 +191,10 @@ def test_the_sampling_tables_invert_the_kernel_and_are_symmetric():
     rng = np.random.default_rng(1)
     u, v = rng.random(2_000_000), rng.random(2_000_000)
     x = np.interp(u * (len(x_q) - 1), np.arange(len(x_q)), x_q)
-    column = np.interp(x, x_nodes, np.arange(len(x_nodes)))
-    j = np.minimum(column.astype(int), len(x_nodes) - 2)
-    g = column - j
+    j = np.rint(np.interp(x, x_nodes, np.arange(len(x_nodes)))).astype(int)  # the nearest x node
     k = v * (y_q.shape[1] - 1)
     k0 = np.minimum(k.astype(int), y_q.shape[1] - 2)
-    e = k - k0
-    at = lambda jj: y_q[jj, k0] * (1 - e) + y_q[jj, k0 + 1] * e  # noqa: E731
-    y = at(j) * (1 - g) + at(j + 1) * g
+    y = y_q[j, k0] + (y_q[j, k0 + 1] - y_q[j, k0]) * (k - k0)
     nodes = (np.arange(table.shape[0]) - (table.shape[0] - 1) / 2) * half / ((table.shape[0] - 1) / 2)
     step = nodes[1] - nodes[0]
     for samples, marginal in ((x, table.sum(axis=0)), (y, table.sum(axis=1))):
