@@ -1,8 +1,9 @@
 """Simulation layer: the physics and geometry of the rig, without a renderer.
 
 The camera, the shaft's motion and error models, one trial's draws, the scene description and
-meshes, the analytic truth of a view, the sensor model, analytic observations, occlusion
-planning and the commanded angles of a run.  It imports :mod:`rig.core` and :mod:`pipeline`.
+meshes, the analytic truth of a view, the lens's diffraction and the illumination's
+non-uniformity, the sensor model, analytic observations, occlusion planning and the commanded
+angles of a run.  It imports :mod:`rig.core` and :mod:`pipeline`.
 """
 
 from ._analytic import Scenario, image_errors, simulate_trial
