@@ -1,8 +1,9 @@
 """Simulation layer: the physics and geometry of the rig, without a renderer.
 
 The camera, the shaft's motion and error models, one trial's draws, the scene description and
-meshes, the analytic truth of a view, the sensor model, analytic observations, occlusion
-planning and the commanded angles of a run.  It imports :mod:`rig.core` and :mod:`pipeline`.
+meshes, the analytic truth of a view, the lens's diffraction and the illumination's
+non-uniformity, the sensor model, analytic observations, occlusion planning and the commanded
+angles of a run.  It imports :mod:`rig.core` and :mod:`pipeline`.
 """
 
 from ._analytic import Scenario, image_errors, simulate_trial
@@ -30,6 +31,23 @@ from ._occlusion import (
     plan_angles,
     predicted_error_mm,
     split_at_zero,
+)
+from ._optics import (
+    BAND_WAVELENGTHS,
+    CONDITIONAL_QUANTILES,
+    GLARE_GRID_PX,
+    KERNEL_NODES_PER_LAMBDA_N,
+    MARGINAL_QUANTILES,
+    PSF_ENCIRCLED_ENERGY,
+    TEXTURE_MODES,
+    Diffraction,
+    airy_encircled_energy,
+    airy_psf,
+    diffraction_of,
+    illuminate,
+    illumination_field,
+    veiling_glare,
+    working_f_number,
 )
 from ._scene import SceneDescription, crop_window, describe_scene, part_to_axis
 from ._sensor import (
@@ -74,6 +92,21 @@ __all__ = [
     "predicted_error_mm",
     "plan_angles",
     "split_at_zero",
+    "PSF_ENCIRCLED_ENERGY",
+    "BAND_WAVELENGTHS",
+    "KERNEL_NODES_PER_LAMBDA_N",
+    "MARGINAL_QUANTILES",
+    "CONDITIONAL_QUANTILES",
+    "TEXTURE_MODES",
+    "GLARE_GRID_PX",
+    "airy_psf",
+    "airy_encircled_energy",
+    "working_f_number",
+    "Diffraction",
+    "diffraction_of",
+    "illumination_field",
+    "veiling_glare",
+    "illuminate",
     "part_to_axis",
     "SceneDescription",
     "describe_scene",
