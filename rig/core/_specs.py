@@ -748,6 +748,11 @@ class RenderSpec(_Model):
     sampler: Literal["multijitter", "stratified", "independent"] = "multijitter"
 
 
+_WAVELENGTH_NM = _within(
+    200, 2000, "a camera's light is 200 to 2000 nm, ultraviolet to short-wave infrared (um for nm?)"
+)
+
+
 class OpticsSpec(_Model):
     """The lens's diffraction and vignetting (``[optics]``; docs/specs.md, "Diffraction and vignetting").
 
@@ -783,11 +788,11 @@ class OpticsSpec(_Model):
     """
 
     diffraction: Annotated[bool, Field(strict=True)] = False
-    wavelength_nm: Annotated[float, Field(ge=200, le=2000, allow_inf_nan=False, strict=True)] = 550.0
+    wavelength_nm: Annotated[FiniteFloat, _WAVELENGTH_NM] = 550.0
     wavelength_band_nm: (
         tuple[
-            Annotated[float, Field(ge=200, le=2000, allow_inf_nan=False, strict=True)],
-            Annotated[float, Field(ge=200, le=2000, allow_inf_nan=False, strict=True)],
+            Annotated[FiniteFloat, _WAVELENGTH_NM],
+            Annotated[FiniteFloat, _WAVELENGTH_NM],
         ]
         | None
     ) = None  # a flat spectrum over (shortest, longest)
@@ -850,11 +855,20 @@ class BacklightSpec(_Model):
     2.0
     """
 
-    falloff_at_corner: Annotated[float, Field(ge=0, le=0.9, allow_inf_nan=False, strict=True)] = 0.0
-    texture_amplitude: Annotated[float, Field(ge=0, le=0.2, allow_inf_nan=False, strict=True)] = 0.0
-    texture_scale_mm: Annotated[float, Field(ge=0.05, le=100, allow_inf_nan=False, strict=True)] = 2.0
+    falloff_at_corner: Annotated[
+        FiniteFloat, _within(0, 0.9, "a backlight losing over 90 % to its corners leaves no contrast there")
+    ] = 0.0
+    texture_amplitude: Annotated[
+        FiniteFloat, _within(0, 0.2, "a diffuser mottled beyond 20 % is not a diffuser (percent for a fraction?)")
+    ] = 0.0
+    texture_scale_mm: Annotated[
+        FiniteFloat, _within(0.05, 100, "a diffuser's grain is 0.05 to 100 mm on the backlight (um for mm?)")
+    ] = 2.0
     texture_seed: Annotated[int, Field(ge=0, strict=True)] = 0
-    veiling_glare_fraction: Annotated[float, Field(ge=0, le=0.5, allow_inf_nan=False, strict=True)] = 0.0
+    veiling_glare_fraction: Annotated[
+        FiniteFloat,
+        _within(0, 0.5, "glare above half the backlight washes the silhouettes out (percent for a fraction?)"),
+    ] = 0.0
 
     @property
     def uniform(self) -> bool:

@@ -157,6 +157,11 @@ BOUNDS = [
     ("rig", "sensor.black_level_dn", 70000.0, "sensor.black_level_dn", "<= 65535", "16-bit"),
     ("rig", "sensor.distortion", [20.0, 0.0, 0.0, 0.0, 0.0], "sensor.distortion[0]", "<= 10", "folds the image"),
     ("rig", "render.spp", 100000, "render.spp", "<= 65536", "only takes longer"),
+    ("rig", "optics.wavelength_nm", 0.55, "optics.wavelength_nm", ">= 200", "um for nm"),
+    ("rig", "backlight.falloff_at_corner", 0.95, "backlight.falloff_at_corner", "<= 0.9", "no contrast"),
+    ("rig", "backlight.texture_amplitude", 3.0, "backlight.texture_amplitude", "<= 0.2", "percent for a fraction"),
+    ("rig", "backlight.texture_scale_mm", 0.01, "backlight.texture_scale_mm", ">= 0.05", "um for mm"),
+    ("rig", "backlight.veiling_glare_fraction", 2.0, "backlight.veiling_glare_fraction", "<= 0.5", "washes"),
 ]
 
 
