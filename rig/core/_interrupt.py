@@ -34,6 +34,8 @@ from collections.abc import Callable
 from contextlib import contextmanager, suppress
 from pathlib import Path
 
+import psutil
+
 __all__ = [
     "STOP_GRACE_S",
     "Interrupted",
@@ -159,7 +161,6 @@ def end_child_processes(wait_s: float = 0.3) -> list[int]:
 
     Python's multiprocessing resource tracker is left alone: it holds no work, ignores SIGTERM and
     ends by itself with this process."""
-    import psutil  # deferred: only a stop needs it
 
     try:
         children = psutil.Process().children(recursive=True)  # all of them before any dies

@@ -95,9 +95,10 @@ def run_cell(
     solve_ms = np.empty(trials)
     converged = np.empty(trials, bool)
     first = simulate_trial(scenario, trial_rng(seed, 0))
-    run_estimator(
-        estimator, scenario, first.observations_uv, scenario.commanded_rad, calibration, outer_iterations
-    )  # warm caches before timing
+    try:  # warm caches before timing; every trial of a cell has the first one's shape
+        run_estimator(estimator, scenario, first.observations_uv, scenario.commanded_rad, calibration, outer_iterations)
+    except ValueError as exc:  # too few views for the pins, say: no trial of the cell can be fitted
+        raise UsageError(f"the {estimator} fit cannot solve this cell: {exc}") from exc
     for start in range(0, trials, BATCH_TRIALS):
         batch = range(start, min(start + BATCH_TRIALS, trials))
         sims = [simulate_trial(scenario, trial_rng(seed, t)) for t in batch]

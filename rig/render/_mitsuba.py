@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from rig.core import ComponentSpec, RendererError, RigSpec, UsageError
+from rig.core import ComponentSpec, RendererError, RigSpec, UsageError, raise_if_stopped
 from rig.sim import GripPose, SceneDescription, crop_window, describe_scene, part_to_axis
 
 from ._llvm import ensure_libllvm
@@ -206,6 +206,7 @@ def _first_working(mi, requested: str | None) -> tuple[str, str]:
             probe = mi.Float(1.0) + 1.0  # starts the backend: fails here without a GPU/LLVM
             dr.eval(probe)
         except Exception as exc:  # noqa: BLE001 - any backend failure means "try the next one"
+            raise_if_stopped()  # a signal raised inside the backend's start is a stop, not a failure
             failures.append((variant, exc))
             continue
         why = "".join(f"; not {v}: {_not_started(dr, v, e)}" for v, e in failures)
@@ -529,7 +530,7 @@ class MitsubaRenderer:
         for key in self._keys:
             moved = (self._base[key] @ rot.T + shift).astype(np.float32)
             self._posed[key] = moved.astype(np.float64)
-            self.params[key] = self._mi.Float(moved.ravel())
+            self.params[key] = type(self.params[key])(moved.ravel())  # Float on a JIT variant, ArrayXf on scalar
         self.params.update()
 
     def render(self, window: tuple[int, int, int, int] | None = None, seed: int = 0) -> np.ndarray:

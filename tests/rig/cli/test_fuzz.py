@@ -278,6 +278,8 @@ FOUND = [
     (["mesh", "--component", "table1-2pin", "--out", "{tmp}/" + LONG], "more than the OS takes (255)"),
     # a binary sweep file: UnicodeDecodeError from tomllib
     (["sweep", "{tmp}/binary.bin", "--out", "{tmp}/s"], "binary.bin: not UTF-8 text"),
+    # the pose fit's ValueError escaped: two views of two pins are too few equations
+    (["simulate", "--trials", "2", "--views", "2"], "fit cannot solve this cell: 8 equations for 9 unknowns"),
 ]
 
 

@@ -95,7 +95,8 @@ def test_bad_rig_names_file_and_field(tmp_path, capsys):
 
 def test_unknown_name_lists_the_known_ones(capsys):
     assert main(["simulate", "--component", "no-such-part"]) == 2
-    assert "known: dp15, table1-2pin" in capsys.readouterr().err
+    shipped = sorted(p.stem for p in (Path(__file__).parents[3] / "scenes/components").glob("*.toml"))
+    assert f"(known: {', '.join(shipped)})" in capsys.readouterr().err
 
 
 def test_cli_exit_code_without_traceback(tmp_path):
