@@ -5,9 +5,18 @@ from __future__ import annotations
 
 import argparse
 
-from rig.core import RenderSpec, check_fits, check_value, load_component, load_rig, software_versions, write_json_atomic
+from rig.core import (
+    RenderSpec,
+    UsageError,
+    check_fits,
+    check_value,
+    load_component,
+    load_rig,
+    software_versions,
+    write_json_atomic,
+)
 from rig.data import completed_views, refuse_dataset_file
-from rig.harness import check_render
+from rig.harness import SHINY_ROUGHNESS, check_render, check_shiny
 from rig.render import SAMPLINGS, render_dataset
 from rig.sim import commanded_angles, component_meshes, export_ply
 
@@ -57,7 +66,10 @@ def cmd_render(args) -> int:
 def cmd_check_render(args) -> int:
     require_count("--rows", args.rows, 4, 1000, "the rows are measured around line L, a few dozen suffice")
     refuse_dataset_outputs(args.json)
+    alphas = _roughness_alphas(args.finish, args.roughness)
     rig = load_rig(args.rig)
+    if args.finish == "tin":
+        return _check_shiny(args, rig, alphas)
 
     def report(r):
         s = r["setting"]
@@ -74,6 +86,44 @@ def cmd_check_render(args) -> int:
         f"default {payload['default']}: max_abs_bias_px {payload['max_abs_bias_px']:.5f}, "
         f"std_px {payload['std_px']:.5f}; recommended {payload['recommended']}"
     )
+    if args.json:
+        print(f"wrote {write_json_atomic(args.json, payload)}")
+    return 0
+
+
+def _roughness_alphas(finish: str, text: str | None) -> tuple[float, ...]:
+    """The GGX alphas of ``--roughness`` (default :data:`rig.harness.SHINY_ROUGHNESS` with ``--finish tin``)."""
+    if finish != "tin":
+        if text is not None:
+            raise UsageError("--roughness is the tin finish's: give it with --finish tin")
+        return ()
+    if text is None:
+        return SHINY_ROUGHNESS
+    alphas = []
+    for item in text.split(","):
+        try:
+            alpha = float(item)
+        except ValueError:
+            raise UsageError(f"--roughness must be GGX alphas separated by commas (0.05,0.1), got {text!r}") from None
+        if not 0 < alpha <= 1:  # also refuses nan
+            raise UsageError(f"--roughness: each GGX alpha must be > 0 and <= 1 (1 is already matte), got {item}")
+        alphas.append(alpha)
+    return tuple(alphas)
+
+
+def _check_shiny(args, rig, alphas) -> int:
+    print(f"edge bias of tin leads vs the black-pin truth (inward = into the pin, px); {rig.render.spp} spp")
+
+    def report(r):
+        label = "black" if r["finish"] == "black" else f"tin alpha {r['roughness_alpha']:g}"
+        lo, hi = r["inward_edge_range_px"]
+        print(
+            f"  {label:<16} inward {r['inward_px']:+.4f} px   row spread {r['inward_std_px']:.4f} px   "
+            f"edges {lo:+.4f} .. {hi:+.4f} px   {r['edges']} edges   {r['render_s']:.2f} s",
+            flush=True,
+        )
+
+    payload = check_shiny(rig, alphas, rows=args.rows, variant=args.variant, progress=report)
     if args.json:
         print(f"wrote {write_json_atomic(args.json, payload)}")
     return 0
@@ -157,5 +207,17 @@ def add_commands(sub) -> None:
     add_spec_arguments(p, rig_only=True)
     p.add_argument("--rows", type=int, default=24, help="image rows around line L measured per view (default 24)")
     p.add_argument("--variant", default=None)
+    p.add_argument(
+        "--finish",
+        choices=("black", "tin"),
+        default="black",
+        help="black (default): the render settings' table; tin: the edge bias of tin-plated leads "
+        "vs the black-pin truth, per --roughness",
+    )
+    p.add_argument(
+        "--roughness",
+        default=None,
+        help="GGX alphas of the tin, comma-separated (default 0.05,0.1,0.2,0.4; only with --finish tin)",
+    )
     p.add_argument("--json", type=path_arg, default=None, help="write the measurement as JSON here")
     p.set_defaults(func=cmd_check_render)

@@ -120,6 +120,15 @@ class PinSpec(_Model):
     tip_size_mm : float, optional
         Chamfer leg or fillet radius, mm: 0 for a flat tip, else in (0, radius) and shorter than
         the pin.
+    finish : {"black", "tin"}, optional
+        The lead's surface (default ``black``: it reflects nothing, the silhouette is the
+        geometry's).  ``tin``: tin plating, a rough conductor (GGX microfacets, tin's complex
+        index at the backlight's wavelength, ``rig.render.TIN_ETA``, ``rig.render.TIN_K``) that
+        reflects the backlight at grazing angles, a bright rim that moves the silhouette's edge
+        into the pin (docs/specs.md, "Shiny leads").
+    roughness_alpha : float, optional
+        GGX roughness alpha of a ``tin`` finish (the microfacet slopes' RMS / sqrt 2,
+        dimensionless): in (0, 1]; must be 0 (the default) for ``black``.
 
     Raises
     ------
@@ -130,8 +139,9 @@ class PinSpec(_Model):
     Examples
     --------
     >>> from rig.core import PinSpec, load_component
-    >>> load_component("table1-2pin").pins[0]
-    PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0)
+    >>> load_component("table1-2pin").pins[0]  # doctest: +NORMALIZE_WHITESPACE
+    PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0,
+            finish='black', roughness_alpha=0.0)
     >>> PinSpec(name="P9", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, tip="chamfered", tip_size_mm=0.1).tip
     'chamfered'
     """
@@ -143,6 +153,8 @@ class PinSpec(_Model):
     length_mm: Annotated[PositiveFloat, _within(None, 500, "a through-hole pin is under half a metre long")]
     tip: Literal["flat", "chamfered", "rounded"] = "flat"
     tip_size_mm: NonNegFloat = 0.0  # chamfer leg or fillet radius
+    finish: Literal["black", "tin"] = "black"
+    roughness_alpha: Annotated[NonNegFloat, _within(None, 1, "GGX alpha 1 is already a matte surface")] = 0.0
 
     @model_validator(mode="after")
     def _tip_fits(self) -> PinSpec:
@@ -155,6 +167,14 @@ class PinSpec(_Model):
             )
         if self.tip_size_mm >= self.length_mm:
             raise ValueError("tip_size_mm: must be shorter than the pin")
+        return self
+
+    @model_validator(mode="after")
+    def _finish_fits(self) -> PinSpec:
+        if self.finish == "black" and self.roughness_alpha > 0:
+            raise ValueError("roughness_alpha: must be 0 for a black finish (it reflects nothing)")
+        if self.finish == "tin" and self.roughness_alpha == 0:
+            raise ValueError("roughness_alpha: a tin finish needs a GGX roughness in (0, 1]")
         return self
 
 

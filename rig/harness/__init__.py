@@ -4,7 +4,7 @@ edge checks, analytic cells, occlusion jobs and the envelope study.
 
 from ._analytic import run_cell, simulate_payload
 from ._check_edges import check_edges
-from ._check_render import area_sum_edge, check_render, measure
+from ._check_render import SHINY_ROUGHNESS, area_sum_edge, check_render, check_shiny, measure
 from ._envelope_study import line_edges_from_truth, run_study
 from ._occlusion import occlusion_payload, polar_plot_png, render_check
 from ._regress import (
@@ -25,6 +25,8 @@ __all__ = [
     "area_sum_edge",
     "measure",
     "check_render",
+    "SHINY_ROUGHNESS",
+    "check_shiny",
     "line_edges_from_truth",
     "run_study",
     "occlusion_payload",

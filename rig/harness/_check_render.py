@@ -6,6 +6,13 @@ the normalised profile across the edge, exact for a box-filtered straight edge) 
 where the pin's tangent generator from the optical centre crosses the row centre
 (:func:`rig.sim.edge_u_at_row`).  Bias and spread are reported per render setting, with the
 rays each setting traced (adaptive sampling traces the full count only near silhouettes).
+
+Shiny leads (:func:`check_shiny`): the same pins, tin-plated (a GGX rough conductor of roughness
+alpha, :attr:`rig.core.PinSpec.finish`), against the same black-pin truth.  At grazing incidence
+the tin reflects the backlight behind the part into the camera: a bright rim inside the
+silhouette, which the area-sum estimator reads as an edge moved into the pin by the rim's
+integrated brightness.  The bias is reported as ``inward_px`` (positive: the edge lies inside the
+truth, the silhouette looks narrower).
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ from dataclasses import asdict
 import numpy as np
 
 from rig.core import AxisSpec, ComponentSpec, RigSpec, RunoutSpec
-from rig.render import MitsubaRenderer, RenderSettings
+from rig.render import TIN_ETA, TIN_K, TIN_WAVELENGTH_NM, MitsubaRenderer, RenderSettings
 from rig.sim import Camera, GripPose, describe_scene, edge_u_at_row, part_to_axis, view_truth
 
 __all__ = [
@@ -31,6 +38,8 @@ __all__ = [
     "area_sum_edge",
     "measure",
     "check_render",
+    "SHINY_ROUGHNESS",
+    "check_shiny",
 ]
 
 HALF_WINDOW_PX = 4  # estimator window: the edge's pixel +- this many
@@ -44,6 +53,9 @@ CHECK_PINS = ((0.0, 0.0, 1.0), (6.0, 3.0, 0.6), (-8.0, -4.0, 1.0), (11.0, -7.0, 
 
 
 CHECK_ANGLES_DEG = (0.0, 23.0, 61.0, 137.0)
+
+
+SHINY_ROUGHNESS = (0.05, 0.1, 0.2, 0.4)  # GGX alphas of check_shiny: polished to satin tin
 
 
 DEFAULT_SETTINGS = (
@@ -60,11 +72,21 @@ DEFAULT_SETTINGS = (
 )
 
 
-def check_component() -> ComponentSpec:
-    """The check's part: flat pins of several diameters at known positions."""
+def check_component(finish: str = "black", roughness_alpha: float = 0.0, pins=CHECK_PINS) -> ComponentSpec:
+    """The check's part: flat pins (x_mm, z_mm, diameter_mm) at known positions (default
+    :data:`CHECK_PINS`), all of one finish (:attr:`rig.core.PinSpec.finish`, with its GGX
+    ``roughness_alpha``)."""
     pins = [
-        {"name": f"C{i + 1}", "x_mm": x, "z_mm": z, "diameter_mm": d, "length_mm": 8.0}
-        for i, (x, z, d) in enumerate(CHECK_PINS)
+        {
+            "name": f"C{i + 1}",
+            "x_mm": x,
+            "z_mm": z,
+            "diameter_mm": d,
+            "length_mm": 8.0,
+            "finish": finish,
+            "roughness_alpha": roughness_alpha,
+        }
+        for i, (x, z, d) in enumerate(pins)
     ]
     return ComponentSpec.model_validate(
         {"name": "check", "pins": pins, "body": {"center_mm": [0.0, 0.0], "size_mm": [2.0, 2.0], "height_mm": 1.0}}
@@ -124,6 +146,9 @@ def measure(
     angles_deg=CHECK_ANGLES_DEG,
     variant: str | None = None,
     seed: int = 0,
+    finish: str = "black",
+    roughness_alpha: float = 0.0,
+    pins=CHECK_PINS,
 ) -> dict:
     """Edge residuals (measured - analytic, px) of one setting; see the module notes.
 
@@ -142,14 +167,22 @@ def measure(
         Mitsuba variant (default: automatic choice).
     seed : int, optional
         Render seed of the first view (view a renders with ``seed + a``).
+    finish, roughness_alpha : optional
+        The check pins' finish (default ``black``) and, for ``tin``, its GGX roughness alpha.
+    pins : sequence of (x_mm, z_mm, diameter_mm), optional
+        The check's pins (default :data:`CHECK_PINS`).
 
     Returns
     -------
     dict
-        ``setting`` (the settings as a dict), ``variant``, ``bias_px`` (mean residual of left and
-        right edges), ``max_abs_bias_px``, ``mean_px``, ``std_px``, ``max_abs_edge_bias_px``,
-        ``max_abs_px`` (px), ``edges``, ``samples``, ``render_s`` (the renders' time, s), ``rays``
-        (rays traced) and ``pixels`` (pixels rendered).
+        ``setting`` (the settings as a dict), ``variant``, ``finish``, ``roughness_alpha``,
+        ``bias_px`` (mean residual of left and right edges), ``max_abs_bias_px``, ``mean_px``,
+        ``std_px``, ``max_abs_edge_bias_px``, ``max_abs_px`` (px), ``inward_px`` and
+        ``inward_std_px`` (the mean and single-row spread of how far the edge lies inside the
+        truth, towards the pin's axis: left residuals as they are, right ones negated, px),
+        ``inward_edge_range_px`` (the least and greatest of the edges' mean inward residuals, px),
+        ``edges``, ``samples``, ``render_s`` (the renders' time, s), ``rays`` (rays traced) and
+        ``pixels`` (pixels rendered).
 
     Raises
     ------
@@ -169,14 +202,14 @@ def measure(
         result["bias_px"], result["std_px"]  # px
     """
     rig = check_rig(rig)
-    component = check_component()
+    component = check_component(finish, roughness_alpha, pins)
     camera = Camera.from_spec(rig)
     renderer = MitsubaRenderer(describe_scene(component, rig), settings, variant, verbose=False)
     grip = GripPose(0.0, 0.0, 0.0)
     width, height = camera.resolution_px
     y0 = int(round(camera.principal_point_px[1])) - rows // 2
     residuals = {"left": [], "right": []}
-    per_edge = []
+    per_edge, per_edge_inward = [], []
     elapsed, pixels = 0.0, 0
     for a, angle in enumerate(angles_deg):
         truth = view_truth(camera, component, grip, rig.grip.tip_y_mm, math.radians(angle), (0.0, 0.0))
@@ -204,12 +237,19 @@ def measure(
             if found:
                 residuals["left" if side == 0 else "right"] += found
                 per_edge.append(float(np.mean(found)))
+                per_edge_inward.append(per_edge[-1] if side == 0 else -per_edge[-1])
     both = np.array(residuals["left"] + residuals["right"])
+    inward = np.array(residuals["left"] + [-r for r in residuals["right"]])
     bias = {side: float(np.mean(v)) for side, v in residuals.items() if v}
     return {
         "setting": asdict(settings),
         "variant": renderer.variant,
+        "finish": finish,
+        "roughness_alpha": roughness_alpha,
         "bias_px": bias,
+        "inward_px": float(inward.mean()),
+        "inward_std_px": float(inward.std(ddof=1)),
+        "inward_edge_range_px": [min(per_edge_inward), max(per_edge_inward)],
         "max_abs_bias_px": max(abs(b) for b in bias.values()),
         "mean_px": float(both.mean()),
         "std_px": float(both.std(ddof=1)),
@@ -293,4 +333,83 @@ def check_render(
         "angles_deg": list(angles_deg),
         "pins": [list(p) for p in CHECK_PINS],
         "settings": results,
+    }
+
+
+def check_shiny(
+    rig: RigSpec,
+    roughness_alphas=SHINY_ROUGHNESS,
+    *,
+    settings: RenderSettings | None = None,
+    rows: int = 24,
+    angles_deg=CHECK_ANGLES_DEG,
+    variant: str | None = None,
+    progress=None,
+) -> dict:
+    """The edge bias of tin-plated leads against the black-pin truth, per GGX roughness.
+
+    The check's pins are rendered black (the reference: its bias is the renderer's own) and tin
+    at each roughness alpha, with one setting, and measured as :func:`measure` does.
+
+    Parameters
+    ----------
+    rig : rig.core.RigSpec
+        The rig; its ``[render]`` spp and sampler (adaptive sampling) are the default setting.
+    roughness_alphas : sequence of float, optional
+        GGX alphas of the tin, each in (0, 1] (default :data:`SHINY_ROUGHNESS`).
+    settings : rig.render.RenderSettings, optional
+        How pixels are integrated (default the rig's setting).
+    rows : int, optional
+        Image rows around line L measured per view, px.
+    angles_deg : sequence of float, optional
+        Shaft angles of the views, deg.
+    variant : str, optional
+        Mitsuba variant (default: automatic choice).
+    progress : callable, optional
+        Called with each :func:`measure` result (black first) as it finishes.
+
+    Returns
+    -------
+    dict
+        ``setting``, ``rows``, ``angles_deg``, ``pins``, ``tin_eta`` and ``tin_k`` (the complex
+        index used) at ``wavelength_nm``, ``black`` (the black pins' :func:`measure` result) and
+        ``tin`` (one result per alpha, in order); in each, ``inward_px`` is the edge bias
+        (positive: into the pin), px.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        An alpha outside (0, 1] (the pin spec refuses it).
+    ValueError
+        Settings the renderer refuses, or no usable Mitsuba variant.
+
+    Examples
+    --------
+    Needs Mitsuba and renders (tens of seconds); ``rig check-render --finish tin --roughness
+    0.05,0.1,0.2,0.4`` runs it::
+
+        from rig.core import load_rig
+        from rig.harness import check_shiny
+
+        payload = check_shiny(load_rig("default"), (0.1,))
+        payload["black"]["inward_px"], payload["tin"][0]["inward_px"]  # px, the second positive
+    """
+    settings = settings or RenderSettings(rig.render.spp, rig.render.sampler)
+    finishes = [("black", 0.0)] + [("tin", float(a)) for a in roughness_alphas]
+    results = []
+    for finish, alpha in finishes:
+        kwargs = {"rows": rows, "angles_deg": angles_deg, "variant": variant}
+        results.append(measure(rig, settings, finish=finish, roughness_alpha=alpha, **kwargs))
+        if progress is not None:
+            progress(results[-1])
+    return {
+        "setting": asdict(settings),
+        "rows": rows,
+        "angles_deg": list(angles_deg),
+        "pins": [list(p) for p in CHECK_PINS],
+        "wavelength_nm": TIN_WAVELENGTH_NM,
+        "tin_eta": TIN_ETA,
+        "tin_k": TIN_K,
+        "black": results[0],
+        "tin": results[1:],
     }

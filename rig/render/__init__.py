@@ -6,7 +6,16 @@ first use.  It imports :mod:`rig.data`, :mod:`rig.sim` and :mod:`rig.core`.
 
 from ._dataset import render_dataset, render_view
 from ._llvm import ensure_libllvm
-from ._mitsuba import SAMPLINGS, MitsubaRenderer, RenderSettings, mitsuba_variants, render_silhouettes
+from ._mitsuba import (
+    SAMPLINGS,
+    TIN_ETA,
+    TIN_K,
+    TIN_WAVELENGTH_NM,
+    MitsubaRenderer,
+    RenderSettings,
+    mitsuba_variants,
+    render_silhouettes,
+)
 
 __all__ = [
     "render_dataset",
@@ -14,6 +23,9 @@ __all__ = [
     "ensure_libllvm",
     "mitsuba_variants",
     "SAMPLINGS",
+    "TIN_WAVELENGTH_NM",
+    "TIN_ETA",
+    "TIN_K",
     "RenderSettings",
     "MitsubaRenderer",
     "render_silhouettes",

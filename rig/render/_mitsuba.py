@@ -6,6 +6,15 @@ replaced through ``mi.traverse`` (no reload, no recompilation).  Pins and body a
 (reflectance 0) in front of a uniform emitting rectangle of radiance 1, so the linear image is
 the fraction of each pixel through which the backlight is seen: background 1, pin 0.
 
+Shiny leads: a pin whose finish is ``tin`` (:attr:`rig.core.PinSpec.finish`) is a Mitsuba
+``roughconductor`` (GGX microfacets of the pin's ``roughness_alpha``, tin's complex index
+:data:`TIN_ETA` + i :data:`TIN_K` at :data:`TIN_WAVELENGTH_NM`).  The rays then follow up to
+:data:`SHINY_REFLECTIONS` reflections (each sampled from the BSDF with the sample's own random
+numbers), and a pixel's value is the backlight's radiance seen directly or in the tin, weighted by
+the BSDF: near the silhouette, at grazing incidence, the tin reflects the backlight behind the part
+into the camera, a bright rim inside the silhouette.  Without a tin pin nothing of this runs: the
+images are those of black pins, bit for bit.
+
 Two ways to integrate a pixel:
 
 * ``ray`` (JIT variants, the default): the rig draws the sub-pixel positions itself, from the
@@ -23,7 +32,9 @@ Two ways to integrate a pixel:
   projected, widened by the thin lens's blur), when its first-pass samples differ, or when a
   neighbour's (3 x 3) differ where no projected edge explains it.  Every other pixel sees the
   backlight or the part alone: its value is its first-pass samples' common value, exactly what
-  the full count gives (all radiances are 0 or 1).  Pixels that get the full count get the very
+  the full count gives (all radiances are 0 or 1).  A tin pin's pixels are not 0 or 1: every pixel
+  of the bounding box of its projected vertices gets the full count, so adaptive and full
+  sampling still give the same image.  Pixels that get the full count get the very
   samples and sums of ``full`` sampling, and the decision for a pixel depends only on the pixel,
   its neighbours and the pose, so the image stays crop-invariant and deterministic.
   :attr:`MitsubaRenderer.rays_traced` counts the rays.
@@ -60,6 +71,10 @@ __all__ = [
     "SAMPLES_PER_BAND",
     "SAMPLINGS",
     "FIRST_PASS_SPP",
+    "TIN_WAVELENGTH_NM",
+    "TIN_ETA",
+    "TIN_K",
+    "SHINY_REFLECTIONS",
     "mitsuba_variants",
     "choose_variant",
     "announce_variant",
@@ -87,6 +102,20 @@ SAMPLINGS = ("adaptive", "full")
 
 
 FIRST_PASS_SPP = 4  # samples per pixel of the adaptive first pass
+
+
+# Tin's complex refractive index n + i k at the HeNe line, 632.8 nm (Filmetrics' refractive-index
+# database, "a typical sample of Sn"): normal-incidence reflectance 0.72; a red backlight's band
+TIN_WAVELENGTH_NM = 632.8
+
+
+TIN_ETA = 2.384
+
+
+TIN_K = 4.727
+
+
+SHINY_REFLECTIONS = 2  # reflections a ray follows off tin (pin to pin to backlight); light reflected more is dropped
 
 
 EDGE_STEP_PX = 0.1  # spacing of the points along a projected contour edge that mark its pixels
@@ -411,9 +440,11 @@ class MitsubaRenderer:
         radiance = (
             {"type": "spectrum", "value": 1.0} if "mono" in self.variant else {"type": "rgb", "value": [1.0, 1.0, 1.0]}
         )
+        self._shiny = bool(scene.finishes)
         scene_dict = {
             "type": "scene",
-            "integrator": {"type": "path", "max_depth": 1},  # only the directly seen backlight
+            # only the directly seen backlight, or also its reflections in tin
+            "integrator": {"type": "path", "max_depth": 1 + SHINY_REFLECTIONS * self._shiny},
             "sensor": _sensor_dict(scene, settings),
             "backlight": {
                 "type": "rectangle",
@@ -425,7 +456,8 @@ class MitsubaRenderer:
             for name, (vertices, faces) in scene.meshes.items():
                 path = Path(tmp) / f"{name}.ply"
                 trimesh.Trimesh(vertices, faces, process=False).export(path)
-                scene_dict[name] = {"type": "ply", "filename": str(path), "face_normals": True, "bsdf": black}
+                bsdf = _tin(*scene.finishes[name]) if name in scene.finishes else black
+                scene_dict[name] = {"type": "ply", "filename": str(path), "face_normals": True, "bsdf": bsdf}
             self.scene = mi.load_dict(scene_dict, optimize=False)
         self.params = mi.traverse(self.scene)
         # the part frame positions as loaded (float32), kept in double for the per-view transform
@@ -437,6 +469,7 @@ class MitsubaRenderer:
             [(self._base[k], scene.meshes[name][1]) for name, k in zip(scene.meshes, self._keys)]
         )
         self._sensors: dict = {}
+        self._shiny_keys = [k for name, k in zip(scene.meshes, self._keys) if name in scene.finishes]
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
         """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``.
@@ -501,6 +534,8 @@ class MitsubaRenderer:
         low, high = low.reshape(gy1 - gy0, gx1 - gx0), high.reshape(gy1 - gy0, gx1 - gx0)
         mixed = low != high
         edges = self._silhouette_pixels((gx0, gy0, gx1 - gx0, gy1 - gy0))
+        if self._shiny_keys:
+            edges |= self._shiny_pixels((gx0, gy0, gx1 - gx0, gy1 - gy0))
         # mixed pixels that no projected edge explains (a feature the geometry missed) take their
         # 3 x 3 neighbours with them
         unexplained = np.pad(mixed & ~edges, 1)
@@ -562,6 +597,25 @@ class MitsubaRenderer:
         for dy in range(2 * grow + 1):
             for dx in range(2 * grow + 1):
                 out |= marks[dy : dy + h, dx : dx + w]
+        return out
+
+    def _shiny_pixels(self, window) -> np.ndarray:
+        """(h, w) bool: the window's pixels inside the bounding box of a tin mesh's projected
+        vertices (widened by one pixel and by a thin lens's largest blur): where the tin may show
+        a reflection, whose value is neither 0 nor 1."""
+        x0, y0, w, h = window
+        scene = self.description
+        to_camera = np.linalg.inv(scene.camera_to_axis)
+        out = np.zeros((h, w), bool)
+        for key in self._shiny_keys:
+            vertices = self._posed[key]
+            depth = (vertices @ to_camera[:3, :3].T + to_camera[:3, 3])[:, 2]
+            if depth.min() <= 1.0:  # behind the near plane: no projection, integrate all
+                return np.ones((h, w), bool)
+            grow = 1 + int(math.ceil(self._blur_px(depth).max()))
+            uv = scene.camera.project(vertices)
+            (u0, v0), (u1, v1) = np.floor(uv.min(axis=0)).astype(int) - grow, np.ceil(uv.max(axis=0)).astype(int) + grow
+            out[max(v0 - y0, 0) : max(v1 - y0, 0), max(u0 - x0, 0) : max(u1 - x0, 0)] = True
         return out
 
     def _blur_px(self, depth_mm: np.ndarray) -> np.ndarray:
@@ -653,7 +707,35 @@ class MitsubaRenderer:
         position = mi.Point2f((mi.Float(u_px) + du) / width, (mi.Float(v_px) + dv) / height)
         ray, _ = self.scene.sensors()[0].sample_ray(0.0, 0.5, position, mi.Point2f(uniform(2), uniform(3)))
         si = self.scene.ray_intersect(ray)
-        return si.emitter(self.scene).eval(si, si.is_valid())[0]
+        radiance = si.emitter(self.scene).eval(si, si.is_valid())[0]
+        if self._shiny:
+            radiance += self._reflected(si, key, sample)
+        return radiance
+
+    def _reflected(self, si, key, sample):
+        """The backlight's radiance seen in up to :data:`SHINY_REFLECTIONS` reflections from the
+        first hits ``si``, each reflection sampled from the BSDF (weight: BSDF x cosine / pdf) with
+        random numbers of their own (indices from 2^31 up, apart from the pixel position's)."""
+        mi = self._mi
+        import drjit as dr  # deferred: with mitsuba, only a render needs it
+
+        ctx = mi.BSDFContext()
+        active = si.is_valid() & ~si.shape.is_emitter()
+        throughput = mi.Float(1.0)
+        radiance = mi.Float(0.0)
+        for bounce in range(SHINY_REFLECTIONS):
+
+            def uniform(dim, bounce=bounce):
+                return mi.sample_tea_float32(key, (sample * SHINY_REFLECTIONS + bounce) * 3 + dim + 0x80000000)
+
+            bs, weight = si.bsdf().sample(ctx, si, uniform(0), mi.Point2f(uniform(1), uniform(2)), active)
+            throughput = dr.select(active, throughput * weight[0], 0.0)
+            active &= throughput > 0.0
+            si = self.scene.ray_intersect(si.spawn_ray(si.to_world(bs.wo)), active)
+            hit = active & si.is_valid()
+            radiance += throughput * si.emitter(self.scene).eval(si, hit)[0]
+            active = hit & ~si.shape.is_emitter()
+        return radiance
 
     def _render_native(self, window, seed: int) -> np.ndarray:
         mi = self._mi
@@ -661,6 +743,13 @@ class MitsubaRenderer:
             self._sensors[window] = mi.load_dict(_sensor_dict(self.description, self.settings, window))
         image = mi.render(self.scene, sensor=self._sensors[window], seed=seed & 0xFFFFFFFF, spp=self.settings.spp)
         return np.array(image, dtype=np.float32)[..., 0]
+
+
+def _tin(finish: str, roughness_alpha: float) -> dict:
+    """The Mitsuba BSDF of a pin's finish: tin, a GGX rough conductor of the given alpha."""
+    if finish != "tin":
+        raise RendererError(f"no BSDF for the pin finish '{finish}'")
+    return {"type": "roughconductor", "distribution": "ggx", "alpha": roughness_alpha, "eta": TIN_ETA, "k": TIN_K}
 
 
 def first_pass_samples(settings: RenderSettings) -> np.ndarray:

@@ -91,6 +91,10 @@ class SceneDescription:
         Maps the unit square [-1, 1]^2 (normal +z) to the backlight rectangle in frame R.
     meshes : dict name -> (vertices (V, 3) float64 mm, faces (F, 3) int)
         The part in the component frame.
+    finishes : dict name -> (finish, roughness_alpha)
+        The surface of each mesh that is not black: a pin's :attr:`rig.core.PinSpec.finish`
+        (``tin``) and its GGX roughness alpha; a mesh not listed (the body, black pins) reflects
+        nothing.
 
     Examples
     --------
@@ -109,6 +113,7 @@ class SceneDescription:
     focus_distance_mm: float
     backlight_to_axis: np.ndarray
     meshes: dict = field(repr=False)
+    finishes: dict = field(default_factory=dict, repr=False)
 
     @property
     def resolution_px(self) -> tuple[int, int]:
@@ -162,6 +167,7 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
         name: (np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
         for name, m in component_meshes(component, rig.grip.tip_y_mm, **kwargs).items()
     }
+    finishes = {f"pin_{p.name}": (p.finish, p.roughness_alpha) for p in component.pins if p.finish != "black"}
     return SceneDescription(
         camera,
         camera.camera_to_axis,
@@ -171,6 +177,7 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
         rig.camera.focus_distance_mm or lz,
         light,
         meshes,
+        finishes,
     )
 
 

@@ -51,6 +51,7 @@ def _reached(*args, **kwargs):
 STAND_INS = [
     (cli_render, "render_dataset"),
     (cli_render, "check_render"),
+    (cli_render, "check_shiny"),
     (cli_estimate, "validate_payload"),
     (cli_estimate, "check_edges"),
     (cli_experiment, "run_paper000"),
@@ -110,6 +111,7 @@ STRINGS = {
     "tolerance": ["0.05", "5%", "-1", "nan", "x", ""],
     "tolerance_mm": ["0.0001", "-1", "inf", "x", ""],
     "name": ["paper-000", "bogus", ""],
+    "roughness": ["0.05,0.4", "0", "1.5", "0.1,nan", "x", ""],
 }
 SKIPPED = {"scheduler"}  # an address makes Dask connect (and wait) rather than refuse
 ALWAYS = {"trials", "cell_trials", "timing_trials"}  # given (small, or refused), never the long default
