@@ -117,9 +117,11 @@ def _check_shiny(args, rig, alphas) -> int:
     def report(r):
         label = "black" if r["finish"] == "black" else f"tin alpha {r['roughness_alpha']:g}"
         lo, hi = r["inward_edge_range_px"]
+        c_lo, c_hi = r["centre_shift_range_px"] or (float("nan"), float("nan"))
         print(
             f"  {label:<16} inward {r['inward_px']:+.4f} px   row spread {r['inward_std_px']:.4f} px   "
-            f"edges {lo:+.4f} .. {hi:+.4f} px   {r['edges']} edges   {r['render_s']:.2f} s",
+            f"edges {lo:+.4f} .. {hi:+.4f} px   centres {c_lo:+.4f} .. {c_hi:+.4f} px   {r['edges']} edges   "
+            f"{r['render_s']:.2f} s",
             flush=True,
         )
 

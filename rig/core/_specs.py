@@ -127,8 +127,9 @@ class PinSpec(_Model):
         reflects the backlight at grazing angles, a bright rim that moves the silhouette's edge
         into the pin (docs/specs.md, "Shiny leads").
     roughness_alpha : float, optional
-        GGX roughness alpha of a ``tin`` finish (the microfacet slopes' RMS / sqrt 2,
-        dimensionless): in (0, 1]; must be 0 (the default) for ``black``.
+        GGX (Trowbridge-Reitz) roughness alpha of a ``tin`` finish, Mitsuba's ``alpha``
+        (dimensionless; about 0.01 polished, 0.4 satin): in (0, 1]; must be 0 (the default) for
+        ``black``.
 
     Raises
     ------

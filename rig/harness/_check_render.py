@@ -181,6 +181,9 @@ def measure(
         ``inward_std_px`` (the mean and single-row spread of how far the edge lies inside the
         truth, towards the pin's axis: left residuals as they are, right ones negated, px),
         ``inward_edge_range_px`` (the least and greatest of the edges' mean inward residuals, px),
+        ``centre_shift_range_px`` (the least and greatest shift in u of a pin's centre line, the mean
+        of its two edges' residuals, over the pins and views with both edges measured; None without
+        any, px),
         ``edges``, ``samples``, ``render_s`` (the renders' time, s), ``rays`` (rays traced) and
         ``pixels`` (pixels rendered).
 
@@ -209,7 +212,7 @@ def measure(
     width, height = camera.resolution_px
     y0 = int(round(camera.principal_point_px[1])) - rows // 2
     residuals = {"left": [], "right": []}
-    per_edge, per_edge_inward = [], []
+    per_edge, per_edge_inward, centre_shifts = [], [], []
     elapsed, pixels = 0.0, 0
     for a, angle in enumerate(angles_deg):
         truth = view_truth(camera, component, grip, rig.grip.tip_y_mm, math.radians(angle), (0.0, 0.0))
@@ -224,6 +227,7 @@ def measure(
         image = renderer.render((x0, y0, x1 - x0, rows), seed + a)
         elapsed += time.perf_counter() - start
         pixels += image.size
+        edge_means = {}
         for e, (p, side) in enumerate(lines):
             found = []
             for j in range(rows):
@@ -238,6 +242,10 @@ def measure(
                 residuals["left" if side == 0 else "right"] += found
                 per_edge.append(float(np.mean(found)))
                 per_edge_inward.append(per_edge[-1] if side == 0 else -per_edge[-1])
+                edge_means[p, side] = per_edge[-1]
+        centre_shifts += [
+            (edge_means[p, 0] + edge_means[p, 1]) / 2 for p, s in edge_means if s == 1 and (p, 0) in edge_means
+        ]
     both = np.array(residuals["left"] + residuals["right"])
     inward = np.array(residuals["left"] + [-r for r in residuals["right"]])
     bias = {side: float(np.mean(v)) for side, v in residuals.items() if v}
@@ -250,6 +258,7 @@ def measure(
         "inward_px": float(inward.mean()),
         "inward_std_px": float(inward.std(ddof=1)),
         "inward_edge_range_px": [min(per_edge_inward), max(per_edge_inward)],
+        "centre_shift_range_px": [min(centre_shifts), max(centre_shifts)] if centre_shifts else None,
         "max_abs_bias_px": max(abs(b) for b in bias.values()),
         "mean_px": float(both.mean()),
         "std_px": float(both.std(ddof=1)),
