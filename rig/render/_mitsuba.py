@@ -441,6 +441,7 @@ class MitsubaRenderer:
             {"type": "spectrum", "value": 1.0} if "mono" in self.variant else {"type": "rgb", "value": [1.0, 1.0, 1.0]}
         )
         self._shiny = bool(scene.finishes)
+        self._shiny_keys = [f"{name}.vertex_positions" for name in scene.finishes]
         scene_dict = {
             "type": "scene",
             # only the directly seen backlight, or also its reflections in tin
@@ -469,7 +470,6 @@ class MitsubaRenderer:
             [(self._base[k], scene.meshes[name][1]) for name, k in zip(scene.meshes, self._keys)]
         )
         self._sensors: dict = {}
-        self._shiny_keys = [k for name, k in zip(scene.meshes, self._keys) if name in scene.finishes]
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
         """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``.

@@ -89,12 +89,12 @@ class SceneDescription:
         Aperture (0 = pinhole) and focus distance for depth of field.
     backlight_to_axis : (4, 4) array
         Maps the unit square [-1, 1]^2 (normal +z) to the backlight rectangle in frame R.
-    meshes : dict name -> (vertices (V, 3) float64 mm, faces (F, 3) int)
-        The part in the component frame.
     finishes : dict name -> (finish, roughness_alpha)
         The surface of each mesh that is not black: a pin's :attr:`rig.core.PinSpec.finish`
         (``tin``) and its GGX roughness alpha; a mesh not listed (the body, black pins) reflects
         nothing.
+    meshes : dict name -> (vertices (V, 3) float64 mm, faces (F, 3) int)
+        The part in the component frame.
 
     Examples
     --------
@@ -112,8 +112,8 @@ class SceneDescription:
     f_number: float
     focus_distance_mm: float
     backlight_to_axis: np.ndarray
+    finishes: dict
     meshes: dict = field(repr=False)
-    finishes: dict = field(default_factory=dict, repr=False)
 
     @property
     def resolution_px(self) -> tuple[int, int]:
@@ -176,8 +176,8 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
         rig.camera.f_number,
         rig.camera.focus_distance_mm or lz,
         light,
-        meshes,
         finishes,
+        meshes,
     )
 
 
