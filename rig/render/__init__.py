@@ -8,6 +8,7 @@ from ._dataset import render_dataset, render_view
 from ._llvm import ensure_libllvm
 from ._mitsuba import (
     SAMPLINGS,
+    SHINY_REFLECTIONS,
     TIN_ETA,
     TIN_K,
     TIN_WAVELENGTH_NM,
@@ -26,6 +27,7 @@ __all__ = [
     "TIN_WAVELENGTH_NM",
     "TIN_ETA",
     "TIN_K",
+    "SHINY_REFLECTIONS",
     "RenderSettings",
     "MitsubaRenderer",
     "render_silhouettes",
