@@ -6,7 +6,17 @@ first use.  It imports :mod:`rig.data`, :mod:`rig.sim` and :mod:`rig.core`.
 
 from ._dataset import RenderRun, render_dataset, render_view
 from ._llvm import ensure_libllvm
-from ._mitsuba import SAMPLINGS, MitsubaRenderer, RenderSettings, mitsuba_variants, render_silhouettes
+from ._mitsuba import (
+    SAMPLINGS,
+    SHINY_REFLECTIONS,
+    TIN_ETA,
+    TIN_K,
+    TIN_WAVELENGTH_NM,
+    MitsubaRenderer,
+    RenderSettings,
+    mitsuba_variants,
+    render_silhouettes,
+)
 
 __all__ = [
     "RenderRun",
@@ -15,6 +25,10 @@ __all__ = [
     "ensure_libllvm",
     "mitsuba_variants",
     "SAMPLINGS",
+    "TIN_WAVELENGTH_NM",
+    "TIN_ETA",
+    "TIN_K",
+    "SHINY_REFLECTIONS",
     "RenderSettings",
     "MitsubaRenderer",
     "render_silhouettes",

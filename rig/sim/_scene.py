@@ -88,6 +88,10 @@ class SceneDescription:
         Aperture (0 = pinhole) and focus distance for depth of field.
     backlight_to_axis : (4, 4) array
         Maps the unit square [-1, 1]^2 (normal +z) to the backlight rectangle in frame R.
+    finishes : dict name -> (finish, roughness_alpha)
+        The surface of each mesh that is not black: a pin's :attr:`rig.core.PinSpec.finish`
+        (``tin``) and its GGX roughness alpha; a mesh not listed (the body, black pins) reflects
+        nothing.
     meshes : dict name -> (vertices (V, 3) float64 mm, faces (F, 3) int)
         The part in the component frame.
     diffraction : rig.sim.Diffraction or None
@@ -109,6 +113,7 @@ class SceneDescription:
     f_number: float
     focus_distance_mm: float
     backlight_to_axis: np.ndarray
+    finishes: dict
     meshes: dict = field(repr=False)
     diffraction: Diffraction | None = None
 
@@ -164,6 +169,7 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
         name: (np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
         for name, m in component_meshes(component, rig.grip.tip_y_mm, **kwargs).items()
     }
+    finishes = {f"pin_{p.name}": (p.finish, p.roughness_alpha) for p in component.pins if p.finish != "black"}
     return SceneDescription(
         camera,
         camera.camera_to_axis,
@@ -172,6 +178,7 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
         rig.camera.f_number,
         rig.camera.focus_distance_mm or lz,
         light,
+        finishes,
         meshes,
         diffraction_of(rig),
     )
