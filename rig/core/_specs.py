@@ -100,6 +100,17 @@ class PinSpec(_Model):
     tip_size_mm : float, optional
         Chamfer leg or fillet radius, mm: 0 for a flat tip, else in (0, radius) and shorter than
         the pin.
+    tilt_bound_deg : float, optional
+        Bent pin: per part the pin leans from its root by a direction drawn uniformly over the
+        cone of this half-angle about +Y (docs/specs.md, "Bent pins"), deg, in [0, 10]; 0 (the
+        default) keeps it straight.
+    diameter_tolerance_mm : float, optional
+        Per part the pin's true diameter is ``diameter_mm`` + U[-tol, tol], mm, in [0, 0.2]
+        and below a quarter of the diameter; 0 (the default) keeps the nominal one.
+    out_of_round_ratio : float, optional
+        Largest over smallest diameter of an elliptic cross-section, in [1, 1.5], the mean of the
+        two the (drawn) diameter and the major axis's direction drawn per part; 1 (the default)
+        is round.
 
     Raises
     ------
@@ -110,8 +121,9 @@ class PinSpec(_Model):
     Examples
     --------
     >>> from rig.core import PinSpec, load_component
-    >>> load_component("table1-2pin").pins[0]
-    PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0)
+    >>> load_component("table1-2pin").pins[0]  # doctest: +NORMALIZE_WHITESPACE
+    PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0,
+            tilt_bound_deg=0.0, diameter_tolerance_mm=0.0, out_of_round_ratio=1.0)
     >>> PinSpec(name="P9", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, tip="chamfered", tip_size_mm=0.1).tip
     'chamfered'
     """
@@ -123,6 +135,17 @@ class PinSpec(_Model):
     length_mm: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False, strict=True)]
     tip: Literal["flat", "chamfered", "rounded"] = "flat"
     tip_size_mm: NonNegFloat = 0.0  # chamfer leg or fillet radius
+    # a lead bent by more than 10 deg is rejected by any incoming inspection; more is a unit slip (rad)
+    tilt_bound_deg: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False, strict=True)] = 0.0
+    # lead tolerances are tens of um; 0.2 mm and more is a unit slip (um given as mm)
+    diameter_tolerance_mm: Annotated[float, Field(ge=0, le=0.2, allow_inf_nan=False, strict=True)] = 0.0
+    # drawn wire is round to a few percent; 1.5 is a flattened lead, beyond that not a pin
+    out_of_round_ratio: Annotated[float, Field(ge=1, le=1.5, allow_inf_nan=False, strict=True)] = 1.0
+
+    @property
+    def deviates(self) -> bool:
+        """Whether a part's draw gives this pin a tilt, a diameter or an ellipse of its own."""
+        return self.tilt_bound_deg > 0 or self.diameter_tolerance_mm > 0 or self.out_of_round_ratio > 1
 
     @model_validator(mode="after")
     def _tip_fits(self) -> PinSpec:
@@ -135,6 +158,18 @@ class PinSpec(_Model):
             )
         if self.tip_size_mm >= self.length_mm:
             raise ValueError("tip_size_mm: must be shorter than the pin")
+        if self.diameter_tolerance_mm >= self.diameter_mm / 4:
+            raise ValueError(
+                f"diameter_tolerance_mm: must be below a quarter of the diameter {self.diameter_mm:g} mm "
+                f"(got {self.diameter_tolerance_mm:g})"
+            )
+        # the tip shape must fit the smallest cross-section a draw can give
+        smallest = (self.diameter_mm - self.diameter_tolerance_mm) / (1 + self.out_of_round_ratio)
+        if self.tip != "flat" and self.tip_size_mm >= smallest:
+            raise ValueError(
+                f"tip_size_mm: a {self.tip} tip needs tip_size_mm below the smallest drawn radius "
+                f"{smallest:g} mm (diameter tolerance and out-of-round)"
+            )
         return self
 
 

@@ -57,6 +57,8 @@ TRUTH_KEYS = frozenset(
         "tips_mm",
         "tip_mm",
         "axes",
+        "plane_a_crossings_mm",
+        "pin_draws",
         "tip_center_uv",
         "tip_bottom_uv",
         "edges_L_uv",

@@ -42,7 +42,9 @@ def truth_payload(component: ComponentSpec, rig: RigSpec, commanded_rad: np.ndar
         ``schema_version``, ``frame``, ``pins`` (names) and ``trials``: per trial ``trial``,
         ``grip``, ``true_angles_rad`` (K,), ``shaft_angles_rad`` (K,), ``runout_mm`` (K, 2),
         ``tips_mm`` (N, 3) in frame R at the first view's true pose, ``axes`` (N, 3) and ``views``
-        (per view its angles, runout and per-pin image truth).  Holds numpy arrays: write it
+        (per view its angles, runout and per-pin image truth); a part whose pins deviate adds
+        ``plane_a_crossings_mm`` (N, 3) and ``pin_draws`` (per pin its tilt, azimuth, diameter and
+        ellipse).  Holds numpy arrays: write it
         with :func:`rig.core.write_json_atomic`, compare it after :func:`rig.core.round_trip`.
 
     Examples
@@ -64,7 +66,9 @@ def truth_payload(component: ComponentSpec, rig: RigSpec, commanded_rad: np.ndar
     for t in range(trials):
         d = draw_trial(component, rig, commanded_rad, trial_rng(seed, t))
         views = []
-        per_view = views_truth(camera, component, d.grip, rig.grip.tip_y_mm, d.shaft_angles_rad, d.runout_mm)
+        per_view = views_truth(
+            camera, component, d.grip, rig.grip.tip_y_mm, d.shaft_angles_rad, d.runout_mm, pins=d.pins
+        )
         for k, (angle, runout, pins) in enumerate(zip(d.shaft_angles_rad, d.runout_mm, per_view)):
             if distorted:  # the image shows the distorted points; the ideal ones stay beside them
                 for pin in pins:
@@ -79,18 +83,20 @@ def truth_payload(component: ComponentSpec, rig: RigSpec, commanded_rad: np.ndar
                     "pins": pins,
                 }
             )
-        out.append(
-            {
-                "trial": t,
-                "grip": asdict(d.grip),
-                "true_angles_rad": d.true_angles_rad,
-                "shaft_angles_rad": d.shaft_angles_rad,
-                "runout_mm": d.runout_mm,
-                "tips_mm": d.tips_mm,
-                "axes": np.tile([0.0, 1.0, 0.0], (len(component.pins), 1)),
-                "views": views,
-            }
-        )
+        record = {
+            "trial": t,
+            "grip": asdict(d.grip),
+            "true_angles_rad": d.true_angles_rad,
+            "shaft_angles_rad": d.shaft_angles_rad,
+            "runout_mm": d.runout_mm,
+            "tips_mm": d.tips_mm,
+            "axes": d.axes,
+            "views": views,
+        }
+        if d.pins is not None:  # bent, toleranced or out-of-round pins: the tips are not below plane A's crossings
+            record["plane_a_crossings_mm"] = d.plane_a_crossings_mm
+            record["pin_draws"] = d.pins.as_json(component)
+        out.append(record)
     return {
         "schema_version": SCHEMA_VERSION,
         "frame": "R at the first view's true pose, mm",

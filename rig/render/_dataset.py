@@ -60,9 +60,12 @@ from rig.sim import (
     crop_window,
     describe_scene,
     distort_image,
+    draw_pins,
     has_distortion,
     part_to_axis,
+    pin_rng,
     to_digital,
+    trial_rng,
 )
 
 from ._mitsuba import MitsubaRenderer, RenderSettings, announce_variant, choose_variant
@@ -247,7 +250,8 @@ def _render_missing(
 
     manifest_path = out / "manifest.json"
     camera = Camera.from_spec(rig)
-    renderer = None
+    renderer, renderer_trial = None, None
+    deviates = any(p.deviates for p in component.pins)
     checksums = manifest["checksums"]
     n_views = len(manifest["commanded_deg"])
     jobs = [(t, k) for t in range(len(truth["trials"])) for k in range(n_views)]
@@ -264,8 +268,9 @@ def _render_missing(
                         )
                 bar.update()
                 continue
-            if renderer is None:
-                renderer = factory(describe_scene(component, rig), settings, variant)
+            if renderer is None or (deviates and t != renderer_trial):  # drawn pins: each trial its own scene
+                pins = draw_pins(component, pin_rng(trial_rng(seed, t))) if deviates else None
+                renderer, renderer_trial = factory(describe_scene(component, rig, pins=pins), settings, variant), t
             dn, linear = render_view(renderer, rig, camera, truth["trials"][t], window, seed, t, k)
             _store(out, names[0], png_bytes(dn))
             if exr:

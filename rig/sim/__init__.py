@@ -42,7 +42,7 @@ from ._sensor import (
     to_digital,
     undistort_points,
 )
-from ._trial import TrialDraw, draw_trial, trial_rng
+from ._trial import PIN_STREAM, PinDraw, TrialDraw, draw_pins, draw_trial, pin_frames, pin_rng, trial_rng
 from ._truth import edge_u_at_row, tangent_points, view_truth, views_truth
 
 __all__ = [
@@ -86,6 +86,11 @@ __all__ = [
     "distort_points",
     "undistort_points",
     "distort_image",
+    "PIN_STREAM",
+    "PinDraw",
+    "draw_pins",
+    "pin_frames",
+    "pin_rng",
     "TrialDraw",
     "draw_trial",
     "trial_rng",

@@ -3,7 +3,10 @@
 Meshes are in the component frame of the axis frame R's conventions (mm): +Y up along the pins,
 pin i's axis through (x_mm, z_mm), its tip (end-face centre) at ``y = tip_y_mm`` and its root at
 ``tip_y_mm + length_mm``; the body box sits on the roots.  The grip pose and the view's motion are
-applied later as one rigid transform (:func:`rig.sim.part_to_axis`).
+applied later as one rigid transform (:func:`rig.sim.part_to_axis`).  A part's drawn pins
+(:class:`rig.sim.PinDraw`: bent, of a toleranced diameter, out of round) are the revolved pin of
+the drawn diameter mapped by each pin's affine frame (:func:`rig.sim.pin_frames`): a cylinder
+leaning from its root, elliptic in section, with the same vertex and face count.
 
 Pins are watertight surfaces of revolution.  A polygon of ``n`` sections drawn through radius
 ``rho`` has a silhouette half-width between ``rho cos(pi/n)`` and ``rho`` depending on the view, so
@@ -22,6 +25,8 @@ import numpy as np
 import trimesh
 
 from rig.core import BodySpec, ComponentSpec, PinSpec, write_bytes_atomic
+
+from ._trial import PinDraw, pin_frames
 
 __all__ = ["PIN_SECTIONS", "ROUNDED_STEPS", "tip_profile", "pin_mesh", "body_mesh", "component_meshes", "export_ply"]
 
@@ -44,7 +49,9 @@ def tip_profile(pin: PinSpec) -> np.ndarray:
     return np.array([(0.0, 0.0), *rim, (r, length), (0.0, length)])
 
 
-def pin_mesh(pin: PinSpec, tip_y_mm: float, sections: int = PIN_SECTIONS) -> trimesh.Trimesh:
+def pin_mesh(
+    pin: PinSpec, tip_y_mm: float, sections: int = PIN_SECTIONS, frame: tuple[np.ndarray, np.ndarray] | None = None
+) -> trimesh.Trimesh:
     """Watertight mesh of one pin in the component frame (see the module notes on its radius).
 
     Parameters
@@ -56,11 +63,15 @@ def pin_mesh(pin: PinSpec, tip_y_mm: float, sections: int = PIN_SECTIONS) -> tri
         ``tip_y_mm + length_mm``.
     sections : int, optional
         Polygon sections of the surface of revolution (default :data:`PIN_SECTIONS`, 512).
+    frame : (tip (3,), map (3, 3)) of ndarray, optional
+        A drawn pin's end-face centre and linear map (:func:`rig.sim.pin_frames`): the revolved
+        pin (tip at the origin, axis +Y) goes to ``tip + map @ v`` instead of standing at
+        (x_mm, tip_y_mm, z_mm) along +Y.
 
     Returns
     -------
     trimesh.Trimesh
-        Vertices in mm, faces outward.
+        Vertices in mm, faces outward (a map of positive determinant keeps them so).
 
     Examples
     --------
@@ -78,7 +89,11 @@ def pin_mesh(pin: PinSpec, tip_y_mm: float, sections: int = PIN_SECTIONS) -> tri
     mesh = trimesh.creation.revolve(profile, sections=sections)  # about +Z
     v = mesh.vertices
     # revolve's axis (z) becomes +Y; (x, y) -> (x, z) keeps the surface outward-facing
-    vertices = np.stack((v[:, 0] + pin.x_mm, v[:, 2] + tip_y_mm, v[:, 1] + pin.z_mm), axis=1)
+    if frame is None:
+        vertices = np.stack((v[:, 0] + pin.x_mm, v[:, 2] + tip_y_mm, v[:, 1] + pin.z_mm), axis=1)
+    else:
+        tip, linear = frame
+        vertices = np.stack((v[:, 0], v[:, 2], v[:, 1]), axis=1) @ np.asarray(linear, float).T + tip
     return trimesh.Trimesh(vertices, mesh.faces[:, ::-1], process=False)
 
 
@@ -91,7 +106,7 @@ def body_mesh(body: BodySpec, bottom_y_mm: float) -> trimesh.Trimesh:
 
 
 def component_meshes(
-    component: ComponentSpec, tip_y_mm: float, sections: int = PIN_SECTIONS
+    component: ComponentSpec, tip_y_mm: float, sections: int = PIN_SECTIONS, pins: PinDraw | None = None
 ) -> dict[str, trimesh.Trimesh]:
     """Every mesh of a part, keyed ``pin_<name>`` and ``body``, in the component frame.
 
@@ -102,6 +117,8 @@ def component_meshes(
         Height of the pin tips, mm; the body's bottom face is on the longest pin's root.
     sections : int, optional
         Sections of each pin (:func:`pin_mesh`).
+    pins : PinDraw, optional
+        One part's drawn pins (:attr:`rig.sim.TrialDraw.pins`; default the nominal ones).
 
     Returns
     -------
@@ -118,7 +135,16 @@ def component_meshes(
     >>> [round(float(y), 6) for y in meshes["body"].bounds[:, 1]]  # on the roots, 5 mm high
     [3.0, 8.0]
     """
-    meshes = {f"pin_{p.name}": pin_mesh(p, tip_y_mm, sections) for p in component.pins}
+    if pins is None:
+        meshes = {f"pin_{p.name}": pin_mesh(p, tip_y_mm, sections) for p in component.pins}
+    else:
+        tips, maps = pin_frames(component, tip_y_mm, pins)
+        meshes = {
+            f"pin_{p.name}": pin_mesh(
+                p.model_copy(update={"diameter_mm": float(pins.diameters_mm[i])}), 0.0, sections, (tips[i], maps[i])
+            )
+            for i, p in enumerate(component.pins)
+        }
     root_y = tip_y_mm + max(p.length_mm for p in component.pins)
     meshes["body"] = body_mesh(component.body, root_y)
     return meshes

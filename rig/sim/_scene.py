@@ -21,6 +21,7 @@ from rig.core import ComponentSpec, RigSpec
 from ._camera import Camera
 from ._mesh import component_meshes
 from ._motion import GripPose
+from ._trial import PinDraw
 
 __all__ = [
     "BACKLIGHT_BEHIND_MM",
@@ -116,7 +117,9 @@ class SceneDescription:
         return self.camera.resolution_px
 
 
-def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None = None) -> SceneDescription:
+def describe_scene(
+    component: ComponentSpec, rig: RigSpec, sections: int | None = None, pins: PinDraw | None = None
+) -> SceneDescription:
     """The scene of ``component`` on ``rig`` (meshes from :func:`rig.sim.component_meshes`).
 
     Parameters
@@ -126,6 +129,9 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
         Its true camera (and tilt), lens aperture and the pins' ``grip.tip_y_mm``.
     sections : int, optional
         Sections of each pin mesh (default :data:`PIN_SECTIONS`).
+    pins : PinDraw, optional
+        One part's drawn pins (:attr:`rig.sim.TrialDraw.pins`): a part whose pins deviate needs
+        its trial's scene (default the nominal pins).
 
     Returns
     -------
@@ -160,7 +166,7 @@ def describe_scene(component: ComponentSpec, rig: RigSpec, sections: int | None 
     kwargs = {} if sections is None else {"sections": sections}
     meshes = {
         name: (np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
-        for name, m in component_meshes(component, rig.grip.tip_y_mm, **kwargs).items()
+        for name, m in component_meshes(component, rig.grip.tip_y_mm, pins=pins, **kwargs).items()
     }
     return SceneDescription(
         camera,
@@ -209,6 +215,11 @@ def crop_window(component: ComponentSpec, rig: RigSpec, margin_px: int = 8) -> t
     width, height = camera.resolution_px
     grip_r = math.hypot(rig.grip.offset_mm, rig.grip.offset_mm) + rig.runout.amplitude_um * 1e-3
     radius = np.hypot(*component.layout_xz_mm.T) + grip_r + component.diameters_mm / 2
+    if any(p.deviates for p in component.pins):  # the widest a drawn pin can reach
+        for i, p in enumerate(component.pins):
+            q = p.out_of_round_ratio
+            radius[i] += p.length_mm * math.sin(math.radians(p.tilt_bound_deg)) + p.diameter_tolerance_mm / 2
+            radius[i] += (p.diameter_mm + p.diameter_tolerance_mm) / 2 * (2 * q / (1 + q) - 1)
     angles = np.linspace(0.0, 2 * math.pi, 721)
     r_max = float(radius.max())
     ring = np.stack((r_max * np.sin(angles), np.zeros_like(angles), r_max * np.cos(angles)), axis=1)

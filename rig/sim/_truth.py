@@ -22,10 +22,12 @@ import math
 
 import numpy as np
 
+from pipeline.camera import shaft_rotation_matrix
 from rig.core import ComponentSpec
 
 from ._camera import Camera
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
+from ._trial import PinDraw, pin_frames
 
 __all__ = ["tangent_points", "view_truth", "views_truth", "edge_u_at_row"]
 
@@ -83,13 +85,13 @@ def tangent_points(camera: Camera, centre_xz: np.ndarray, radius_mm: float) -> n
     return _tangents(camera.distance_to_axis_mm, np.asarray(centre_xz, float), np.float64(radius_mm))
 
 
-def _lowest_on_circles(world_to_camera: np.ndarray, centres: np.ndarray, rho: np.ndarray):
-    """Angle phi (...) of the point of each horizontal circle centres (..., 3) + rho (sin phi, 0,
-    cos phi) with the largest image v, and that point's y_C / z_C (the smallest)."""
+def _lowest_on_circles(world_to_camera: np.ndarray, centres: np.ndarray, u: np.ndarray, w: np.ndarray):
+    """Angle phi (...) of the point of each circle (an ellipse in space) centres (..., 3) + u sin phi
+    + w cos phi, u and w (..., 3), with the largest image v, and that point's y_C / z_C (the smallest)."""
     row_y, row_z = world_to_camera[1], world_to_camera[2]
     a0 = centres @ row_y[:3] + row_y[3]
     b0 = centres @ row_z[:3] + row_z[3]
-    a1, a2, b1, b2 = rho * row_y[0], rho * row_y[2], rho * row_z[0], rho * row_z[2]
+    a1, a2, b1, b2 = u @ row_y[:3], w @ row_y[:3], u @ row_z[:3], w @ row_z[:3]
     # d/dphi of (a0 + a1 s + a2 c) / (b0 + b1 s + b2 c) is zero where A c + B s + C = 0
     big_a, big_b, big_c = a1 * b0 - a0 * b1, a0 * b2 - a2 * b0, a1 * b2 - a2 * b1
     psi = np.arctan2(big_b, big_a)
@@ -106,23 +108,30 @@ def _fillet_circle(radius_mm, size_mm, t):
     return radius_mm - size_mm + size_mm * np.cos(t), size_mm + size_mm * np.sin(t)
 
 
-def _lowest_points(camera: Camera, component: ComponentSpec, centres: np.ndarray) -> np.ndarray:
+def _lowest_points(
+    camera: Camera, component: ComponentSpec, centres: np.ndarray, maps: np.ndarray, radius: np.ndarray
+) -> np.ndarray:
     """(K, N, 2) image point (u, v) of each tip's silhouette with the largest v, px, for tips
-    whose end-face centres at K views are ``centres`` (K, N, 3)."""
+    whose end-face centres at K views are ``centres`` (K, N, 3), the pins' linear maps there
+    ``maps`` (K, N, 3, 3) (columns: the cross-section's x, the axis, the cross-section's z) and
+    their radii ``radius`` (N,)."""
     m = np.linalg.inv(camera.camera_to_axis)
-    radius = np.array([p.diameter_mm / 2 for p in component.pins])
     size = np.array([p.tip_size_mm for p in component.pins])
     rounded = np.array([p.tip == "rounded" for p in component.pins])
+    ex, axis, ez = maps[..., 0], maps[..., 1], maps[..., 2]  # (K, N, 3)
     # the bottom rim: radius r (flat) or r - c (chamfer); the cone above projects higher
     flat = np.array([p.tip == "flat" for p in component.pins])
     rho = np.broadcast_to(np.where(flat, radius, radius - size), centres.shape[:-1])
     height = np.zeros(centres.shape[:-1])
     if rounded.any():
         r, c, at = radius[rounded], size[rounded], centres[:, rounded]
+        ex_r, axis_r, ez_r = ex[:, rounded], axis[:, rounded], ez[:, rounded]
 
         def lowest_ratio(t):  # (..., K, n) fillet angles -> the smallest y_C / z_C on their circles
             rho_t, h_t = _fillet_circle(r, c, t)
-            return _lowest_on_circles(m, at + h_t[..., None] * np.array([0.0, 1.0, 0.0]), rho_t)[1]
+            return _lowest_on_circles(
+                m, at + h_t[..., None] * axis_r, rho_t[..., None] * ex_r, rho_t[..., None] * ez_r
+            )[1]
 
         grid = np.linspace(-math.pi / 2, 0.0, _FILLET_GRID)
         step = grid[1] - grid[0]
@@ -141,10 +150,15 @@ def _lowest_points(camera: Camera, component: ComponentSpec, centres: np.ndarray
         rho_t, h_t = _fillet_circle(r, c, (lo + hi) / 2)
         rho, height = rho.copy(), height.copy()
         rho[:, rounded], height[:, rounded] = rho_t, h_t
-    lifted = centres + height[..., None] * np.array([0.0, 1.0, 0.0])
-    phi, _ = _lowest_on_circles(m, lifted, rho)
-    ring = np.stack((rho * np.sin(phi), np.zeros_like(phi), rho * np.cos(phi)), axis=-1)
-    return camera.project(lifted + ring)
+    lifted = centres + height[..., None] * axis
+    u, w = rho[..., None] * ex, rho[..., None] * ez
+    phi, _ = _lowest_on_circles(m, lifted, u, w)
+    return camera.project(lifted + u * np.sin(phi)[..., None] + w * np.cos(phi)[..., None])
+
+
+def _cross_xz(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z-component-free 2-D cross product a_x b_z - a_z b_x of vectors (..., 3) in the (x, z) plane."""
+    return a[..., 0] * b[..., 2] - a[..., 2] * b[..., 0]
 
 
 def views_truth(
@@ -154,6 +168,7 @@ def views_truth(
     tip_y_mm: float,
     view_angles_rad,
     runout_mm,
+    pins: PinDraw | None = None,
 ) -> list[list[dict]]:
     """Per view and per pin, the exact image features (:func:`view_truth` of every view at once).
 
@@ -164,11 +179,14 @@ def views_truth(
     component : ComponentSpec
     grip : GripPose
     tip_y_mm : float
-        Height of the tips, mm.
+        Height of the nominal tips, mm.
     view_angles_rad : (K,) array_like
         The views' absolute true shaft angles, rad.
     runout_mm : (K, 2) array_like
         The views' runout (x, z), mm.
+    pins : PinDraw, optional
+        The part's bent, toleranced or out-of-round pins (:attr:`TrialDraw.pins`; default the
+        nominal ones).
 
     Returns
     -------
@@ -192,25 +210,51 @@ def views_truth(
     (2, ['P1', 'P2'])
     """
     angles = np.asarray(view_angles_rad, float).reshape(-1)
-    tips = tips_in_axis_frame(component, grip, tip_y_mm)
-    at_view = points_at_views(tips, angles, np.asarray(runout_mm, float).reshape(len(angles), 2))  # (K, N, 3)
+    runout = np.asarray(runout_mm, float).reshape(len(angles), 2)
+    bent, maps = pin_frames(component, tip_y_mm, pins)
+    radius = (PinDraw.nominal(component) if pins is None else pins).diameters_mm / 2
+    nominal, _ = pin_frames(component, tip_y_mm)
+    turn = shaft_rotation_matrix(grip.rotation_rad)
+    tips = tips_in_axis_frame(component, grip, tip_y_mm) + (bent - nominal) @ turn.T
+    at_view = points_at_views(tips, angles, runout)  # (K, N, 3)
+    # the pins' linear maps at each view: the grip's turn, then the view's (both about +Y)
+    view_maps = np.stack([shaft_rotation_matrix(a) @ turn for a in angles])[:, None] @ maps  # (K, N, 3, 3)
+    axis = view_maps[..., 1]
+    u, w = radius[:, None] * view_maps[..., 0], radius[:, None] * view_maps[..., 2]
+    # the cross-section in plane A (y = 0), along the axis: centre + u' sin phi + w' cos phi
+    centre = at_view - (at_view[..., 1] / axis[..., 1])[..., None] * axis
+    u_a = u - (u[..., 1] / axis[..., 1])[..., None] * axis
+    w_a = w - (w[..., 1] / axis[..., 1])[..., None] * axis
+    # tangent from the optical centre C = (0, 0, -Lz): (p - C) x dp/dphi = 0 is A cos + B sin + C = 0
     lz = camera.distance_to_axis_mm
-    radius = np.array([p.diameter_mm / 2 for p in component.pins])
-    tangent = _tangents(lz, at_view[..., [0, 2]], radius)  # (K, N, 2 sides, (x, z))
-    on_l = np.stack((tangent[..., 0], np.zeros(tangent.shape[:-1]), tangent[..., 1]), axis=-1)
-    y_lo = at_view[..., 1] + np.array([p.tip_size_mm for p in component.pins])
-    y_hi = at_view[..., 1] + np.array([p.length_mm for p in component.pins])
-    ends = np.stack((y_lo, y_hi), axis=-1)[..., None, :, None]  # (K, N, 1 side, 2 ends, 1)
-    lines = np.where(np.array([False, True, False]), ends, on_l[..., None, :])  # (K, N, 2, 2, 3)
+    g = centre + np.array([0.0, 0.0, lz])
+    big_a, big_b, big_c = _cross_xz(g, u_a), -_cross_xz(g, w_a), -_cross_xz(u_a, w_a)
+    reach = np.hypot(big_a, big_b)
+    if np.any(reach <= np.abs(big_c)):
+        raise ValueError("the optical centre is inside a pin")
+    psi, spread = np.arctan2(big_b, big_a), np.arccos(-big_c / reach)
+    phis = np.stack((psi - spread, psi + spread), axis=-1)  # (K, N, 2)
+    s, c = np.sin(phis)[..., None], np.cos(phis)[..., None]
+    on_l = centre[..., None, :] + u_a[..., None, :] * s + w_a[..., None, :] * c  # (K, N, 2, 3)
+    side_angle = np.arctan2(on_l[..., 0], on_l[..., 2] + lz)  # from C, toward +x: increasing u
+    order = np.argsort(side_angle, axis=-1)
+    side_angle = np.take_along_axis(side_angle, order, -1)
+    on_l = np.take_along_axis(on_l, order[..., None], -2)
+    s, c = np.take_along_axis(s, order[..., None], -2), np.take_along_axis(c, order[..., None], -2)
+    on_l[..., 1] = 0.0
+    # each side's generator, from the top of the tip shape to the root (axial heights above the tip)
+    rim = at_view[..., None, :] + u[..., None, :] * s + w[..., None, :] * c  # (K, N, 2, 3)
+    heights = np.stack(
+        (np.array([p.tip_size_mm for p in component.pins]), np.array([p.length_mm for p in component.pins])), axis=-1
+    )  # (N, 2)
+    lines = rim[..., None, :] + heights[:, None, :, None] * axis[..., None, None, :]  # (K, N, 2, 2, 3)
     # a side on L is free when no other pin's angular interval seen from C covers it
-    d = np.hypot(at_view[..., 0], at_view[..., 2] + lz)
-    base, half = np.arctan2(at_view[..., 0], at_view[..., 2] + lz), np.arcsin(radius / d)
-    side_angle = np.arctan2(tangent[..., 0], tangent[..., 1] + lz)  # (K, N, 2)
-    covered = np.abs(side_angle[:, :, :, None] - base[:, None, None, :]) < half[:, None, None, :]  # (K, N, 2, N)
+    lo, hi = side_angle[..., 0], side_angle[..., 1]  # (K, N)
+    covered = (lo[:, None, None, :] < side_angle[..., None]) & (side_angle[..., None] < hi[:, None, None, :])
     n = len(component.pins)
     covered[:, np.arange(n), :, np.arange(n)] = False
     free = ~covered.any(axis=-1)
-    centre_uv, bottom_uv = camera.project(at_view), _lowest_points(camera, component, at_view)
+    centre_uv, bottom_uv = camera.project(at_view), _lowest_points(camera, component, at_view, view_maps, radius)
     edges_uv, lines_uv = camera.project(on_l), camera.project(lines)
     return [
         [

@@ -164,21 +164,23 @@ def _analytic_rows(payload: dict, trial: int) -> list[dict]:
     return rows
 
 
-def _renderer(component, rig, settings):
-    """This process's renderer of the part's scene with these settings (a scene loads once per worker)."""
+def _renderer(component, rig, settings, pins=None):
+    """This process's renderer of the part's scene with these settings (a scene loads once per worker;
+    a part with drawn pins once per trial)."""
 
-    # the scene depends on the part, the camera, the axis and the tips' height only
+    # the scene depends on the part (and its drawn pins), the camera, the axis and the tips' height only
     key = (
         component.model_dump_json(),
         rig.camera.model_dump_json(),
         rig.axis.model_dump_json(),
         rig.grip.tip_y_mm,
         settings,
+        None if pins is None else np.concatenate([np.asarray(v, float) for v in vars(pins).values()]).tobytes(),
     )
     if key not in _RENDERERS:
         while len(_RENDERERS) >= _MAX_RENDERERS:
             _RENDERERS.pop(next(iter(_RENDERERS)))
-        _RENDERERS[key] = MitsubaRenderer(describe_scene(component, rig), settings, None, verbose=False)
+        _RENDERERS[key] = MitsubaRenderer(describe_scene(component, rig, pins=pins), settings, None, verbose=False)
     return _RENDERERS[key]
 
 
@@ -211,7 +213,7 @@ def _rendered_rows(payload: dict, trial: int) -> list[dict]:
     t0 = time.perf_counter()
     images = []
     with _RENDER_LOCK:
-        renderer = _renderer(component, rig, settings)
+        renderer = _renderer(component, rig, settings, d.pins)
         for k in range(len(commanded_deg)):
             dn, _ = render_view(renderer, rig, camera, truth, window, seed, trial, k)
             images.append(dn)
