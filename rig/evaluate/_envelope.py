@@ -9,7 +9,9 @@ corrections are turned back to shaft angle 0, the frame of truth.json's ``grip``
 
 :func:`score_envelope` scores them as paper 001's Table 2: pitch error e = k - pitch over pins
 adjacent in a row, the correction parameters against the true grip, and per-pin centre errors
-with the papers' max |mean| + 3 std.
+with the papers' max |mean| + 3 std.  The centres are compared with the tips' (x, z), what the
+machine needs: for a bent pin the envelope sees where the pin crosses plane A, |y_tip| tan(tilt)
+from its tip, and that offset is part of its error.
 """
 
 from __future__ import annotations

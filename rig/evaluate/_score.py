@@ -1,4 +1,11 @@
-"""Scoring estimates against ground truth: the papers' error statistic."""
+"""Scoring estimates against ground truth: the papers' error statistic.
+
+Every score compares an estimate with the pins' **tips** (truth.json's ``tips_mm``, the end-face
+centres), the points the machine puts into the board's holes, for the pose methods and the
+envelope alike.  For a bent pin the tip is not below where the pin crosses plane A (truth.json's
+``plane_a_crossings_mm``, what line L sees): a method that measures at plane A is charged the
+lean's offset, |y_tip| tan(tilt) (docs/specs.md, "Bent pins").
+"""
 
 from __future__ import annotations
 
@@ -18,7 +25,8 @@ def max_error_statistic(errors_mm: np.ndarray, pin_names: list[str] | None = Non
     Parameters
     ----------
     errors_mm : array_like, shape (T, N, 3)
-        Estimated minus true tip (x, y, z) of N pins over T >= 2 trials, mm.
+        Estimated minus true tip (x, y, z) of N pins over T >= 2 trials, mm (the tips, not the
+        plane-A crossings, also for bent pins).
     pin_names : list of str, optional
         The N pins' names (default ``P1``, ``P2``, ...).
 

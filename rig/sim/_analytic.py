@@ -4,6 +4,8 @@ A :class:`Scenario` is a component on a rig with the study's overrides; :func:`s
 draws one trial (grip pose, true view angles, runout, :func:`rig.sim.draw_trial`) and projects the
 true tips with the rig's camera, adding the paper's image errors (:func:`image_errors`);
 :func:`rig.harness.run_cell` repeats that over many trials and runs an estimator on each.
+Bent pins move the tips the trial projects (:attr:`rig.sim.TrialDraw.tips_mm`); the drawn
+diameters and sections change no tip, so analytic mode sees them only through the tips.
 """
 
 from __future__ import annotations

@@ -111,3 +111,40 @@ def test_spec_error_message_shape():
     with pytest.raises(SpecError) as info:
         load_rig("/nonexistent/rig.toml")
     assert str(info.value) == "/nonexistent/rig.toml: no such file"
+
+
+BAD_PIN_DEVIATIONS = {
+    "tilt in rad read as deg": ("tilt_bound_deg = 20.0", r"pins\[0\]\.tilt_bound_deg: must be <= 10"),
+    "negative tilt": ("tilt_bound_deg = -1.0", r"pins\[0\]\.tilt_bound_deg: must be >= 0"),
+    "tolerance in um given as mm": ("diameter_tolerance_mm = 20.0", r"diameter_tolerance_mm: must be <= 0.2"),
+    "tolerance eats the pin": ("diameter_tolerance_mm = 0.15", r"diameter_tolerance_mm: must be below a quarter"),
+    "not a ratio": ("out_of_round_ratio = 0.9", r"out_of_round_ratio: must be >= 1"),
+    "tilt as text": ('tilt_bound_deg = "1 deg"', r"tilt_bound_deg: expected a number"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_PIN_DEVIATIONS)
+def test_bad_pin_deviation_names_the_field(tmp_path, case):
+    line, pattern = BAD_PIN_DEVIATIONS[case]
+    path = _bad(tmp_path, GOOD.replace("diameter_mm = 0.6", f"diameter_mm = 0.6\n{line}", 1))
+    with pytest.raises(SpecError) as exc:
+        load_component(path)
+    assert __import__("re").search(pattern, str(exc.value)), str(exc.value)
+
+
+def test_tip_shape_must_fit_the_smallest_drawn_section(tmp_path):
+    # a chamfer of 0.26 fits the nominal radius 0.3 but not the smallest (0.6 - 0.05) / (1 + 1.2) = 0.25
+    deviating = "diameter_mm = 0.6\ndiameter_tolerance_mm = 0.05\nout_of_round_ratio = 1.2\ntip = 'chamfered'"
+    text = GOOD.replace("diameter_mm = 0.6", deviating + "\ntip_size_mm = 0.26")
+    with pytest.raises(SpecError, match="smallest drawn radius"):
+        load_component(_bad(tmp_path, text))
+    ok = load_component(_bad(tmp_path, text.replace("tip_size_mm = 0.26", "tip_size_mm = 0.24")))
+    assert all(p.deviates for p in ok.pins)
+
+
+def test_pin_deviations_default_off_and_change_nothing_in_the_shipped_parts():
+    for name in ("table1-2pin", "dp15"):
+        part = load_component(name)
+        fields = [(p.tilt_bound_deg, p.diameter_tolerance_mm, p.out_of_round_ratio) for p in part.pins]
+        assert fields == [(0.0, 0.0, 1.0)] * len(part.pins)
+        assert not any(p.deviates for p in part.pins)

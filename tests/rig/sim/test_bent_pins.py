@@ -217,3 +217,19 @@ def test_rendered_edges_of_a_tilted_pin_match_the_truth(rig):
     residuals = np.array(residuals)
     assert len(residuals) == 2 * 2 * 2 * rows
     assert np.abs(residuals.mean()) < 0.01 and np.abs(residuals).max() < 0.05
+
+
+def test_analytic_mode_projects_the_bent_tips(bent, rig):
+    from rig.sim import Scenario, simulate_trial
+
+    scenario = Scenario.from_specs(bent, rig, noise_um=0.0, quantisation_px=0.0)
+    trial = simulate_trial(scenario, trial_rng(5, 2))
+    truth = truth_payload(bent, rig, scenario.commanded_rad, seed=5, trials=3)["trials"][2]
+    camera = Camera.from_spec(rig)
+    for i, pin in enumerate(bent.pins):
+        draw, first = truth["pin_draws"][i], scenario.commanded_rad[0]
+        tip, _ = _hand_tip_and_crossing(pin, draw, truth["grip"], first, rig.grip.tip_y_mm)
+        assert np.abs(trial.tips_mm[i] - tip).max() < 1e-9
+        for k, view in enumerate(truth["views"]):
+            assert np.abs(trial.exact_uv[k, i] - camera.project(np.asarray(view["pins"][i]["tip_mm"]))).max() < 1e-9
+    assert np.array_equal(trial.observations_uv, trial.exact_uv)
