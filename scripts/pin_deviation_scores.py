@@ -5,7 +5,8 @@ Reads ``truth.json`` and every ``estimates-*.json`` of a dataset written by ``ri
 pins rendered with the same seed (the baseline: the same grips, angles, runout and sensor noise).
 Per method: the largest |mean| + 3 std over pins of x and z of estimate minus **tip** (what every
 score compares), for both sets; for the envelope also against the pins' plane-A crossings (what
-line L sees).  Per pin and trial, the change in error from the baseline is regressed on the drawn
+line L sees), and its known-radius circle fits' centres against the tips.  Per pin and trial,
+the change in error from the baseline is regressed on the drawn
 diameter minus the nominal one (the cost of a wrong nominal radius, per mm of diameter) and on
 |y_tip| tan(tilt) (the lean's offset between tip and crossing).
 
@@ -27,13 +28,14 @@ def _load(folder: Path):
     return truth, estimates
 
 
-def _errors(truth: dict, est: dict, against: str) -> np.ndarray:
-    """(T, N, 2) estimate minus truth in (x, z), mm, NaN where a trial failed."""
+def _errors(truth: dict, est: dict, against: str, key: str | None = None) -> np.ndarray:
+    """(T, N, 2) estimate (``key``, default the tips or the envelope's centres) minus truth in (x, z),
+    mm, NaN where a trial failed."""
     by_trial = {t["trial"]: t for t in truth["trials"]}
     out = []
     for t in est["trials"]:
         ref = np.asarray(by_trial[t["trial"]][against], float)[:, [0, 2]]
-        value = t.get("tips_mm", t.get("centres_xz_mm"))
+        value = t.get(key) if key else t.get("tips_mm", t.get("centres_xz_mm"))
         if value is None:
             out.append(np.full(ref.shape, np.nan))
             continue
@@ -71,6 +73,12 @@ def main() -> None:
         row = {"max_error_mm": _bound(e), "baseline_max_error_mm": _bound(b)}
         if "centres_xz_mm" in estimates[method]["trials"][0]:
             row["max_error_vs_plane_a_crossings_mm"] = _bound(_errors(truth, estimates[method], "plane_a_crossings_mm"))
+            row["known_radius_fit_max_error_mm"] = _bound(
+                _errors(truth, estimates[method], "tips_mm", "fit_centres_xz_mm")
+            )
+            row["baseline_known_radius_fit_max_error_mm"] = _bound(
+                _errors(base_truth, base_estimates[method], "tips_mm", "fit_centres_xz_mm")
+            )
         change = np.linalg.norm(e, axis=-1) - np.linalg.norm(b, axis=-1)  # (T, N) mm
         if "tips_mm" in estimates[method]["trials"][0] and estimates[method]["trials"][0]["tips_mm"] is not None:
             ey = np.array([np.asarray(t["tips_mm"], float)[:, 1] for t in estimates[method]["trials"]]) - tips[..., 1]
