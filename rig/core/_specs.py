@@ -121,7 +121,7 @@ class PinSpec(_Model):
     Examples
     --------
     >>> from rig.core import PinSpec, load_component
-    >>> load_component("table1-2pin").pins[0]  # doctest: +NORMALIZE_WHITESPACE
+    >>> load_component("table1-2pin").pins[0]
     PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0,
             tilt_bound_deg=0.0, diameter_tolerance_mm=0.0, out_of_round_ratio=1.0)
     >>> PinSpec(name="P9", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, tip="chamfered", tip_size_mm=0.1).tip

@@ -140,7 +140,8 @@ def run_study(
     Raises
     ------
     rig.core.UsageError
-        The part's occlusion leaves no ``k`` shooting angles (:func:`rig.sim.plan_angles`).
+        The part's occlusion leaves no ``k`` shooting angles (:func:`rig.sim.plan_angles`), or
+        its pins deviate (bent, toleranced, out of round), which this study does not image.
 
     Examples
     --------
@@ -154,6 +155,11 @@ def run_study(
     >>> bool(study["abs_pitch_error_mm"]["max"] < 0.05)  # mm
     True
     """
+    if any(p.deviates for p in component.pins):  # its edges are the nominal circles about the tips
+        raise UsageError(
+            f"the envelope study images straight, round, nominal pins; {component.name} has bent, toleranced or "
+            f"out-of-round pins: render it (rig validate) instead"
+        )
     try:
         commanded_deg = plan_angles(component, rig, k)
     except ValueError as exc:  # the plan's geometry: no such angles for this part on this rig

@@ -211,11 +211,13 @@ def views_truth(
     """
     angles = np.asarray(view_angles_rad, float).reshape(-1)
     runout = np.asarray(runout_mm, float).reshape(len(angles), 2)
-    bent, maps = pin_frames(component, tip_y_mm, pins)
-    radius = (PinDraw.nominal(component) if pins is None else pins).diameters_mm / 2
-    nominal, _ = pin_frames(component, tip_y_mm)
     turn = shaft_rotation_matrix(grip.rotation_rad)
-    tips = tips_in_axis_frame(component, grip, tip_y_mm) + (bent - nominal) @ turn.T
+    tips = tips_in_axis_frame(component, grip, tip_y_mm)
+    if pins is None:
+        maps, radius = np.broadcast_to(np.eye(3), (len(component.pins), 3, 3)), component.diameters_mm / 2
+    else:
+        (bent, maps), (nominal, _) = pin_frames(component, tip_y_mm, pins), pin_frames(component, tip_y_mm)
+        tips, radius = tips + (bent - nominal) @ turn.T, pins.diameters_mm / 2
     at_view = points_at_views(tips, angles, runout)  # (K, N, 3)
     # the pins' linear maps at each view: the grip's turn, then the view's (both about +Y)
     view_maps = np.stack([shaft_rotation_matrix(a) @ turn for a in angles])[:, None] @ maps  # (K, N, 3, 3)

@@ -233,3 +233,11 @@ def test_analytic_mode_projects_the_bent_tips(bent, rig):
         for k, view in enumerate(truth["views"]):
             assert np.abs(trial.exact_uv[k, i] - camera.project(np.asarray(view["pins"][i]["tip_mm"]))).max() < 1e-9
     assert np.array_equal(trial.observations_uv, trial.exact_uv)
+
+
+def test_envelope_study_refuses_pins_it_does_not_image(bent, rig):
+    from rig.core import UsageError
+    from rig.harness import run_study
+
+    with pytest.raises(UsageError, match="bent, toleranced or out-of-round"):
+        run_study(bent, rig, trials=2)
