@@ -85,34 +85,6 @@ def test_bad_component_gives_one_line_and_exit_2(tmp_path, capsys, case):
     assert not out_json.exists()
 
 
-def test_bad_rig_names_file_and_field(tmp_path, capsys):
-    text = (Path(__file__).parents[3] / "scenes/rigs/default.toml").read_text()
-    path = _bad(tmp_path, text.replace("distance_to_axis_mm = 121.0", "distance_to_axis_mm = -121.0"))
-    assert main(["simulate", "--rig", str(path), "--trials", "5"]) == 2
-    err = capsys.readouterr().err
-    assert f"{path}: camera.distance_to_axis_mm: must be positive" in err
-
-
-def test_unknown_name_lists_the_known_ones(capsys):
-    assert main(["simulate", "--component", "no-such-part"]) == 2
-    assert "known: dp15, table1-2pin" in capsys.readouterr().err
-
-
-def test_cli_exit_code_without_traceback(tmp_path):
-    path = _bad(tmp_path, GOOD.replace("diameter_mm = 0.6", "diameter_mm = -0.6"))
-    proc = subprocess.run(
-        [sys.executable, "-m", "rig.cli", "simulate", "--component", str(path)], capture_output=True, text=True
-    )
-    assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-
-
-def test_spec_error_message_shape():
-    with pytest.raises(SpecError) as info:
-        load_rig("/nonexistent/rig.toml")
-    assert str(info.value) == "/nonexistent/rig.toml: no such file"
-
-
 BAD_PIN_DEVIATIONS = {
     "tilt in rad read as deg": ("tilt_bound_deg = 20.0", r"pins\[0\]\.tilt_bound_deg: must be <= 10"),
     "negative tilt": ("tilt_bound_deg = -1.0", r"pins\[0\]\.tilt_bound_deg: must be >= 0"),
@@ -148,3 +120,31 @@ def test_pin_deviations_default_off_and_change_nothing_in_the_shipped_parts():
         fields = [(p.tilt_bound_deg, p.diameter_tolerance_mm, p.out_of_round_ratio) for p in part.pins]
         assert fields == [(0.0, 0.0, 1.0)] * len(part.pins)
         assert not any(p.deviates for p in part.pins)
+
+
+def test_bad_rig_names_file_and_field(tmp_path, capsys):
+    text = (Path(__file__).parents[3] / "scenes/rigs/default.toml").read_text()
+    path = _bad(tmp_path, text.replace("distance_to_axis_mm = 121.0", "distance_to_axis_mm = -121.0"))
+    assert main(["simulate", "--rig", str(path), "--trials", "5"]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: camera.distance_to_axis_mm: must be positive" in err
+
+
+def test_unknown_name_lists_the_known_ones(capsys):
+    assert main(["simulate", "--component", "no-such-part"]) == 2
+    assert "known: dp15, table1-2pin" in capsys.readouterr().err
+
+
+def test_cli_exit_code_without_traceback(tmp_path):
+    path = _bad(tmp_path, GOOD.replace("diameter_mm = 0.6", "diameter_mm = -0.6"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "rig.cli", "simulate", "--component", str(path)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+
+
+def test_spec_error_message_shape():
+    with pytest.raises(SpecError) as info:
+        load_rig("/nonexistent/rig.toml")
+    assert str(info.value) == "/nonexistent/rig.toml: no such file"
