@@ -132,6 +132,17 @@ class PinSpec(_Model):
         GGX (Trowbridge-Reitz) roughness alpha of a ``tin`` finish, Mitsuba's ``alpha``
         (dimensionless; about 0.01 polished, 0.4 satin): in (0, 1]; must be 0 (the default) for
         ``black``.
+    tilt_bound_deg : float, optional
+        Bent pin: per part the pin leans from its root by a direction drawn uniformly over the
+        cone of this half-angle about +Y (docs/specs.md, "Bent pins"), deg, in [0, 10]; 0 (the
+        default) keeps it straight.
+    diameter_tolerance_mm : float, optional
+        Per part the pin's true diameter is ``diameter_mm`` + U[-tol, tol], mm, in [0, 0.2]
+        and below a quarter of the diameter; 0 (the default) keeps the nominal one.
+    out_of_round_ratio : float, optional
+        Largest over smallest diameter of an elliptic cross-section, in [1, 1.5], the mean of the
+        two the (drawn) diameter and the major axis's direction drawn per part; 1 (the default)
+        is round.
 
     Raises
     ------
@@ -144,7 +155,8 @@ class PinSpec(_Model):
     >>> from rig.core import PinSpec, load_component
     >>> load_component("table1-2pin").pins[0]  # doctest: +NORMALIZE_WHITESPACE
     PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0,
-            finish='black', roughness_alpha=0.0)
+            finish='black', roughness_alpha=0.0, tilt_bound_deg=0.0, diameter_tolerance_mm=0.0,
+            out_of_round_ratio=1.0)
     >>> PinSpec(name="P9", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, tip="chamfered", tip_size_mm=0.1).tip
     'chamfered'
     """
@@ -158,6 +170,21 @@ class PinSpec(_Model):
     tip_size_mm: NonNegFloat = 0.0  # chamfer leg or fillet radius
     finish: Literal["black", "tin"] = "black"
     roughness_alpha: Annotated[NonNegFloat, _within(None, 1, "GGX alpha 1 is already a matte surface")] = 0.0
+    tilt_bound_deg: Annotated[
+        FiniteFloat, _within(0, 10, "incoming inspection rejects a lead bent beyond 10 deg (radians?)")
+    ] = 0.0
+    diameter_tolerance_mm: Annotated[
+        FiniteFloat, _within(0, 0.2, "lead tolerances are tens of micrometres (um given as mm?)")
+    ] = 0.0
+    out_of_round_ratio: Annotated[
+        FiniteFloat,
+        _within(1, 1.5, "drawn wire is round to a few percent; beyond 1.5 it is a flattened lead, not a pin"),
+    ] = 1.0
+
+    @property
+    def deviates(self) -> bool:
+        """Whether a part's draw gives this pin a tilt, a diameter or an ellipse of its own."""
+        return self.tilt_bound_deg > 0 or self.diameter_tolerance_mm > 0 or self.out_of_round_ratio > 1
 
     @model_validator(mode="after")
     def _tip_fits(self) -> PinSpec:
@@ -170,6 +197,18 @@ class PinSpec(_Model):
             )
         if self.tip_size_mm >= self.length_mm:
             raise ValueError("tip_size_mm: must be shorter than the pin")
+        if self.diameter_tolerance_mm >= self.diameter_mm / 4:
+            raise ValueError(
+                f"diameter_tolerance_mm: must be below a quarter of the diameter {self.diameter_mm:g} mm "
+                f"(got {self.diameter_tolerance_mm:g})"
+            )
+        # the tip shape must fit the smallest cross-section a draw can give
+        smallest = (self.diameter_mm - self.diameter_tolerance_mm) / (1 + self.out_of_round_ratio)
+        if self.tip != "flat" and self.tip_size_mm >= smallest:
+            raise ValueError(
+                f"tip_size_mm: a {self.tip} tip needs tip_size_mm below the smallest drawn radius "
+                f"{smallest:g} mm (diameter tolerance and out-of-round)"
+            )
         return self
 
     @model_validator(mode="after")
