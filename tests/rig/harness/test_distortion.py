@@ -22,6 +22,9 @@ from rig.sim import Scenario
 
 LENS = (-0.1, 0.05, 0.0, 0.0, 0.0)  # k1, k2, p1, p2, k3
 ANGLES_DEG = [45.0 * k for k in range(8)]
+# the two sets' RMS errors differ by the lens's effect and by sampling noise: over 2 or 4 trials the
+# noise alone moves them by about 10 %, over 6 by a few per cent
+TRIALS = 6
 
 
 def _rig(distortion):
@@ -54,7 +57,7 @@ def rendered(tmp_path_factory):
     component = load_component("table1-2pin")
     for name, lens in (("pinhole", (0.0,) * 5), ("lens", LENS)):
         render_dataset(
-            component, _rig(lens), root / name, trials=2, commanded_deg=ANGLES_DEG, seed=3, spp=4, progress=False
+            component, _rig(lens), root / name, trials=TRIALS, commanded_deg=ANGLES_DEG, seed=3, spp=4, progress=False
         )
     return root
 
@@ -71,9 +74,14 @@ def test_the_manifest_tells_the_pipeline_the_calibrated_lens(rendered):
 @pytest.mark.render
 def test_undistorted_features_give_the_pinholes_errors_and_omitting_the_lens_does_not(rendered):
     pinhole = _rms_mm(_tip_errors_mm(rendered / "pinhole"))
-    calibrated = _rms_mm(_tip_errors_mm(rendered / "lens"))
+    calibrated_errors = _tip_errors_mm(rendered / "lens")
     _, calibration, *_ = open_dataset(rendered / "lens")
-    omitted = _rms_mm(_tip_errors_mm(rendered / "lens", replace(calibration, distortion=(0.0,) * 5)))
-    # the lens displaces the tips (about 300 px off centre) by about f k1 r^3 ~ 0.3 px, 12 um on the part
-    assert abs(calibrated - pinhole) <= 0.10 * pinhole, (pinhole, calibrated)
-    assert omitted > 3.0 * pinhole, (pinhole, omitted)
+    omitted_errors = _tip_errors_mm(rendered / "lens", replace(calibration, distortion=(0.0,) * 5))
+    assert abs(_rms_mm(calibrated_errors) - pinhole) <= 0.10 * pinhole, (pinhole, _rms_mm(calibrated_errors))
+    # the lens displaces the tips (about 300 px off centre) by about f k1 r^3 ~ 0.3 px: ignoring it
+    # shifts every trial's tips the same way, a bias far outside the trials' spread
+    shift = omitted_errors - calibrated_errors  # (T, N, 3) the same images, the same noise
+    standard_error = shift.std(axis=0, ddof=1) / np.sqrt(len(shift))
+    largest = np.argmax(np.abs(shift.mean(axis=0)))
+    assert np.abs(shift.mean(axis=0)).flat[largest] > 5 * standard_error.flat[largest], (shift.mean(0), standard_error)
+    assert _rms_mm(omitted_errors) > _rms_mm(calibrated_errors), (_rms_mm(omitted_errors), _rms_mm(calibrated_errors))
