@@ -17,13 +17,15 @@ A sweep file is TOML (docs/commands/sweep.md)::
     # ... or a list of cells, each a table of overrides:
     # [[cells]]
     # angle_error_deg = 0.1
+    # rig = "my-rig.toml"          # a cell's own base rig (a name or a path)
 
 :func:`load_sweep` validates the file and resolves every cell into its own component and rig
 spec (the overrides applied, re-validated, and the part checked to fit the image) before anything
 runs; every problem is a :class:`rig.core.SpecError` naming the sweep file and the field.  A cell's
 draws come from :func:`cell_seed`, a hash of the sweep seed and the cell's key without its method,
 so a cell keeps its numbers when the grid around it grows, and cells that differ only in the
-method see the same trials.
+method see the same trials; with ``draws = "sweep"`` every cell draws from the sweep's seed itself
+(``rig budget`` runs its sources so, on the same trials).
 """
 
 from __future__ import annotations
@@ -98,6 +100,7 @@ class Overrides(_Model):
     bit_depth: Literal[8, 12, 16] | None = None  # rig sensor.bit_depth (rendered)
     spp: PositiveInt | None = None  # rig render.spp (rendered)
     component: str | None = None  # a component name or path
+    rig: str | None = None  # a rig name or path: the cell's base rig instead of the sweep's
     pins: PositiveInt | None = None  # shorthand for component = "table1-<pins>pin"
     views: Annotated[int, Field(ge=2)] | None = None  # K views at 360 k / K deg
     method: Method | None = None  # this cell runs this method only
@@ -112,6 +115,7 @@ class Grid(_Model):
     bit_depth: list[Literal[8, 12, 16]] | None = Field(None, min_length=1)
     spp: list[PositiveInt] | None = Field(None, min_length=1)
     component: list[str] | None = Field(None, min_length=1)
+    rig: list[str] | None = Field(None, min_length=1)
     pins: list[PositiveInt] | None = Field(None, min_length=1)
     views: list[Annotated[int, Field(ge=2)]] | None = Field(None, min_length=1)
     method: list[Method] | None = Field(None, min_length=1)
@@ -131,6 +135,9 @@ class SweepSpec(_Model):
     # commanded angles: the rig's (K evenly spread with a views axis), or an occlusion-free plan of
     # K angles per cell (rig.sim.commanded_angles, as rig render's auto / auto-crb)
     angles: Literal["rig", "auto", "auto-crb"] = "rig"
+    # cell: each cell draws from its own seed (cell_seed); sweep: every cell from the sweep's seed
+    # itself, so all cells see the same trials (those of rig render --seed SEED with the cell's specs)
+    draws: Literal["cell", "sweep"] = "cell"
     grid: Grid | None = None
     cells: list[Overrides] | None = Field(None, min_length=1)
 
@@ -183,6 +190,7 @@ class Cell:
             "bit_depth": self.rig.sensor.bit_depth,
             "spp": self.rig.render.spp,
             "component": self.component.name,
+            "rig": self.rig.name,
             "pins": len(self.component.pins),
             "views": len(self.rig.shooting.angles_deg),
         }
@@ -301,6 +309,8 @@ def _apply(
         component = _load_spec(load_component, f"table1-{overrides['pins']}pin", path, f"{where}.pins")
     elif "component" in overrides:
         component = _load_spec(load_component, overrides["component"], path, f"{where}.component")
+    if "rig" in overrides:
+        rig = _load_spec(load_rig, overrides["rig"], path, f"{where}.rig")
     data = rig.model_dump()
     targets = {
         "angle_error_deg": ("shaft", "amplitude_deg"),
@@ -445,7 +455,8 @@ def load_sweep(path: str | Path) -> Sweep:
                 RenderSettings(spp=rig.render.spp, sampler=rig.render.sampler).check()
             except UsageError as exc:
                 raise SpecError(path, f"{label}.spp" if "spp" in overrides else label, str(exc)) from None
-        cells.append(Cell(i, key, overrides, component, rig, methods, cell_seed(spec.seed, overrides)))
+        seed = spec.seed if spec.draws == "sweep" else cell_seed(spec.seed, overrides)
+        cells.append(Cell(i, key, overrides, component, rig, methods, seed))
     return Sweep(spec, path, tuple(cells))
 
 
@@ -463,6 +474,7 @@ def definition(sweep: Sweep) -> dict:
         "images": spec.images,
         "crop": spec.crop,
         "angles": spec.angles,
+        **({"draws": spec.draws} if spec.draws != "cell" else {}),  # a sweep from before draws existed resumes
         "envelope": HEADLINE_ENVELOPE if spec.mode == "rendered" else None,
         "grid": spec.grid.model_dump(exclude_none=True) if spec.grid is not None else None,
         "cell_list": [c.model_dump(exclude_none=True) for c in spec.cells] if spec.cells is not None else None,
