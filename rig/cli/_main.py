@@ -26,6 +26,7 @@ from rig.evaluate import ESTIMATORS
 from rig.harness import simulate_payload
 from rig.render import ensure_libllvm, mitsuba_variants
 
+from . import _budget as cli_budget
 from . import _envelope as cli_envelope
 from . import _estimate as cli_estimate
 from . import _experiment as cli_experiment
@@ -188,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     cli_envelope.add_commands(sub)
     cli_sweep.add_commands(sub)
+    cli_budget.add_commands(sub)
     cli_report.add_commands(sub)
     cli_regress.add_commands(sub)
     cli_part.add_commands(sub)

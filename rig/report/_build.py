@@ -1,6 +1,7 @@
 """``rig report DIR``: one static, self-contained HTML page (DIR/report.html) of a run.
 
-DIR is either a sweep output folder (``rig sweep``: sweep.json, cells.json, trials.parquet; see
+DIR is either a budget folder (``rig budget``: budget.json and its sweep; see :mod:`rig.report._budget`), a
+sweep output folder (``rig sweep``: sweep.json, cells.json, trials.parquet; see
 :mod:`rig.report._sweep`) or a scored dataset folder (``rig estimate`` + ``rig score`` or
 ``rig validate`` + ``rig score``: manifest.json, score.json; see :mod:`rig.report._dataset`).  Either page
 has a header saying what was run, a summary table, then error tables and plots per method, the envelope's
@@ -15,6 +16,7 @@ from pathlib import Path
 
 from rig.core import ReportError, write_bytes_atomic
 
+from ._budget import budget_report
 from ._common import Report
 from ._dataset import dataset_report
 from ._html import page
@@ -34,6 +36,8 @@ def build_report(folder: str | Path, occlusion: str | Path | None = None) -> Rep
     occlusion = Path(occlusion) if occlusion is not None else None
     if not folder.is_dir():
         raise ReportError(f"{folder}: not a folder")
+    if (folder / "budget.json").is_file():
+        return budget_report(folder, occlusion)
     if (folder / "sweep.json").is_file():
         return sweep_report(folder, occlusion)
     if (folder / "manifest.json").is_file():

@@ -296,13 +296,28 @@ def toml_text(spec: ComponentSpec | RigSpec) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write_spec(path: Path, spec, loader) -> None:
-    """Write a spec's TOML (unchanged files are left alone) and check that it loads back as the spec."""
-    text = toml_text(spec)
-    if not path.is_file() or path.read_text() != text:
-        write_bytes_atomic(path, text.encode())
-    if loader(str(path)) != spec:
-        raise SpecError(path, "", "does not load back as the spec it was written from")
+def _write_files(out: Path, files: dict[str, tuple[str, object, object]]) -> None:
+    """Write the budget's sweep file and specs into ``out``, or check that the ones there are the same.
+
+    ``files``: relative path -> (text, spec or None, loader); a written spec must load back as itself.
+
+    Raises
+    ------
+    SweepError : ``out`` holds another budget's files, or is not empty and holds no budget.
+    """
+    if out.is_dir() and any(out.iterdir()) and not (out / "sweep.toml").is_file():
+        raise SweepError(f"{out} is not empty and holds no budget (no sweep.toml); choose another --out")
+    differ = [name for name in files if (out / name).is_file() and (out / name).read_text() != files[name][0]]
+    if differ:
+        raise SweepError(
+            f"{out} holds a different budget ({', '.join(differ)} differ); choose another --out or remove it"
+        )
+    for name, (text, spec, loader) in files.items():
+        path = out / name
+        if not path.is_file():
+            write_bytes_atomic(path, text.encode())
+        if spec is not None and loader(str(path)) != spec:
+            raise SpecError(path, "", "does not load back as the spec it was written from")
 
 
 def budget_metrics(methods) -> list[str]:
@@ -391,6 +406,7 @@ def budget_chart_png(budget: dict) -> bytes:
     fig.suptitle(
         f"error budget: {budget['component']} on {budget['rig']}, {budget['mode']}, {budget['trials']} trials",
         fontsize=9,
+        y=1.04,
     )
     return figure_png(fig)
 
@@ -431,6 +447,7 @@ def run_budget(
     rank_by: str | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
+    client=None,
     progress: bool = True,
     software: dict | None = None,
 ) -> dict:
@@ -453,8 +470,9 @@ def run_budget(
         Samples per pixel of the renders (default the rig's ``[render] spp``).
     rank_by : str, optional
         The figure that ranks the sources (:func:`budget_metrics`; default ``joint.max_error_mm``).
-    scheduler, workers : optional
-        As :func:`rig.sweep.run_sweep`.
+    scheduler, workers, client : optional
+        As :func:`rig.sweep.run_sweep` (a scheduler's address, a LocalCluster's size, or a
+        ``distributed.Client`` to use).
     progress : bool, optional
         The sweep's progress bar on stderr.
     software : dict, optional
@@ -510,7 +528,6 @@ def run_budget(
     if rank_by not in metrics:
         raise UsageError(f"rank_by: '{rank_by}' is not a figure of this budget (choose from {', '.join(metrics)})")
 
-    specs = out / "specs"
     ideal = ideal_specs(component, rig)
     cells: list[tuple[str, Specs]] = [("ideal", ideal)]
     status = {}
@@ -524,8 +541,7 @@ def run_budget(
             cells.append((s.name, pair))
     cells.append(("all", (component, rig)))
 
-    out.mkdir(parents=True, exist_ok=True)
-    _write_spec(specs / "component.toml", component, load_component)
+    files = {"specs/component.toml": (toml_text(component), component, load_component)}
     lines = [
         f"name = {_toml_value(f'budget-{component.name}-{rig.name}')}",
         f"description = {_toml_value('rig budget: each error source alone, all ideal, all together')}",
@@ -538,15 +554,18 @@ def run_budget(
     ]
     for label, (c, r) in cells:
         r = r.model_copy(update={"name": f"{rig.name}-{label}"})
-        _write_spec(specs / f"{label}.toml", r, load_rig)
+        files[f"specs/{label}.toml"] = (toml_text(r), r, load_rig)
         lines += ["", "[[cells]]", f'rig = "specs/{label}.toml"']
         if c != component:
-            _write_spec(specs / f"{label}.component.toml", c, load_component)
+            files[f"specs/{label}.component.toml"] = (toml_text(c), c, load_component)
             lines.append(f'component = "specs/{label}.component.toml"')
-    write_bytes_atomic(out / "sweep.toml", ("\n".join(lines) + "\n").encode())
+    files["sweep.toml"] = ("\n".join(lines) + "\n", None, None)
+    _write_files(out, files)
 
     sweep = load_sweep(out / "sweep.toml")
-    run = run_sweep(sweep, out / "sweep", scheduler=scheduler, workers=workers, progress=progress, software=software)
+    run = run_sweep(
+        sweep, out / "sweep", scheduler=scheduler, workers=workers, client=client, progress=progress, software=software
+    )
     summaries = run.pop("cells")
     index = {label: i for i, (label, _) in enumerate(cells)}
     keys = {c.index: c.key for c in sweep.cells}
