@@ -31,7 +31,9 @@ def format_budget(budget: dict, out: Path) -> str:
         + (f"; {run['scheduler']}, wall {run['wall_s']:.1f} s, {rate:.2f} trials/s" if rate else ""),
         f"  figures in µm, ranked by {budget['rank_by']}",
     ]
-    heads = [m.replace(".max_error_mm", "").replace("envelope.abs_pitch_error_", "|e| ").replace("_mm", "") for m in metrics]
+    heads = [
+        m.replace(".max_error_mm", "").replace("envelope.abs_pitch_error_", "|e| ").replace("_mm", "") for m in metrics
+    ]
     width = max(len(h) for h in heads) + 2
     lines.append(f"  {'':>4} {'source':<18}" + "".join(f"{h:>{width}}" for h in heads) + f"{'failed':>8}")
     by_name = {r["source"]: r for r in budget["sources"]}
@@ -51,7 +53,9 @@ def format_budget(budget: dict, out: Path) -> str:
         lines.append(f"  at ideal in this rig (not run): {', '.join(idle)}")
     if other:
         lines.append(f"  no effect in {budget['mode']} mode: {', '.join(other)}")
-    lines.append(f"wrote {out / 'budget.json'}, {out / 'budget.csv'}, {out / 'budget.png'} and the sweep {out / 'sweep'}")
+    lines.append(
+        f"wrote {out / 'budget.json'}, {out / 'budget.csv'}, {out / 'budget.png'} and the sweep {out / 'sweep'}"
+    )
     return "\n".join(lines)
 
 
@@ -102,7 +106,9 @@ def add_commands(sub) -> None:
         "(default joint.max_error_mm)",
     )
     p.add_argument(
-        "--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:8786); default: a LocalCluster"
+        "--scheduler",
+        default=None,
+        help="address of a running Dask scheduler (tcp://host:8786); default: a LocalCluster",
     )
     p.add_argument(
         "--workers", type=int, default=None, help="LocalCluster worker processes (default: the machine's cores)"

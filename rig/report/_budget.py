@@ -10,7 +10,6 @@ import json
 from pathlib import Path
 
 from rig.core import ReportError
-from rig.sweep import budget_chart_png
 
 from ._common import Report
 from ._html import image, num, paragraph, section, table, text_cell
@@ -67,7 +66,7 @@ def budget_report(folder: Path, occlusion: Path | None = None) -> Report:
     Raises
     ------
     rig.core.ReportError
-        ``budget.json`` unreadable or its sweep folder missing.
+        ``budget.json`` unreadable, or its chart or its sweep folder missing.
     """
     try:
         budget = json.loads((folder / "budget.json").read_text())
@@ -81,7 +80,9 @@ def budget_report(folder: Path, occlusion: Path | None = None) -> Report:
         f"{budget['component']} on {budget['rig']}, {budget['mode']} mode, {budget['trials']} trials per cell "
         f"(the same trials in every cell, seed {budget['seed']}), ranked by {budget['rank_by']}"
     )
-    png = (folder / "budget.png").read_bytes() if (folder / "budget.png").is_file() else budget_chart_png(budget)
+    if not (folder / "budget.png").is_file():
+        raise ReportError(f"{folder / 'budget.png'}: missing; run rig budget again")
+    png = (folder / "budget.png").read_bytes()
     body = "\n".join(
         [
             budget_table(budget),
@@ -101,4 +102,6 @@ def budget_report(folder: Path, occlusion: Path | None = None) -> Report:
     ]
     top = budget["ranked"][0] if budget["ranked"] else "-"
     summary = f"budget {budget['component']} on {budget['rig']} ({budget['mode']}): largest source {top}"
-    return Report(f"rig report: error budget {budget['component']} on {budget['rig']}", [head, *inner.subtitle], sections, summary)
+    return Report(
+        f"rig report: error budget {budget['component']} on {budget['rig']}", [head, *inner.subtitle], sections, summary
+    )

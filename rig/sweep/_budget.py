@@ -4,9 +4,11 @@ A source is one entry of :data:`SOURCES`: a name, a one-line description, the mo
 it changes, and ``off``, a function of ``(component, rig)`` that returns the pair with that source
 at its ideal (its off or zero value) and everything else as given.  :func:`ideal_specs` applies
 every source's ``off``; :func:`source_specs` applies every other source's ``off``, so the pair
-has that source alone at the rig's level.  The sources own disjoint spec fields; a field no source
-owns (the geometry, the exposure, the bit depth, the samples per pixel) stays at the rig's value in
-every cell.  Adding a source is adding an entry.
+has that source alone at the rig's level.  Given a mode, both turn off only the sources that act on
+that mode's trials: the fields of the others keep the rig's values, since an estimator may read
+them (the MAP fit's image-noise prior is ``[image] noise_um`` in rendered mode too).  The sources
+own disjoint spec fields; a field no source owns (the geometry, the exposure, the bit depth, the
+samples per pixel) stays at the rig's value in every cell.  Adding a source is adding an entry.
 
 :func:`run_budget` writes the cells' specs as TOML into ``DIR/specs/`` and a sweep file
 ``DIR/sweep.toml`` (one ``[[cells]]`` per source that is not already ideal in the rig, plus
@@ -179,13 +181,21 @@ def _source(name: str) -> Source:
     raise UsageError(f"no error source '{name}' (choose from {', '.join(s.name for s in SOURCES)})")
 
 
-def ideal_specs(component: ComponentSpec, rig: RigSpec) -> Specs:
+def _in(mode: str | None) -> list[Source]:
+    return [s for s in SOURCES if mode is None or mode in s.modes]
+
+
+def ideal_specs(component: ComponentSpec, rig: RigSpec, mode: str | None = None) -> Specs:
     """The pair with every error source of :data:`SOURCES` at its ideal (off or zero).
 
     Parameters
     ----------
     component : rig.core.ComponentSpec
     rig : rig.core.RigSpec
+    mode : {"analytic", "rendered"}, optional
+        Only the sources that act on this mode's trials; the others keep the rig's values (they
+        change nothing in the trials, but an estimator may read them: the MAP fit's image-noise
+        prior is ``[image] noise_um`` in rendered mode too).  Default: every source.
 
     Returns
     -------
@@ -201,12 +211,12 @@ def ideal_specs(component: ComponentSpec, rig: RigSpec) -> Specs:
     >>> rig.camera == load_rig("default").camera  # what no source owns stays as it is
     True
     """
-    for s in SOURCES:
+    for s in _in(mode):
         component, rig = s.off(component, rig)
     return component, rig
 
 
-def source_specs(name: str, component: ComponentSpec, rig: RigSpec) -> Specs:
+def source_specs(name: str, component: ComponentSpec, rig: RigSpec, mode: str | None = None) -> Specs:
     """The pair with source ``name`` alone at its level in ``rig`` and every other source ideal.
 
     Parameters
@@ -215,6 +225,8 @@ def source_specs(name: str, component: ComponentSpec, rig: RigSpec) -> Specs:
         A source of :data:`SOURCES`.
     component : rig.core.ComponentSpec
     rig : rig.core.RigSpec
+    mode : {"analytic", "rendered"}, optional
+        As :func:`ideal_specs`: only this mode's other sources are turned off.
 
     Returns
     -------
@@ -234,7 +246,7 @@ def source_specs(name: str, component: ComponentSpec, rig: RigSpec) -> Specs:
     (5.0, 0.0, 0.0)
     """
     _source(name)
-    for s in SOURCES:
+    for s in _in(mode):
         if s.name != name:
             component, rig = s.off(component, rig)
     return component, rig
@@ -327,8 +339,9 @@ def budget_metrics(methods) -> list[str]:
     Examples
     --------
     >>> from rig.sweep import budget_metrics
-    >>> budget_metrics(["joint", "envelope"])
-    ['joint.max_error_mm', 'envelope.abs_pitch_error_mean_mm', 'envelope.abs_pitch_error_std_mm', 'envelope.abs_pitch_error_max_mm']
+    >>> budget_metrics(["joint", "envelope"])  # doctest: +NORMALIZE_WHITESPACE
+    ['joint.max_error_mm', 'envelope.abs_pitch_error_mean_mm', 'envelope.abs_pitch_error_std_mm',
+     'envelope.abs_pitch_error_max_mm']
     """
     out = []
     for m in methods:
@@ -347,7 +360,9 @@ def _figures(summaries: list[dict], cell: int, metrics: list[str]) -> dict:
         method, figure = metric.split(".", 1)
         s = by_method[method]
         if method == "envelope" and figure.startswith("abs_pitch_error_"):
-            out[metric] = s.get("abs_pitch_error_mm", {}).get(figure.removeprefix("abs_pitch_error_").removesuffix("_mm"))
+            out[metric] = s.get("abs_pitch_error_mm", {}).get(
+                figure.removeprefix("abs_pitch_error_").removesuffix("_mm")
+            )
         else:
             out[metric] = s[figure]
     out["failures"] = sum(s["failures"] for s in by_method.values())
@@ -528,14 +543,14 @@ def run_budget(
     if rank_by not in metrics:
         raise UsageError(f"rank_by: '{rank_by}' is not a figure of this budget (choose from {', '.join(metrics)})")
 
-    ideal = ideal_specs(component, rig)
+    ideal = ideal_specs(component, rig, mode)
     cells: list[tuple[str, Specs]] = [("ideal", ideal)]
     status = {}
     for s in SOURCES:
         if mode not in s.modes:
             status[s.name] = "other_mode"
             continue
-        pair = source_specs(s.name, component, rig)
+        pair = source_specs(s.name, component, rig, mode)
         status[s.name] = "at_ideal" if pair == ideal else "run"
         if status[s.name] == "run":
             cells.append((s.name, pair))

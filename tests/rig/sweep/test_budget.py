@@ -62,6 +62,9 @@ def test_source_specs_by_hand():
     data["image"].update(noise_um=0.0, quantisation_px=0.0)
     data["sensor"].update(shot_noise=False, read_noise_e=0.0)
     assert source_specs("shaft", load_component("dp15"), rig)[1] == RigSpec.model_validate(data)
+    # a rendered budget leaves the analytic image errors as they are (the MAP prior reads them)
+    data["image"].update(noise_um=1.2, quantisation_px=0.2)
+    assert source_specs("shaft", load_component("dp15"), rig, "rendered")[1] == RigSpec.model_validate(data)
     with pytest.raises(UsageError, match="no error source 'belt'"):
         source_specs("belt", load_component("dp15"), rig)
 
@@ -99,14 +102,15 @@ def test_analytic_rows_are_run_cells_on_the_same_trials(analytic):
         "distortion": "at_ideal",
         "defocus": "other_mode",
     }
-    cells = {r["source"]: source_specs(r["source"], part, rig) for r in budget["sources"] if r["status"] == "run"}
-    cells["ideal"], cells["all"] = ideal_specs(part, rig), (part, rig)
+    run = [r["source"] for r in budget["sources"] if r["status"] == "run"]
+    cells = {name: source_specs(name, part, rig, "analytic") for name in run}
+    cells["ideal"], cells["all"] = ideal_specs(part, rig, "analytic"), (part, rig)
     rows = {r["source"]: r["figures"] for r in budget["sources"] if r["status"] == "run"}
     rows["ideal"], rows["all"] = budget["ideal"]["figures"], budget["all"]["figures"]
     for label, (c, r) in cells.items():
         for m in ESTIMATORS:
             s = run_cell(Scenario.from_specs(c, r), m, 5, 4).summary([p.name for p in c.pins])
-            assert rows[label][f"{m}.max_error_mm"] == pytest.approx(s["max_error_mm"], rel=1e-9, abs=1e-12), (label, m)
+            assert rows[label][f"{m}.max_error_mm"] == s["max_error_mm"], (label, m)
     singles = [f for name, f in rows.items() if name not in ("ideal", "all")]
     for m in ESTIMATORS:
         key = f"{m}.max_error_mm"
@@ -126,9 +130,7 @@ def test_budget_resumes_and_refuses_another(analytic, capsys):
     assert main([*argv, "--out", str(out), "--workers", "1", "--quiet"]) == 0
     assert "0 computed, 30 already done" in capsys.readouterr().out
     after = json.loads((out / "budget.json").read_text())
-    assert {k: v for k, v in after.items() if k != "run"} == {
-        k: v for k, v in json.loads(before).items() if k != "run"
-    }
+    assert {k: v for k, v in after.items() if k != "run"} == {k: v for k, v in json.loads(before).items() if k != "run"}
     argv6 = [a if a != "5" else "6" for a in argv]
     assert main([*argv6, "--out", str(out), "--quiet"]) == 2
     assert "holds a different budget (sweep.toml differ)" in capsys.readouterr().err
@@ -175,7 +177,7 @@ def test_rendered_single_sources_are_rig_validate(tmp_path):
         "shaft",
         "sensor_noise",
     }
-    rows = {r["source"]: r["figures"] for r in budget["sources"]}
+    rows = {r["source"]: r["figures"] for r in budget["sources"] if r["status"] == "run"}
     for source, rig_file in (("shaft", "shaft.toml"), ("sensor_noise", "noise.toml")):
         ds, js = tmp_path / f"validate-{source}", tmp_path / f"{source}.json"
         rig_path = str(tmp_path / rig_file)
