@@ -46,6 +46,7 @@ nav:
       - check-edges: commands/check-edges.md
       - envelope-study: commands/envelope-study.md
       - sweep: commands/sweep.md
+      - budget: commands/budget.md
       - report: commands/report.md
       - regress: commands/regress.md
       - part: commands/part.md
