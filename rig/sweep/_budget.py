@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rig.core import (
+    COLOURS,
     ComponentSpec,
     RigSpec,
     SpecError,
@@ -399,6 +400,17 @@ def budget_chart_png(budget: dict) -> bytes:
     -------
     bytes
         PNG.
+
+    Examples
+    --------
+    >>> from rig.sweep import budget_chart_png
+    >>> one = {"joint.max_error_mm": 0.01, "failures": 0}
+    >>> budget = {"component": "dp15", "rig": "default", "mode": "analytic", "trials": 2,
+    ...           "metrics": ["joint.max_error_mm"], "ranked": ["shaft"],
+    ...           "sources": [{"source": "shaft", "status": "run", "figures": one}],
+    ...           "rss": one, "all": {"figures": one}, "ideal": {"figures": one}}
+    >>> budget_chart_png(budget)[1:4]
+    b'PNG'
     """
     plt = pyplot()
     metrics = budget["metrics"]
@@ -406,7 +418,7 @@ def budget_chart_png(budget: dict) -> bytes:
     by_name = {r["source"]: r["figures"] for r in budget["sources"] if r["status"] == "run"}
     labels = [*order, "RSS of singles", "all together", "all ideal"]
     rows = [by_name[n] for n in order] + [budget["rss"], budget["all"]["figures"], budget["ideal"]["figures"]]
-    colours = ["#1f77b4"] * len(order) + ["#7f7f7f", "#d62728", "#2ca02c"]
+    colours = [COLOURS[0]] * len(order) + [COLOURS[7], COLOURS[3], COLOURS[2]]
     fig, axes = plt.subplots(
         1, len(metrics), figsize=(2.6 * len(metrics) + 1.5, 0.32 * len(labels) + 1.2), sharey=True, squeeze=False
     )

@@ -15,7 +15,7 @@ from rig.core import RigSpec, SweepError, UsageError, load_component, load_rig
 from rig.evaluate import ESTIMATORS
 from rig.harness import run_cell
 from rig.sim import Scenario
-from rig.sweep import SOURCES, ideal_specs, run_budget, source_specs, toml_text
+from rig.sweep import SOURCES, ideal_specs, load_sweep, run_budget, source_specs, toml_text
 
 RIGS = Path(__file__).resolve().parents[3] / "scenes" / "rigs"
 
@@ -119,6 +119,10 @@ def test_analytic_rows_are_run_cells_on_the_same_trials(analytic):
     assert ranked == sorted(ranked, reverse=True) and set(budget["ranked"]) == set(rows) - {"ideal", "all"}
     # the ideal analytic rig has nothing left to err: round-off only
     assert max(budget["ideal"]["figures"][f"{m}.max_error_mm"] for m in ESTIMATORS) < 1e-9
+    # the budget's sweep file: one cell per run source, ideal and all, every one on the budget's seed
+    sweep = load_sweep(out / "sweep.toml")
+    assert [c.key for c in sweep.cells] == [f"rig=specs/{n}.toml" for n in ["ideal", *run, "all"]]
+    assert {c.seed for c in sweep.cells} == {4}
     csv = (out / "budget.csv").read_text().splitlines()
     assert csv[0].startswith("rank,source,status,noniterative.max_error_mm") and len(csv) == 1 + len(SOURCES) + 3
     assert (out / "budget.png").read_bytes()[1:4] == b"PNG"
