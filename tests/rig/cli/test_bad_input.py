@@ -572,6 +572,14 @@ def _render(out, *extra, seed=SEED):
 
 
 FLAG_CASES = {
+    "budget spp in analytic mode": (
+        ["budget", "--component", "table1-2pin", "--mode", "analytic", "--spp", "4", "--out", "{tmp}/new"],
+        "spp: only rendered budgets render",
+    ),
+    "budget ranked by a figure it has not": (
+        ["budget", "--component", "table1-2pin", "--mode", "analytic", "--rank-by", "envelope", "--out", "{tmp}/new"],
+        "rank_by: 'envelope' is not a figure of this budget",
+    ),
     "envelope flag with a pose method": (
         ["estimate", "{dir}", "--method", "joint", "--envelope", "raster"],
         "--envelope applies only with --method envelope, not --method joint",

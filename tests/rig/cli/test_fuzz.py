@@ -23,6 +23,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+import rig.cli._budget as cli_budget
 import rig.cli._envelope as cli_envelope
 import rig.cli._estimate as cli_estimate
 import rig.cli._experiment as cli_experiment
@@ -56,6 +57,7 @@ STAND_INS = [
     (cli_experiment, "run_paper000"),
     (cli_experiment, "run_bench"),
     (cli_sweep, "run_sweep"),
+    (cli_budget, "run_budget"),
     (cli_occlusion, "render_check"),
     (cli_envelope, "run_study"),
     (cli_regress, "regress"),
