@@ -69,6 +69,14 @@ def _set(rig: RigSpec, table: str, **fields) -> RigSpec:
     return RigSpec.model_validate(data)
 
 
+def _pins(component: ComponentSpec, **fields) -> ComponentSpec:
+    """The part with ``fields`` of every pin replaced (validated again)."""
+    data = component.model_dump()
+    for pin in data["pins"]:
+        pin.update(fields)
+    return ComponentSpec.model_validate(data)
+
+
 def _sensor_noise_off(component: ComponentSpec, rig: RigSpec) -> Specs:
     emva = rig.sensor.emva
     if emva is None:
@@ -166,11 +174,50 @@ SOURCES: tuple[Source, ...] = (
             ),
         ),
     ),
+    # a diffraction PSF needs the aperture that also defocuses: one source, a pinhole when off
     Source(
-        "defocus",
-        "thin-lens defocus: [camera] f_number (and focus_distance_mm); off: a pinhole, f_number 0",
+        "aperture",
+        "the lens's aperture: thin-lens defocus ([camera] f_number, focus_distance_mm) and its diffraction "
+        "([optics] diffraction, wavelength); off: a pinhole, f_number 0, no diffraction",
         ("rendered",),
-        lambda c, r: (c, _set(r, "camera", f_number=0.0)),
+        lambda c, r: (c, _set(_set(r, "optics", diffraction=False), "camera", f_number=0.0)),
+    ),
+    Source(
+        "vignetting",
+        "irradiance fall-off: [optics] vignetting_cos4 and [backlight] falloff_at_corner; off: a flat field",
+        ("rendered",),
+        lambda c, r: (c, _set(_set(r, "optics", vignetting_cos4=False), "backlight", falloff_at_corner=0.0)),
+    ),
+    Source(
+        "backlight_texture",
+        "the diffuser's mottle: [backlight] texture_amplitude; off: 0",
+        ("rendered",),
+        lambda c, r: (c, _set(r, "backlight", texture_amplitude=0.0)),
+    ),
+    Source(
+        "glare",
+        "veiling glare: [backlight] veiling_glare_fraction; off: 0",
+        ("rendered",),
+        lambda c, r: (c, _set(r, "backlight", veiling_glare_fraction=0.0)),
+    ),
+    Source(
+        "bent_pins",
+        "leads bent from their roots: the part's tilt_bound_deg; off: straight pins",
+        BOTH,
+        lambda c, r: (_pins(c, tilt_bound_deg=0.0), r),
+    ),
+    Source(
+        "pin_sections",
+        "lead diameter tolerance and out-of-round leads: the part's diameter_tolerance_mm, out_of_round_ratio; "
+        "off: nominal round pins",
+        ("rendered",),
+        lambda c, r: (_pins(c, diameter_tolerance_mm=0.0, out_of_round_ratio=1.0), r),
+    ),
+    Source(
+        "shiny_leads",
+        "tin-plated leads reflecting the backlight: the part's finish and roughness_alpha; off: black pins",
+        ("rendered",),
+        lambda c, r: (_pins(c, finish="black", roughness_alpha=0.0), r),
     ),
 )
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.core import RigSpec, SweepError, UsageError, load_component, load_rig
+from rig.core import ComponentSpec, RigSpec, SweepError, UsageError, load_component, load_rig
 from rig.evaluate import ESTIMATORS
 from rig.harness import run_cell
 from rig.sim import Scenario
@@ -25,6 +25,8 @@ def _every_source_on() -> RigSpec:
     data = load_rig("default").model_dump()
     data["axis"] = {"tilt_deg": (0.2, -0.1), "calibration_error_deg": (0.01, 0.02)}
     data["camera"]["f_number"] = 8.0
+    data["optics"].update(diffraction=True, vignetting_cos4=True)
+    data["backlight"].update(falloff_at_corner=0.1, texture_amplitude=0.01, veiling_glare_fraction=0.02)
     data["sensor"]["distortion"] = (-0.05, 0.01, 0.0, 0.0, 0.0)
     data["sensor"]["calibration_distortion"] = (-0.049, 0.01, 0.0, 0.0, 0.0)
     data["sensor"]["emva"] = {
@@ -38,8 +40,18 @@ def _every_source_on() -> RigSpec:
     return RigSpec.model_validate(data)
 
 
+def _every_pin_deviation_on() -> ComponentSpec:
+    """The 2-pin part with bent, toleranced, oval, tin-plated leads."""
+    data = load_component("table1-2pin").model_dump()
+    for pin in data["pins"]:
+        pin.update(
+            tilt_bound_deg=1.0, diameter_tolerance_mm=0.05, out_of_round_ratio=1.1, finish="tin", roughness_alpha=0.2
+        )
+    return ComponentSpec.model_validate(data)
+
+
 def test_every_source_is_live_alone_and_off_is_its_own():
-    part, rig = load_component("table1-2pin"), _every_source_on()
+    part, rig = _every_pin_deviation_on(), _every_source_on()
     ideal = ideal_specs(part, rig)
     assert len({s.name for s in SOURCES}) == len(SOURCES)
     for s in SOURCES:
@@ -100,7 +112,13 @@ def test_analytic_rows_are_run_cells_on_the_same_trials(analytic):
         "sensor_noise": "other_mode",
         "sensor_pattern": "other_mode",
         "distortion": "at_ideal",
-        "defocus": "other_mode",
+        "aperture": "other_mode",
+        "vignetting": "other_mode",
+        "backlight_texture": "other_mode",
+        "glare": "other_mode",
+        "bent_pins": "at_ideal",
+        "pin_sections": "other_mode",
+        "shiny_leads": "other_mode",
     }
     run = [r["source"] for r in budget["sources"] if r["status"] == "run"]
     cells = {name: source_specs(name, part, rig, "analytic") for name in run}
