@@ -130,3 +130,20 @@ def test_edges_beside_a_close_neighbour_are_unbiased_or_withheld(gap_px):
     truth = np.array([right_of_a, left_of_b])
     for position in found.position_px:
         assert np.abs(truth - position).min() < 1e-9
+
+
+@pytest.mark.parametrize(
+    "start, end", [((3.2, 4.7), (41.9, 19.3)), ((40.0, 2.5), (6.5, 21.0)), ((10.5, 3.0), (10.5, 20.0))]
+)
+def test_sample_line_interpolates_a_plane_at_continuous_coordinates(start, end):
+    # pixel (i, j) holds the plane f(u, v) = 0.3 u - 0.7 v + 2 at its centre (j + 0.5, i + 0.5), where bilinear
+    # interpolation is exact; off by half a pixel in u or v the samples are off by 0.15 or 0.35
+    v, u = np.mgrid[0:24, 0:48] + 0.5
+    profile, points = sample_line(0.3 * u - 0.7 * v + 2.0, start, end)
+    direction = np.subtract(end, start) / np.hypot(*np.subtract(end, start))
+    steps = np.diff(points, axis=1)
+    assert steps == pytest.approx(np.repeat(steps[:, :1], steps.shape[1], axis=1))  # equal steps along the segment
+    assert steps[:, 0] / np.hypot(*steps[:, 0]) == pytest.approx(direction)
+    assert points[:, 0] - start == pytest.approx(steps[:, 0] / 2)  # sample 0 centred half a step in
+    # cv2.remap weights bilinear samples in 1/32 px: within 1/64 px of the point, here < 0.02 in value
+    assert profile == pytest.approx(0.3 * points[0] - 0.7 * points[1] + 2.0, abs=0.02)
