@@ -3,7 +3,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup setup-test demo test lint docs bench clean
+.PHONY: setup setup-test demo test lint docs bench mutation clean
 
 setup: $(VENV)/.installed-demo
 
@@ -37,6 +37,13 @@ test: lint docs
 
 bench: setup
 	$(PY) benchmarks/foundation.py --json outputs/bench-foundation.json
+
+# mutation testing (docs/mutation.md): every mutant of pipeline/ and of the rig's scoring and motion
+# models against the fast tests that reach it; hours on two cores, so not part of `make test` or CI.
+# Results are kept in mutants/: a second run tests only what changed.
+mutation: setup-test
+	HOME=$$(mktemp -d) $(VENV)/bin/mutmut run
+	$(VENV)/bin/mutmut export-cicd-stats && cat mutants/mutmut-cicd-stats.json
 
 clean:
 	rm -rf $(VENV) build *.egg-info site
