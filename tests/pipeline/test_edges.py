@@ -147,3 +147,11 @@ def test_sample_line_interpolates_a_plane_at_continuous_coordinates(start, end):
     assert points[:, 0] - start == pytest.approx(steps[:, 0] / 2)  # sample 0 centred half a step in
     # cv2.remap weights bilinear samples in 1/32 px: within 1/64 px of the point, here < 0.02 in value
     assert profile == pytest.approx(0.3 * points[0] - 0.7 * points[1] + 2.0, abs=0.02)
+
+
+def test_bad_edge_options_are_refused_saying_why():
+    with pytest.raises(ValueError, match=r"^unknown edge operator 'sobel' \(choose from moment, area, crossing\)$"):
+        EdgeOptions(operator="sobel")
+    with pytest.raises(ValueError, match="^half_window_px must be >= 1$"):
+        EdgeOptions(half_window_px=0)
+    assert EdgeOptions(half_window_px=1).half_window_px == 1

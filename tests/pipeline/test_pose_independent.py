@@ -98,6 +98,7 @@ def test_triangulation_and_noniterative_fit_solve_the_algebraic_rows(seed):
     expected = _algebraic_triangulation(obs, angles, valid)
     assert triangulate(CAL, obs, angles, valid) == pytest.approx(expected, abs=1e-9)
     fit = fit_noniterative(CAL, obs, commanded, valid)
+    assert (fit.method, fit.iterations) == ("noniterative", 1)
     assert fit.tips_mm == pytest.approx(expected, abs=1e-9)
     assert fit.view_angles_rad == pytest.approx(angles, abs=1e-15)
     predicted = _image(_turn(expected, angles))
@@ -129,7 +130,7 @@ def test_joint_fit_is_the_least_squares_optimum(seed):
     start = np.r_[_algebraic_triangulation(obs, angles, valid).ravel(), angles[1:]]
     x = _solve(_joint_residuals(obs, valid), start)
     fit = fit_joint(CAL, obs, commanded, valid)
-    assert fit.converged
+    assert fit.converged and fit.method == "joint"
     assert fit.tips_mm == pytest.approx(x[:12].reshape(4, 3), abs=1e-8)
     assert fit.view_angles_rad == pytest.approx(np.r_[0.0, x[12:]], abs=1e-10)
     assert np.abs(fit.tips_mm - TIPS_MM).max() > 1e-4  # the noise moved the optimum off the truth
@@ -167,7 +168,7 @@ def test_map_fit_is_the_posterior_mode():
 
     x = _solve(residuals, np.r_[_algebraic_triangulation(obs, angles, valid).ravel(), angles[1:]])
     fit = fit_map(CAL, obs, commanded, prior, valid)
-    assert fit.converged
+    assert fit.converged and fit.method == "map"
     assert fit.tips_mm == pytest.approx(x[:12].reshape(4, 3), abs=1e-8)
     assert fit.view_angles_rad == pytest.approx(np.r_[0.0, x[12:]], abs=1e-10)
     joint = fit_joint(CAL, obs, commanded, valid)
@@ -249,7 +250,7 @@ def test_iterative_fit_stops_at_its_fixed_point(weights):
         angle_tol_rad=1e-13,
     )
     fit = fit_iterative(CAL, obs, commanded, valid, options)
-    assert fit.converged
+    assert fit.converged and fit.method == "iterative"
     assert fit.tips_mm == pytest.approx(_algebraic_triangulation(obs, fit.view_angles_rad, valid), abs=1e-9)
     assert fit.view_angles_rad == pytest.approx(_iterative_fixed_point(obs, valid, fit, options), abs=1e-10)
 
@@ -261,3 +262,17 @@ def test_view_weights_change_the_iterative_fit():
         for w in (1.0, 4.0)
     ]
     assert np.abs(fits[0].view_angles_rad - fits[1].view_angles_rad).max() > 1e-6
+
+
+def test_map_fit_takes_an_unseen_views_angle_from_its_prior():
+    # view 5 shows no pin: the joint and iterative fits cannot place it, the MAP fit puts it at its
+    # prior's mean, commanded + mean offset (relative to the first view)
+    commanded, obs, valid = _withheld(7)
+    valid[5] = False
+    obs[5] = np.nan
+    mean = np.linspace(0.0, 0.004, N_VIEWS)
+    fit = fit_map(CAL, obs, commanded, AnglePrior(mean, np.full(N_VIEWS, 0.003), 0.1), valid)
+    assert fit.view_angles_rad[5] == pytest.approx(commanded[5] - commanded[0] + mean[5] - mean[0], abs=1e-12)
+    for estimator in (fit_joint, fit_iterative):
+        with pytest.raises(ValueError, match="view 5 has no valid observation"):
+            estimator(CAL, obs, commanded, valid)

@@ -84,3 +84,10 @@ def test_pitch_errors_of_pins_adjacent_in_a_row():
     found[2] = NAN  # no estimate for the third pin
     got = pitch_errors(layout, found, 2.54)
     assert got[0] == pytest.approx(expected[0]) and np.isnan(got[1])
+
+
+def test_pitch_pairs_are_taken_at_a_relative_tolerance_of_1e_3():
+    # nominal distances 2.541 (4e-4 off the pitch: a pitch pair) and 2.55 (4e-3 off: not one)
+    layout = Layout(np.array([[0.0, 0.0], [2.541, 0.0], [5.091, 0.0]]), np.full(3, 0.6))
+    found = layout.centres_xz + [[0.0, 0.0], [0.01, 0.0], [0.0, 0.0]]
+    assert pitch_errors(layout, found, 2.54) == pytest.approx([2.551 - 2.54], abs=1e-12)
