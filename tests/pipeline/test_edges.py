@@ -155,3 +155,32 @@ def test_bad_edge_options_are_refused_saying_why():
     with pytest.raises(ValueError, match="^half_window_px must be >= 1$"):
         EdgeOptions(half_window_px=0)
     assert EdgeOptions(half_window_px=1).half_window_px == 1
+
+
+def _vignetted(h, w):
+    v, u = np.mgrid[0:h, 0:w]
+    return 200.0 - 0.01 * ((u - w / 2) ** 2 + (v - h / 2) ** 2)
+
+
+@pytest.mark.parametrize("pin_px", [(30, 40), (24, 44)])
+def test_background_behind_wide_pins_is_the_quadratic_backlight(pin_px):
+    # the 16 and 20 px pins span 4 and 5 grid pixels of 4 px: the closing's 7-pixel kernel fills them
+    backlight = _vignetted(60, 80)
+    u = np.arange(80)[None, :]
+    image = np.where((u >= pin_px[0]) & (u < pin_px[1]), 20.0, backlight)
+    background = estimate_background(image)
+    assert background.shape == (60, 80) and background.dtype == np.float32
+    assert np.abs(background - backlight).max() < 0.01
+
+
+def test_background_of_a_small_uniform_image_is_uniform():
+    # 3 x 3 grid pixels are too few for a degree-2 fit (36): the closing itself, resized to the image
+    background = estimate_background(np.full((12, 10), 100, np.uint16))
+    assert background.shape == (12, 10)
+    np.testing.assert_allclose(background, 100.0)
+
+
+def test_background_fit_needs_36_grid_pixels_for_degree_2():
+    # a 24 x 24 image has 6 x 6 = 36 grid pixels: just enough for the fit, exact on a quadratic
+    backlight = _vignetted(24, 24)
+    assert np.abs(estimate_background(backlight) - backlight).max() < 0.01
