@@ -76,13 +76,15 @@ def _render(t, pins_xz):
     return 1.0 - np.clip(dark, 0.0, 1.0).reshape(h, SUB_ROWS, w).mean(axis=1)
 
 
-def _features(tilt_deg):
+def _features(tilt_deg, grip_offset_mm=(0.0, 0.0)):
     cal = Calibration(F_MM, PITCH_MM, CENTRE_PX, LZ_MM, tuple(np.deg2rad(tilt_deg)))
-    pins_xz = np.array([[3.0, 8.0], [-3.0, 8.0]])
-    model = PartModel(pins_xz, np.full(2, 2 * RADIUS_MM), TIP_Y_MM, ("P1", "P2"))
+    nominal_xz = np.array([[3.0, 8.0], [-3.0, 8.0]])
+    model = PartModel(nominal_xz, np.full(2, 2 * RADIUS_MM), TIP_Y_MM, ("P1", "P2"))
+    pins_xz = nominal_xz + grip_offset_mm  # where the gripped part's pins are
     features = extract_view(_render(cal.rotation, pins_xz), cal, model, 0.0, origin_px=ORIGIN_PX)
     assert features.valid.all()
-    return features.tips_uv - project(cal, model.nominal_tips_mm())
+    tips = np.stack((pins_xz[:, 0], np.full(2, TIP_Y_MM), pins_xz[:, 1]), axis=1)
+    return features.tips_uv - project(cal, tips)
 
 
 @pytest.mark.parametrize("tilt_deg", [(0.0, 0.0), (0.3, -0.2), (-0.5, 0.5)])
@@ -95,3 +97,11 @@ def test_tip_u_on_a_leaning_axis_is_carried_down_to_the_tip_row(tilt_deg):
     # the mid-line band sits ~10 rows above the tip, where a 3-4 deg lean moves it ~0.6 px sideways;
     # (v's rim correction is derived for a small tilt and is left out here)
     assert np.abs(_features(tilt_deg)[:, 0]).max() < 0.01
+
+
+@pytest.mark.parametrize("grip_offset_mm", [(0.25, -0.4), (-0.3, 0.5)])
+def test_tips_of_a_part_gripped_off_its_nominal_place_are_found(grip_offset_mm):
+    # an offset of 0.25-0.3 mm moves the tips 6-8 px, about a pin's image width: the common shift
+    # of the found tips from the prediction must be applied before the pins are assigned (u is
+    # checked; v's rim correction uses the nominal depth and is off by up to 0.02 px here)
+    assert np.abs(_features((0.3, -0.2), grip_offset_mm)[:, 0]).max() < 0.01

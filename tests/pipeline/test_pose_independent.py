@@ -276,3 +276,19 @@ def test_map_fit_takes_an_unseen_views_angle_from_its_prior():
     for estimator in (fit_joint, fit_iterative):
         with pytest.raises(ValueError, match="view 5 has no valid observation"):
             estimator(CAL, obs, commanded, valid)
+
+
+def test_joint_fit_stops_at_its_iteration_limit():
+    commanded, obs, valid = _withheld(8)
+    fit = fit_joint(CAL, obs, commanded, valid, JointOptions(max_iterations=2))
+    assert (fit.iterations, fit.converged) == (2, False)
+    assert fit_joint(CAL, obs, commanded, valid).iterations > 2  # it would need more
+
+
+@pytest.mark.parametrize("which", ["mean", "sigma"])
+def test_a_prior_of_the_wrong_shape_is_refused(which):
+    commanded, obs, valid = _withheld(8)
+    shapes = {"mean": np.zeros(N_VIEWS), "sigma": np.full(N_VIEWS, 0.01)}
+    shapes[which] = shapes[which][:-1]
+    with pytest.raises(ValueError, match=rf"angle prior must have shape \({N_VIEWS},\)"):
+        fit_map(CAL, obs, commanded, AnglePrior(shapes["mean"], shapes["sigma"], 0.1), valid)

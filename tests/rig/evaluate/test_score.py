@@ -62,6 +62,12 @@ def test_max_error_statistic_by_hand():
     assert [p["pin"] for p in max_error_statistic(errors)["per_pin"]] == ["P1", "P2"]
 
 
+def test_max_error_statistic_of_two_trials():
+    # [-1, 1]: mean 0, std sqrt(2), bound 3 sqrt(2)
+    stats = max_error_statistic(np.array([[[-1.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]]]))
+    assert stats["max_error_mm"] == pytest.approx(3 * np.sqrt(2))
+
+
 @pytest.mark.parametrize("shape", [(1, 2, 3), (3, 2, 2), (3, 6)])
 def test_max_error_statistic_refuses_what_has_no_spread(shape):
     with pytest.raises(ValueError, match="errors must be"):

@@ -115,18 +115,23 @@ def test_belt_windup_spread_by_hand():
 
 def test_belt_tooth_term_is_periodic_with_a_random_phase():
     # tooth_amplitude A sin(2 pi theta / period + phase), relative to the first view: a view one
-    # tooth period (9 deg) on has no error, half a period on it is -2 x 0.15 A sin(phase)
-    cmd = np.deg2rad([0.0, 9.0, 4.5, 18.0])
+    # tooth period (9 deg) on has no error, half a period on it is -2 x 0.15 A sin(phase), a third of
+    # a period on sin(2 pi / 3 + phase) - sin(phase)
+    cmd = np.deg2rad([0.0, 3.0, 9.0, 4.5, 18.0])
     spec = _belt(tooth_amplitude=0.15)
     rng = np.random.default_rng(7)
     errors = np.array([shaft_angle_errors(spec, cmd, rng) for _ in range(DRAWS // 4)])
-    assert np.abs(errors[:, [1, 3]]).max() < 1e-15
-    assert np.abs(errors[:, 2]).max() <= 2 * 0.15 * A_RAD
-    # sin(phase) of a uniform phase: mean 0, variance 1/2
-    assert errors[:, 2].std() == pytest.approx(2 * 0.15 * A_RAD / np.sqrt(2), rel=0.03)
+    assert np.abs(errors[:, [2, 4]]).max() < 1e-15
+    assert np.abs(errors[:, 3]).max() <= 2 * 0.15 * A_RAD
+    # var of A_t (sin(d + phase) - sin(phase)) over a uniform phase = A_t^2 (1 - cos d)
+    delta = 2 * np.pi * np.array([0.0, 3.0, 9.0, 4.5, 18.0]) / 9.0
+    expected_std = 0.15 * A_RAD * np.sqrt(1 - np.cos(delta))
+    assert errors[:, [1, 3]].std(axis=0) == pytest.approx(expected_std[[1, 3]], rel=0.03)
     _, sigma = angle_error_prior(spec, cmd)
-    # var of A_t (sin(d + phase) - sin(phase)) = A_t^2 (1 - cos d)
-    assert sigma == pytest.approx(0.15 * A_RAD * np.sqrt(1 - np.cos([0.0, 2 * np.pi, np.pi, 4 * np.pi])), abs=1e-15)
+    assert sigma == pytest.approx(expected_std, abs=1e-15)
+    # the prior is relative to the first view, whatever the order of the later ones
+    _, sigma = angle_error_prior(spec, np.deg2rad([0.0, 4.5, 3.0]))
+    assert sigma == pytest.approx(0.15 * A_RAD * np.sqrt(1 - np.cos([0.0, np.pi, 2 * np.pi / 3])), abs=1e-15)
 
 
 def test_belt_noise_by_hand():
