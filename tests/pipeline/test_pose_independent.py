@@ -292,3 +292,19 @@ def test_a_prior_of_the_wrong_shape_is_refused(which):
     shapes[which] = shapes[which][:-1]
     with pytest.raises(ValueError, match=rf"angle prior must have shape \({N_VIEWS},\)"):
         fit_map(CAL, obs, commanded, AnglePrior(shapes["mean"], shapes["sigma"], 0.1), valid)
+
+
+@pytest.mark.parametrize("half", [{"runout_sigma_mm": 0.003}, {"obs_sigma_px": 0.1}], ids=["runout", "obs"])
+def test_the_runout_model_needs_both_of_its_widths(half):
+    commanded, obs, valid = _withheld(9)
+    plain = fit_joint(CAL, obs, commanded, valid)
+    one = fit_joint(CAL, obs, commanded, valid, JointOptions(**half))
+    np.testing.assert_array_equal(one.tips_mm, plain.tips_mm)
+
+
+def test_a_circle_of_small_radius_is_fitted():
+    angles = np.deg2rad(np.arange(0.0, 360.0, 45.0))[:, None]
+    radii = np.array([0.4, 3.0])  # a pin 0.4 mm from the axis: its r^2 is below 1 mm^2
+    points = np.stack((0.1 + radii * np.sin(angles), -0.2 + radii * np.cos(angles)), -1)
+    centre, got = fit_shared_centre_circles(points, np.ones((8, 2)))
+    assert centre == pytest.approx([0.1, -0.2], abs=1e-12) and got == pytest.approx(radii, abs=1e-12)
