@@ -49,4 +49,5 @@ nav:
       - report: commands/report.md
       - regress: commands/regress.md
   - Reliability: reliability.md
+  - Mutation testing: mutation.md
   - Reproducing the figures: reproduce.md
