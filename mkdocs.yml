@@ -53,5 +53,6 @@ nav:
       - import: commands/import.md
   - "Tutorial: validate your own part": tutorial.md
   - Reliability: reliability.md
+  - Mutation testing: mutation.md
   - Reproducing the figures: reproduce.md
   - Benchmarks: benchmarks.md

@@ -130,3 +130,57 @@ def test_edges_beside_a_close_neighbour_are_unbiased_or_withheld(gap_px):
     truth = np.array([right_of_a, left_of_b])
     for position in found.position_px:
         assert np.abs(truth - position).min() < 1e-9
+
+
+@pytest.mark.parametrize(
+    "start, end", [((3.2, 4.7), (41.9, 19.3)), ((40.0, 2.5), (6.5, 21.0)), ((10.5, 3.0), (10.5, 20.0))]
+)
+def test_sample_line_interpolates_a_plane_at_continuous_coordinates(start, end):
+    # pixel (i, j) holds the plane f(u, v) = 0.3 u - 0.7 v + 2 at its centre (j + 0.5, i + 0.5), where bilinear
+    # interpolation is exact; off by half a pixel in u or v the samples are off by 0.15 or 0.35
+    v, u = np.mgrid[0:24, 0:48] + 0.5
+    profile, points = sample_line(0.3 * u - 0.7 * v + 2.0, start, end)
+    direction = np.subtract(end, start) / np.hypot(*np.subtract(end, start))
+    steps = np.diff(points, axis=1)
+    assert steps == pytest.approx(np.repeat(steps[:, :1], steps.shape[1], axis=1))  # equal steps along the segment
+    assert steps[:, 0] / np.hypot(*steps[:, 0]) == pytest.approx(direction)
+    assert points[:, 0] - start == pytest.approx(steps[:, 0] / 2)  # sample 0 centred half a step in
+    # cv2.remap weights bilinear samples in 1/32 px: within 1/64 px of the point, here < 0.02 in value
+    assert profile == pytest.approx(0.3 * points[0] - 0.7 * points[1] + 2.0, abs=0.02)
+
+
+def test_bad_edge_options_are_refused_saying_why():
+    with pytest.raises(ValueError, match=r"^unknown edge operator 'sobel' \(choose from moment, area, crossing\)$"):
+        EdgeOptions(operator="sobel")
+    with pytest.raises(ValueError, match="^half_window_px must be >= 1$"):
+        EdgeOptions(half_window_px=0)
+    assert EdgeOptions(half_window_px=1).half_window_px == 1
+
+
+def _vignetted(h, w):
+    v, u = np.mgrid[0:h, 0:w]
+    return 200.0 - 0.01 * ((u - w / 2) ** 2 + (v - h / 2) ** 2)
+
+
+@pytest.mark.parametrize("pin_px", [(30, 40), (24, 44)])
+def test_background_behind_wide_pins_is_the_quadratic_backlight(pin_px):
+    # the 16 and 20 px pins span 4 and 5 grid pixels of 4 px: the closing's 7-pixel kernel fills them
+    backlight = _vignetted(60, 80)
+    u = np.arange(80)[None, :]
+    image = np.where((u >= pin_px[0]) & (u < pin_px[1]), 20.0, backlight)
+    background = estimate_background(image)
+    assert background.shape == (60, 80) and background.dtype == np.float32
+    assert np.abs(background - backlight).max() < 0.01
+
+
+def test_background_of_a_small_uniform_image_is_uniform():
+    # 3 x 3 grid pixels are too few for a degree-2 fit (36): the closing itself, resized to the image
+    background = estimate_background(np.full((12, 10), 100, np.uint16))
+    assert background.shape == (12, 10)
+    np.testing.assert_allclose(background, 100.0)
+
+
+def test_background_fit_needs_36_grid_pixels_for_degree_2():
+    # a 24 x 24 image has 6 x 6 = 36 grid pixels: just enough for the fit, exact on a quadratic
+    backlight = _vignetted(24, 24)
+    assert np.abs(estimate_background(backlight) - backlight).max() < 0.01
