@@ -47,6 +47,7 @@ __all__ = [
     "tangent_occluded_arcs",
     "free_complement",
     "silhouette_gap_px",
+    "occluder_gap_px",
     "exact_free_intervals",
     "shrink_intervals",
     "in_intervals",
@@ -301,6 +302,85 @@ def free_complement(arcs: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- exact test
 
 
+def _in_camera_frame(points_xz_mm, camera_radius_mm: float, angles_rad, poses):
+    """Points (N, 2) of the nominal layout's frame as (x, z) (M, P, N) from the optical centre."""
+    p = np.asarray(points_xz_mm, float).reshape(-1, 2)
+    angles, poses = np.asarray(angles_rad, float), np.asarray(poses, float)
+    gripped = np.einsum("pab,nb->pna", shaft_rotation_matrix_xz(poses[:, 2]), p) + poses[:, None, :2]  # (P, N, 2)
+    x, z = rotate_xz_components(gripped[..., 0], gripped[..., 1], angles[:, None, None])  # (M, P, N)
+    return x, z + camera_radius_mm
+
+
+def _silhouette_columns(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses):
+    """Image columns (lo, hi) (M, P, N) of every pin's silhouette, px from the principal point."""
+    radius = np.asarray(diameters_mm, float) / 2
+    x, z = _in_camera_frame(layout_xz_mm, camera_radius_mm, angles_rad, poses)
+    if np.any(z <= radius):  # the perspective below needs every pin in front of the optical centre
+        raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
+    # tan(phi -+ alpha) with tan phi = x / z and tan alpha = r / sqrt(x^2 + z^2 - r^2), without trig
+    t = radius / np.sqrt(np.maximum(x * x + z * z - radius**2, 1e-300))
+    return focal_length_px * (x - z * t) / (z + x * t), focal_length_px * (x + z * t) / (z - x * t)
+
+
+def occluder_gap_px(
+    occluders_xz_mm,
+    layout_xz_mm: np.ndarray,
+    diameters_mm: np.ndarray,
+    camera_radius_mm: float,
+    focal_length_px: float,
+    angles_rad: np.ndarray,
+    poses: np.ndarray,
+) -> np.ndarray:
+    """Smallest gap between any pin's silhouette and any occluder's in the image row, px.
+
+    An occluder is a solid other than a pin that reaches into the rows the pins are measured in
+    (a part's body hanging below plane A), given by the (x, z) of points whose convex hull holds
+    its extent in those rows: its columns span f x / z over the points (the extremes of a
+    perspective column over a convex set lie at its vertices).  Only pin-to-occluder gaps count,
+    not the gaps between two occluders.  Negative: overlap.
+
+    Parameters
+    ----------
+    occluders_xz_mm : sequence of array_like (K_i, 2)
+        Each occluder's points (x, z) in the nominal layout's frame, mm.
+    layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses
+        As :func:`silhouette_gap_px`.
+
+    Returns
+    -------
+    ndarray (M, P)
+        Gap in px (+inf without occluders).
+
+    Raises
+    ------
+    ValueError
+        When a pin or an occluder's point reaches the camera.
+
+    Examples
+    --------
+    A pin of 0.6 mm at the axis and a 1 mm square block at z = -5 mm, between it and the camera at
+    0 deg: they overlap at 0 deg and are apart at 90 deg.
+
+    >>> import numpy as np
+    >>> from pipeline.occlusion import GripBounds, grip_poses, occluder_gap_px
+    >>> block = np.array([[-0.5, -5.5], [0.5, -5.5], [0.5, -4.5], [-0.5, -4.5]])
+    >>> poses = grip_poses(GripBounds(0.0, 0.0), "nominal")
+    >>> gap = occluder_gap_px([block], np.zeros((1, 2)), [0.6], 121.0, 16.0 / 0.0048, np.deg2rad([0.0, 90.0]), poses)
+    >>> bool(gap[0, 0] < 0), bool(gap[1, 0] > 100)
+    (True, True)
+    """
+    lo, hi = _silhouette_columns(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses)
+    gap = np.full(lo.shape[:2], np.inf)
+    for points in occluders_xz_mm:
+        x, z = _in_camera_frame(points, camera_radius_mm, angles_rad, poses)
+        if np.any(z <= 0):
+            raise ValueError(f"an occluder reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
+        u = focal_length_px * x / z
+        u_lo, u_hi = u.min(axis=-1)[..., None], u.max(axis=-1)[..., None]  # (M, P, 1)
+        gap = np.minimum(gap, np.min(np.maximum(u_lo - hi, lo - u_hi), axis=-1))
+    return gap
+
+
 def silhouette_gap_px(
     layout_xz_mm: np.ndarray,
     diameters_mm: np.ndarray,
@@ -356,20 +436,8 @@ def silhouette_gap_px(
         ...
     ValueError: a pin reaches the camera (Lz = 2 mm does not enclose the part)
     """
-    p = np.asarray(layout_xz_mm, float)
-    radius = np.asarray(diameters_mm, float) / 2
-    angles = np.asarray(angles_rad, float)
-    poses = np.asarray(poses, float)
-    gripped = np.einsum("pab,nb->pna", shaft_rotation_matrix_xz(poses[:, 2]), p) + poses[:, None, :2]  # (P, N, 2)
-    x, z = rotate_xz_components(gripped[..., 0], gripped[..., 1], angles[:, None, None])  # (M, P, N)
-    z = z + camera_radius_mm  # in the camera's frame
-    if np.any(z <= radius):  # the perspective below needs every pin in front of the optical centre
-        raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
-    # tan(phi -+ alpha) with tan phi = x / z and tan alpha = r / sqrt(x^2 + z^2 - r^2), without trig
-    t = radius / np.sqrt(np.maximum(x * x + z * z - radius**2, 1e-300))
-    lo = focal_length_px * (x - z * t) / (z + x * t)
-    hi = focal_length_px * (x + z * t) / (z - x * t)
-    if p.shape[0] < 2:
+    lo, hi = _silhouette_columns(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses)
+    if lo.shape[-1] < 2:
         return np.full(lo.shape[:2], np.inf)
     order = np.argsort(lo, axis=-1)
     lo, hi = np.take_along_axis(lo, order, -1), np.take_along_axis(hi, order, -1)
@@ -386,6 +454,7 @@ def exact_free_intervals(
     grip: str = "box",
     step_rad: float = np.deg2rad(0.05),
     tolerance_rad: float = 1e-9,
+    occluders_xz_mm=(),
 ) -> np.ndarray:
     """Free intervals by the exact visual-angle test (gap >= margin_px at every grip pose).
 
@@ -413,6 +482,9 @@ def exact_free_intervals(
         Sampling step of the circle, rad.  Default 0.05 deg.
     tolerance_rad : float, optional
         Bisection tolerance of each interval end, rad.  Default 1e-9.
+    occluders_xz_mm : sequence of array_like (K_i, 2), optional
+        Solids other than pins in the measured rows (:func:`occluder_gap_px`); every pin's
+        silhouette must also keep ``margin_px`` from theirs.  Default none.
 
     Returns
     -------
@@ -448,6 +520,13 @@ def exact_free_intervals(
 
     def is_free(angles):
         gaps = silhouette_gap_px(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles, poses)
+        if len(occluders_xz_mm):
+            gaps = np.minimum(
+                gaps,
+                occluder_gap_px(
+                    occluders_xz_mm, layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles, poses
+                ),
+            )
         return gaps.min(axis=1) > margin_px
 
     n = int(np.ceil(TWO_PI / step_rad))

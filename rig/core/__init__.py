@@ -4,6 +4,7 @@ and the papers' published figures.
 Every other layer of the rig may import it; it imports nothing of the rig.
 """
 
+from ._body_mesh import MESH_SUFFIXES, open_edge_count, pin_hits_body, placement_matrix, read_mesh
 from ._errors import (
     BaselineError,
     DatasetError,
@@ -117,6 +118,11 @@ __all__ = [
     "NonNegFloat",
     "PinSpec",
     "BodySpec",
+    "MESH_SUFFIXES",
+    "read_mesh",
+    "placement_matrix",
+    "open_edge_count",
+    "pin_hits_body",
     "ComponentSpec",
     "AxisSpec",
     "ShootingSpec",

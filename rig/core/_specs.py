@@ -18,6 +18,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
+from ._body_mesh import open_edge_count, pin_hits_body, placement_matrix, read_mesh
 from ._errors import SpecError, UsageError
 
 __all__ = [
@@ -224,34 +225,119 @@ _BodyMm = Annotated[PositiveFloat, _within(None, 1000, "a part over a metre acro
 
 
 class BodySpec(_Model):
-    """Box the pins stand out of; its bottom face is at the pins' root (tip + length).
+    """The part's body the pins stand out of: a box on the pins' roots, or a mesh file placed there.
+
+    Give either the box (``center_mm``, ``size_mm``, ``height_mm``; its bottom face at the
+    longest pin's root) or ``mesh`` with its placement, never both.  A mesh is in the *root
+    frame*: x and z as the pins', y = 0 on the longest pin's root and +Y away from the tips
+    (:mod:`rig.core._body_mesh`; docs/specs.md, "Bodies from meshes").
 
     Parameters
     ----------
-    center_mm : (2,) tuple of float
+    center_mm : (2,) tuple of float, optional
         (x, z) of the box's centre in the component frame, mm.
-    size_mm : (2,) tuple of float
+    size_mm : (2,) tuple of float, optional
         (x, z) extent, mm, both positive.
-    height_mm : float
+    height_mm : float, optional
         Extent along +Y above the pins' roots, mm, positive.
+    mesh : str, optional
+        An STL, OBJ, PLY or GLB file (read by trimesh); in a TOML a relative path is taken from
+        the TOML's folder, and the loaded spec holds it absolute.  It must be watertight.
+    mesh_scale : float, optional
+        The file's unit in mm (default 1: the file is in mm; 25.4 for inches).
+    mesh_offset_mm : (3,) tuple of float, optional
+        Shift (x, y, z) of the scaled, rotated mesh in the root frame, mm (default none).
+    mesh_rotation_deg : (3,) tuple of float, optional
+        (a, b, c) deg: the mesh turns by ``Rz(c) Ry(b) Rx(a)`` (about the fixed x, then y, then z
+        axes, counter-clockwise seen from each axis's positive end) before the shift.
+    mesh_sha256 : str, optional
+        The file's SHA-256 (hex), filled in on loading; a spec that gives one (a dataset's
+        manifest) is refused when the file no longer matches it.
 
     Raises
     ------
     pydantic.ValidationError
-        A size or height that is not positive, or a value that is not a finite number.
+        A size or height that is not positive, a value that is not a finite number, box fields
+        with a mesh (or a mesh's fields without one), an incomplete box, or a mesh that cannot be
+        read, is not watertight or is not the file the spec recorded.
 
     Examples
     --------
     >>> from rig.core import BodySpec, load_component
-    >>> load_component("table1-2pin").body
-    BodySpec(center_mm=(0.75, 8.0), size_mm=(13.5, 3.0), height_mm=5.0)
-    >>> BodySpec(center_mm=(0.0, 0.0), size_mm=(10.0, 4.0), height_mm=3.0).size_mm
-    (10.0, 4.0)
+    >>> load_component("table1-2pin").body.size_mm
+    (13.5, 3.0)
+    >>> BodySpec(center_mm=(0.0, 0.0), size_mm=(10.0, 4.0), height_mm=3.0).is_mesh
+    False
     """
 
-    center_mm: tuple[Annotated[FiniteFloat, _PLACE_MM], Annotated[FiniteFloat, _PLACE_MM]]  # (x, z), component frame
-    size_mm: tuple[_BodyMm, _BodyMm]  # (x, z) extent
-    height_mm: _BodyMm
+    center_mm: tuple[Annotated[FiniteFloat, _PLACE_MM], Annotated[FiniteFloat, _PLACE_MM]] | None = None  # (x, z)
+    size_mm: tuple[_BodyMm, _BodyMm] | None = None  # (x, z) extent
+    height_mm: _BodyMm | None = None
+    mesh: str | None = None
+    mesh_scale: Annotated[PositiveFloat, _within(1e-6, 1e6, "a mesh unit is between a nanometre and a kilometre")] = 1.0
+    mesh_offset_mm: tuple[
+        Annotated[FiniteFloat, _PLACE_MM], Annotated[FiniteFloat, _PLACE_MM], Annotated[FiniteFloat, _PLACE_MM]
+    ] = (0.0, 0.0, 0.0)
+    mesh_rotation_deg: tuple[AngleDeg, AngleDeg, AngleDeg] = (0.0, 0.0, 0.0)
+    mesh_sha256: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")] | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _read_the_mesh(cls, data):
+        if not isinstance(data, dict) or not isinstance(data.get("mesh"), str):
+            return data
+        try:
+            _, faces, sha = read_mesh(data["mesh"])
+        except ValueError as exc:
+            raise ValueError(f"mesh: {exc}") from None
+        if data.get("mesh_sha256") not in (None, sha):
+            raise ValueError(
+                f"mesh: mesh {data['mesh']} has SHA-256 {sha[:12]}..., not the {str(data['mesh_sha256'])[:12]}... "
+                "the spec recorded (the file changed)"
+            )
+        if (opened := open_edge_count(faces)) > 0:
+            raise ValueError(
+                f"mesh: mesh {data['mesh']} is not watertight ({opened} open edges): a body must be a closed surface"
+            )
+        return {**data, "mesh_sha256": sha}
+
+    @model_validator(mode="after")
+    def _box_or_mesh(self) -> BodySpec:
+        box = {"center_mm": self.center_mm, "size_mm": self.size_mm, "height_mm": self.height_mm}
+        if self.mesh is not None:
+            given = [name for name, value in box.items() if value is not None]
+            if given:
+                raise ValueError(f"{given[0]}: a body is a box or a mesh, not both (drop the box's fields)")
+        else:
+            placed = {"mesh_scale": 1.0, "mesh_offset_mm": (0.0,) * 3, "mesh_rotation_deg": (0.0,) * 3}
+            for name, default in placed.items():
+                if getattr(self, name) != default:
+                    raise ValueError(f"{name}: places a mesh, but the body gives no mesh")
+            if self.mesh_sha256 is not None:
+                raise ValueError("mesh_sha256: the body gives no mesh")
+            missing = [name for name, value in box.items() if value is None]
+            if missing:
+                raise ValueError(f"{missing[0]}: a box body needs center_mm, size_mm and height_mm (or give a mesh)")
+        return self
+
+    @property
+    def is_mesh(self) -> bool:
+        """Whether the body is a mesh file (else a box)."""
+        return self.mesh is not None
+
+    def mesh_in_root_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """The placed mesh: vertices (V, 3) in the root frame, mm, and faces (F, 3).
+
+        Raises
+        ------
+        ValueError
+            The body is a box, or its file can no longer be read.
+        """
+        if self.mesh is None:
+            raise ValueError("a box body has no mesh file")
+        vertices, faces, _ = read_mesh(self.mesh)
+        m = placement_matrix(self.mesh_scale, self.mesh_offset_mm, self.mesh_rotation_deg)
+        return vertices @ m[:3, :3].T + m[:3, 3], faces  # a rotation times a positive scale keeps faces outward
 
 
 class ComponentSpec(_Model):
@@ -331,6 +417,8 @@ class ComponentSpec(_Model):
                         f"pins[{j}]: pin {b.name} overlaps pin {a.name} "
                         f"(centres {math.hypot(a.x_mm - b.x_mm, a.z_mm - b.z_mm):.3f} mm apart)"
                     )
+        if self.body.is_mesh:
+            return self._pins_clear_of_mesh()
         # a pin stands out of the body's bottom face or (a synthetic target) clear of it, never
         # across the body's edge, where the box would cut into the pin
         (cx, cz), (sx, sz) = self.body.center_mm, self.body.size_mm
@@ -342,6 +430,21 @@ class ComponentSpec(_Model):
                 raise ValueError(
                     f"pins[{i}]: pin {p.name} (x {p.x_mm:g}, z {p.z_mm:g}, radius {r:g} mm) overlaps "
                     f"the body's edge (body x {cx:g} +- {sx / 2:g}, z {cz:g} +- {sz / 2:g} mm)"
+                )
+        return self
+
+    def _pins_clear_of_mesh(self) -> ComponentSpec:
+        # the rule of rig.core.pin_hits_body; each pin's root is below the body's y = 0 by the
+        # difference of its length from the longest's
+        vertices, faces = self.body.mesh_in_root_frame()
+        longest = max(p.length_mm for p in self.pins)
+        for i, p in enumerate(self.pins):
+            shifted = vertices + (0.0, longest - p.length_mm, 0.0)
+            why = pin_hits_body(shifted, faces, p.x_mm, p.z_mm, p.diameter_mm / 2, -p.length_mm)
+            if why is not None:
+                raise ValueError(
+                    f"pins[{i}]: pin {p.name} (x {p.x_mm:g}, z {p.z_mm:g}, radius {p.diameter_mm / 2:g} mm) {why} "
+                    f"(body mesh {self.body.mesh})"
                 )
         return self
 
@@ -1190,6 +1293,9 @@ def _load(kind: str, model: type[BaseModel], name_or_path) -> BaseModel:
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(path, "", f"invalid TOML: {exc}") from None
     data.setdefault("name", path.stem)
+    body = data.get("body")
+    if kind == "components" and isinstance(body, dict) and isinstance(body.get("mesh"), str):
+        body["mesh"] = str((path.parent / body["mesh"]).resolve())  # a mesh's path is the TOML's relative
     try:
         spec = model.model_validate(data)
     except ValidationError as exc:

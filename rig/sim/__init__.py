@@ -20,12 +20,14 @@ from ._motion import (
     tips_in_axis_frame,
 )
 from ._occlusion import (
+    BODY_BAND_ABOVE_PX,
     DEFAULT_MARGIN_PX,
     DEFAULT_MIN_SEPARATION_DEG,
     GRIP_SCHEMES,
     METHODS,
     SELECTIONS,
     OcclusionPlan,
+    body_occluders_xz,
     focal_length_px,
     free_intervals,
     plan_angles,
@@ -88,6 +90,8 @@ __all__ = [
     "SELECTIONS",
     "OcclusionPlan",
     "focal_length_px",
+    "BODY_BAND_ABOVE_PX",
+    "body_occluders_xz",
     "free_intervals",
     "predicted_error_mm",
     "plan_angles",

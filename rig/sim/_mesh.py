@@ -98,7 +98,14 @@ def pin_mesh(
 
 
 def body_mesh(body: BodySpec, bottom_y_mm: float) -> trimesh.Trimesh:
-    """The body box, its bottom face at ``bottom_y_mm`` (the pins' roots)."""
+    """The body, its root frame's y = 0 at ``bottom_y_mm`` (the longest pin's root).
+
+    A box body has its bottom face there; a mesh body is its placed file
+    (:meth:`rig.core.BodySpec.mesh_in_root_frame`) shifted up by ``bottom_y_mm``.
+    """
+    if body.is_mesh:
+        vertices, faces = body.mesh_in_root_frame()
+        return trimesh.Trimesh(vertices + (0.0, bottom_y_mm, 0.0), faces, process=False)
     (cx, cz), (sx, sz), h = body.center_mm, body.size_mm, body.height_mm
     box = trimesh.creation.box(extents=(sx, h, sz))
     box.apply_translation((cx, bottom_y_mm + h / 2, cz))

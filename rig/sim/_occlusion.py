@@ -20,6 +20,7 @@ from rig.core import ComponentSpec, RigSpec, UsageError
 
 from ._analytic import Scenario
 from ._camera import rig_calibration
+from ._mesh import body_mesh
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
 
 __all__ = [
@@ -31,6 +32,8 @@ __all__ = [
     "OcclusionPlan",
     "focal_length_px",
     "grip_bounds",
+    "BODY_BAND_ABOVE_PX",
+    "body_occluders_xz",
     "free_intervals",
     "predicted_error_mm",
     "plan_angles",
@@ -118,6 +121,61 @@ def grip_bounds(rig: RigSpec) -> occ.GripBounds:
     return occ.GripBounds(rig.grip.offset_mm, float(np.deg2rad(rig.grip.rotation_deg)))
 
 
+BODY_BAND_ABOVE_PX = 5.0  # rows above line L a body must keep out of: the line-L edges average 4 (pipeline.features)
+
+
+def body_occluders_xz(component: ComponentSpec, rig: RigSpec) -> list[np.ndarray]:
+    """The body's extent in the rows the pipeline measures, as occluders for the planner.
+
+    The pipeline finds the pins in the band of rows from line L (the image of plane A, y = 0)
+    down past the tips, and their line-L edges in the rows a few either side of L; a body that
+    hangs down into that band (its lowest point below :data:`BODY_BAND_ABOVE_PX` rows above L,
+    at Lz) hides or merges with the pins behind and in front of it.  Each connected piece of the
+    body mesh (the box, or the spec's mesh placed on the roots at the rig's ``grip.tip_y_mm``)
+    gives the (x, z) of its vertices below that height and of its edges' crossings of it: their
+    convex hull holds the piece's part in the band, whose image columns at any view span those
+    points' (:func:`pipeline.occlusion.occluder_gap_px`).  The camera's tilt is not modelled
+    (as for the pins in the planner).
+
+    Parameters
+    ----------
+    component : ComponentSpec
+        Its body and pin lengths.
+    rig : RigSpec
+        Its ``grip.tip_y_mm``, Lz and focal length.
+
+    Returns
+    -------
+    list of (K, 2) ndarray
+        One per piece that reaches into the band, (x, z) in the component frame, mm; none for a
+        body on roots above plane A (every part in scenes/).
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sim import body_occluders_xz
+    >>> body_occluders_xz(load_component("table1-2pin"), load_rig("default"))
+    []
+    """
+    root_y = rig.grip.tip_y_mm + max(p.length_mm for p in component.pins)
+    top = BODY_BAND_ABOVE_PX * rig.camera.distance_to_axis_mm / focal_length_px(rig)
+    whole = body_mesh(component.body, root_y)
+    if whole.bounds[0, 1] >= top:
+        return []
+    pieces = []
+    for piece in whole.split(only_watertight=False):
+        v = np.asarray(piece.vertices, float)
+        edges = np.asarray(piece.edges_unique)
+        ya, yb = v[edges[:, 0], 1] - top, v[edges[:, 1], 1] - top
+        across = (ya < 0) != (yb < 0)
+        t = ya[across] / (ya[across] - yb[across])
+        a, b = v[edges[across, 0]], v[edges[across, 1]]
+        points = np.concatenate((v[v[:, 1] <= top], a + t[:, None] * (b - a)))
+        if len(points):
+            pieces.append(points[:, [0, 2]])
+    return pieces
+
+
 def free_intervals(
     component: ComponentSpec,
     rig: RigSpec,
@@ -132,7 +190,9 @@ def free_intervals(
     Parameters
     ----------
     component : ComponentSpec
-        Its nominal layout and diameters, mm.
+        Its nominal layout and diameters, mm, and its body: a body that hangs into the rows
+        below line L is an occluder (:func:`body_occluders_xz`), every pin's silhouette kept
+        ``margin_px`` from its.
     rig : RigSpec
         Its camera (Lz, focal length in px) and grip bounds.
     method : {"exact", "tangent"}, optional
@@ -155,7 +215,8 @@ def free_intervals(
     Raises
     ------
     UsageError
-        An unknown method or grip scheme, or a margin with the tangent construction.
+        An unknown method or grip scheme, a margin with the tangent construction, or the tangent
+        construction for a body that hangs into the rows below line L.
 
     Examples
     --------
@@ -181,10 +242,18 @@ def free_intervals(
     belt = rig.shaft.amplitude_deg if belt_deg is None else belt_deg
     layout, diameters, lz = component.layout_xz_mm, component.diameters_mm, rig.camera.distance_to_axis_mm
     start = time.perf_counter()
+    occluders = body_occluders_xz(component, rig)
+    if method == "tangent" and occluders:
+        raise UsageError(
+            f"the body of {component.name} hangs into the rows below line L and the tangent construction knows "
+            "only pins: use the exact test"
+        )
     if method == "tangent":
         free = occ.free_complement(occ.tangent_occluded_arcs(layout, diameters, lz, grip_bounds(rig), grip))
     else:
-        free = occ.exact_free_intervals(layout, diameters, lz, focal_length_px(rig), grip_bounds(rig), margin_px, grip)
+        free = occ.exact_free_intervals(
+            layout, diameters, lz, focal_length_px(rig), grip_bounds(rig), margin_px, grip, occluders_xz_mm=occluders
+        )
     usable = occ.shrink_intervals(free, np.deg2rad(belt))
     elapsed = (time.perf_counter() - start) * 1e3
     return OcclusionPlan(method, grip, margin_px, belt, np.rad2deg(free), np.rad2deg(usable), elapsed)
