@@ -12,7 +12,7 @@ from pipeline import occlusion as occ
 from pipeline.silhouettes import silhouettes_touch
 from rig.core import ComponentSpec, RigSpec, UsageError, figure_png, pyplot, write_bytes_atomic
 from rig.render import render_silhouettes
-from rig.sim import OcclusionPlan, focal_length_px, free_intervals, predicted_error_mm, split_at_zero
+from rig.sim import OcclusionPlan, body_occluders_xz, focal_length_px, free_intervals, predicted_error_mm, split_at_zero
 
 __all__ = [
     "FAR_DEG",
@@ -71,8 +71,9 @@ def occlusion_payload(
     payload : dict
         The settings, ``free_intervals_deg`` (usable: shrunk by the belt error) and
         ``free_intervals_unshrunk_deg`` (lists of [start, end], deg), ``constructions`` (the paper's
-        own beside the chosen method), ``chosen_angles_deg`` (k,), deg (empty with ``problem`` when
-        none fit), ``predicted_error_um`` (the worst pin's CRB, 1 sigma, um, per selection),
+        own beside the chosen method; not for a body that hangs below line L),
+        ``chosen_angles_deg`` (k,), deg (empty with ``problem`` when none fit),
+        ``predicted_error_um`` (the worst pin's CRB, 1 sigma, um, per selection),
         ``largest_feasible_k``, ``problem`` (None or why no angles) and ``elapsed_ms``.
     plan : rig.sim.OcclusionPlan
         The plan: ``free_deg`` and ``usable_deg`` (M, 2) intervals, deg.
@@ -114,13 +115,13 @@ def occlusion_payload(
         chosen = np.rad2deg(chosen)
     except ValueError as exc:
         chosen, problem = np.zeros(0), str(exc)
-    # the paper's own construction beside the chosen method, before the belt shrink
+    # the paper's own construction beside the chosen method, before the belt shrink; it knows only
+    # pins, so a body hanging below line L leaves it out
     constructions = {}
-    for name, m, g, mp in (
-        ("tangent_box", "tangent", "box", 0.0),
-        ("tangent_paper_six", "tangent", "paper", 0.0),
-        (f"exact_box_margin_{margin_px:g}px", "exact", "box", margin_px),
-    ):
+    tangent = [("tangent_box", "tangent", "box", 0.0), ("tangent_paper_six", "tangent", "paper", 0.0)]
+    if body_occluders_xz(component, rig):
+        tangent = []
+    for name, m, g, mp in (*tangent, (f"exact_box_margin_{margin_px:g}px", "exact", "box", margin_px)):
         other = free_intervals(component, rig, method=m, grip=g, margin_px=mp)
         constructions[name] = {"intervals_deg": split_at_zero(other.free_deg), "elapsed_ms": other.elapsed_ms}
     payload = {
@@ -318,6 +319,7 @@ def render_check(
         raise UsageError(f"the check's angle step must be in (0, 90] deg, got {step_deg:g}")
     angles = np.arange(0.0, 360.0 - 1e-9, step_deg)
     lz = rig.camera.distance_to_axis_mm
+    occluders = body_occluders_xz(component, rig)
     nominal = occ.exact_free_intervals(
         component.layout_xz_mm,
         component.diameters_mm,
@@ -326,13 +328,14 @@ def render_check(
         occ.GripBounds(0.0, 0.0),
         0.0,
         "nominal",
+        occluders_xz_mm=occluders,
     )
     predicted_free = occ.in_intervals(np.deg2rad(angles), nominal)
     distance = np.rad2deg(occ.distance_to_boundary(np.deg2rad(angles), nominal))
     start = time.perf_counter()
     images = render_silhouettes(component, rig, angles, spp=spp, crop=True)
     render_s = time.perf_counter() - start
-    n = len(component.pins)
+    n = len(component.pins) + len(occluders)  # a body's piece below line L is a silhouette of its own
     observed_free = np.array([not silhouettes_touch(img, n) for img in images])
     renders = out_dir / "renders"
     for a, img in zip(angles, images):

@@ -192,3 +192,16 @@ def test_a_leg_below_plane_a_hides_a_pins_edges_on_line_l(tmp_path, default_rig)
     beside = [int(left[0]) - 3 - x0, int(right[0]) + 3 - x0]  # columns just outside P1's silhouette on L
     assert np.all(rows[0][beside] > 0.9)  # the box body: backlight beside the pin, both edges seen
     assert np.all(rows[1][beside] < 0.1)  # the leg in front: no edge of P1 on line L
+
+
+@pytest.mark.render
+def test_renders_of_a_leg_below_plane_a_agree_with_the_plan(tmp_path, default_rig):
+    from rig.harness import render_check
+
+    touching = []
+    for name, part in (("box", load_component("table1-2pin")), ("leg", _leg_part(tmp_path))):
+        usable = free_intervals(part, default_rig).usable_deg
+        check = render_check(part, default_rig, tmp_path / name, step_deg=30.0, spp=4, usable_deg=usable)
+        assert check["agreement"]["disagree"] == 0
+        touching.append(check["confusion"]["predicted_touch"]["observed_touch"])
+    assert touching[1] > touching[0]  # the leg in the band takes views the pins alone leave free
