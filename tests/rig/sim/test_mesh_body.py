@@ -66,6 +66,15 @@ def test_a_box_from_a_file_is_the_box_from_fields(tmp_path):
     assert b.is_watertight and b.volume == pytest.approx(13.5 * 5.0 * 3.0, rel=1e-12)
 
 
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".glb"])
+def test_every_format_gives_the_same_box(tmp_path, suffix):
+    _box(BOX_EXTENTS, BOX_CENTRE).export(tmp_path / f"body{suffix}")
+    part = load_component(_part(tmp_path, None, f'mesh = "body{suffix}"'))
+    body = component_meshes(part, -5.0, sections=16)["body"]
+    assert np.allclose(body.bounds, [[-6.0, 3.0, 6.5], [7.5, 8.0, 9.5]], atol=1e-6)
+    assert body.volume == pytest.approx(13.5 * 5.0 * 3.0, rel=1e-6)
+
+
 def test_the_manifest_spec_holds_the_files_sha256_and_refuses_a_changed_file(tmp_path):
     import hashlib
 
@@ -205,3 +214,19 @@ def test_renders_of_a_leg_below_plane_a_agree_with_the_plan(tmp_path, default_ri
         assert check["agreement"]["disagree"] == 0
         touching.append(check["confusion"]["predicted_touch"]["observed_touch"])
     assert touching[1] > touching[0]  # the leg in the band takes views the pins alone leave free
+
+
+@pytest.mark.render
+def test_adaptive_sampling_marks_the_mesh_bodys_contours(tmp_path, default_rig):
+    from rig.render import MitsubaRenderer, RenderSettings
+    from rig.sim import crop_window, part_to_axis
+
+    leg = _leg_part(tmp_path)
+    scene = describe_scene(leg, default_rig, sections=64)
+    window = crop_window(leg, default_rig)
+    images = []
+    for mode in ("adaptive", "full"):
+        renderer = MitsubaRenderer(scene, RenderSettings(16, sampling=mode), verbose=False)
+        renderer.set_pose(part_to_axis(GripPose(0.1, -0.2, 0.01), np.radians(20.0)))
+        images.append(renderer.render(window, seed=4))
+    assert np.array_equal(images[0], images[1])  # the leg's edges in the crop get the full count
