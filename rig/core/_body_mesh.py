@@ -18,6 +18,7 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 __all__ = ["MESH_SUFFIXES", "read_mesh", "placement_matrix", "open_edge_count", "pin_hits_body"]
 
@@ -32,8 +33,6 @@ GENERATORS = 32  # lines along each pin's side tested against the mesh, plus its
 
 @functools.lru_cache(maxsize=16)
 def _read(path: str, sha256: str):
-    import trimesh  # a second import of trimesh is free; kept local so rig.core loads without it
-
     mesh = trimesh.load(path, force="mesh", process=True)
     return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
 

@@ -355,8 +355,9 @@ class ComponentSpec(_Model):
     pins : list of PinSpec
         At least one; names unique, no two overlapping.
     body : BodySpec
-        The box on the pins' roots; a pin stands out of its bottom face or clear of it, never
-        across its edge.
+        The box on the pins' roots, where a pin stands out of its bottom face or clear of it,
+        never across its edge; or a mesh no pin enters below its root
+        (:func:`rig.core.pin_hits_body`).
 
     Attributes
     ----------
@@ -368,8 +369,9 @@ class ComponentSpec(_Model):
     Raises
     ------
     pydantic.ValidationError
-        No pins, a bad pin, two pins of one name, overlapping pins, or a pin across the body's
-        edge (:func:`load_component` reports it as a :class:`SpecError` naming ``pins[i]``).
+        No pins, a bad pin, two pins of one name, overlapping pins, a pin across the box body's
+        edge or into the mesh body (:func:`load_component` reports it as a :class:`SpecError`
+        naming ``pins[i]``).
 
     Examples
     --------
