@@ -110,6 +110,11 @@ class IterativeOptions:
         loop when its step is this small), rad.  Default 1e-7 (2 nm at 20 mm radius).
     residual_tol_px2 : float, optional
         Stop when the angle fit's sum of squared residuals is below this, px^2.  Default 0.
+    lone_view_tol_rad : float, optional
+        A later view with one valid pin, in a fit that stops before meeting its stopping rule, is
+        refused when its angle is still this far from where the loop is heading (the last move
+        times r / (1 - r), r the ratio of the last two moves), or when r >= 1, rad.  Default 1e-4
+        (2 um at 20 mm radius).
 
     Examples
     --------
@@ -124,6 +129,7 @@ class IterativeOptions:
     weight_other_views: float = 1.0
     angle_tol_rad: float = 1e-7  # 2 nm at 20 mm radius
     residual_tol_px2: float = 0.0
+    lone_view_tol_rad: float = 1e-4  # 2 um at 20 mm radius
 
 
 @dataclass(frozen=True)
@@ -610,6 +616,11 @@ def _circles(points_xz: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np
     return centre, radii, failures
 
 
+# a lone pin's fitted angle stands when its mirror angle reprojects it worse by this many times the
+# fit's mean squared residual (per coordinate): a 5-sigma separation of the two roots in (u, v)
+MIRROR_MARGIN = 25.0
+
+
 def _iterative(calibration: Calibration, options: IterativeOptions):
     """The batched solver of :func:`fit_iterative`: each trial runs its own loop (its own stopping
     points); the trials still in a loop are kept in compact working arrays, computed together."""
@@ -642,6 +653,7 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
         # the diagonals of the pin and view blocks in a flattened (n_par x n_par) normal matrix
         pin_diag = np.arange(n_pins) * (n_par + 1)
         view_diag = np.arange(n_pins, n_par) * (n_par + 1)
+        step_last = np.full((len(work), n_views), np.nan)  # the last two outer moves of each view angle
 
         for outer in range(2, options.outer_iterations + 1):
             if not work.size:
@@ -698,7 +710,8 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 failures[work[t]] = (
                     circle_failures[t] or "angle fit is degenerate: the views do not constrain the angles"
                 )
-            moved = np.abs(theta_k - angles_w).max(axis=1)
+            step_prev, step_last = step_last, theta_k - angles_w
+            moved = np.abs(step_last).max(axis=1)
             angles_w = theta_k
             tips_w, singular = triangulator(angles_w, work if len(work) < n_trials else slice(None))
             if singular.any():
@@ -713,21 +726,45 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 tips[work[finished]], angles[work[finished]] = tips_w[finished], angles_w[finished]
                 keep = ~finished
                 work, tips_w, angles_w, rays = work[keep], tips_w[keep], angles_w[keep], rays[keep]
+                step_prev, step_last = step_prev[keep], step_last[keep]
                 weights, row_weight, u_obs = weights[keep], row_weight[keep], u_obs[keep]
         tips[work], angles[work] = tips_w, angles_w
-        for t, k, i in np.argwhere(mask[:, 1:].sum(axis=2, keepdims=True) * mask[:, 1:] == 1):
-            if not failures[t] and _mirror_fits_better(calibration, obs[t, k + 1, i], tips[t, i], angles[t, k + 1]):
+        lone = np.argwhere(mask[:, 1:].sum(axis=2, keepdims=True) * mask[:, 1:] == 1)
+        if not lone.size:
+            return tips, angles, converged, iterations, failures
+        stalled = np.zeros((n_trials, n_views), bool)
+        if work.size:  # unconverged: the distance left to the loop's fixed point, from its contraction
+            with np.errstate(divide="ignore", invalid="ignore"):  # the first view never moves: 0 / 0
+                ratio = step_last / step_prev
+            left = np.abs(step_last * ratio / (1 - ratio))
+            stalled[work] = (ratio >= 1) | (left > options.lone_view_tol_rad)
+        for t, k, i in lone:
+            if failures[t]:
+                continue
+            one = slice(t, t + 1)
+            noise_px2 = np.nanmean(_residuals(calibration, obs[one], tips[one], angles[one], mask[one]) ** 2)
+            if _mirror_margin_px2(calibration, obs[t, k + 1, i], tips[t, i], angles[t, k + 1]) < (
+                MIRROR_MARGIN * noise_px2
+            ):
                 failures[t] = (
                     f"view {k + 1} has one valid pin, and the other view angle its x-coordinate fits (the pin on "
-                    "the other side of its circle, a mirror solution) reprojects it better: the angle is ambiguous"
+                    "the other side of its circle, a mirror solution) reprojects it about as well or better in "
+                    "(u, v): the angle is ambiguous"
+                )
+            elif stalled[t, k + 1]:
+                failures[t] = (
+                    f"view {k + 1} has one valid pin, and the fit had not settled on its angle after "
+                    f"{iterations[t]} outer iterations (near where the pin's ray grazes its circle its "
+                    "x-coordinate hardly moves with the angle): the angle is unreliable"
                 )
         return tips, angles, converged, iterations, failures
 
     return solve
 
 
-def _mirror_fits_better(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.ndarray, angle_rad: float) -> bool:
-    """Whether a lone pin's mirror angle reprojects it better in (u, v) than the fitted angle.
+def _mirror_margin_px2(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.ndarray, angle_rad: float) -> float:
+    """How much worse a lone pin's mirror angle reprojects it in (u, v) than the fitted angle, px^2
+    (the squared reprojection error at the mirror less that at the fit; inf where there is no mirror).
 
     The x-coordinate of a pin seen alone in a view is met by two shaft angles: the pin where the
     observation's ray plane cuts its circle on the near and on the far side.  With the tip fixed,
@@ -741,7 +778,7 @@ def _mirror_fits_better(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.
     c = g[1] * y0 + calibration.axis_distance_mm * g[2]
     radius = np.hypot(a, b)
     if not abs(c) < radius:
-        return False
+        return np.inf
     phi, base = np.arctan2(b, a), np.arcsin(-c / radius)
     roots = np.array([base - phi, np.pi - base - phi])
     roots = angle_rad + (roots - angle_rad + np.pi) % (2 * np.pi) - np.pi  # the turn nearest the fit
@@ -757,7 +794,7 @@ def _mirror_fits_better(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.
         )
         for th in (fitted, mirror)
     ]
-    return bool(errors[1] < errors[0])
+    return float(errors[1] - errors[0])
 
 
 def fit_iterative(
