@@ -630,10 +630,10 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
     cx = calibration.principal_point_px[0]
     (r00, r01, r02), _, (r20, r21, r22) = calibration.rotation
 
-    def solve(obs, angles, mask):
+    def solve(obs, angles, mask, restart=True):
         n_trials, n_views, n_pins = mask.shape
         failures = [""] * n_trials
-        angles = angles.copy()
+        start, angles = angles, angles.copy()
         triangulator = _Triangulator(calibration, obs, mask)
         tips, singular = triangulator(angles)
         for t in np.flatnonzero(singular):
@@ -738,18 +738,26 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                 ratio = step_last / step_prev
             left = np.abs(step_last * ratio / (1 - ratio))
             stalled[work] = (ratio >= 1) | (left > options.lone_view_tol_rad)
+        mirrors = {}  # trial -> {view: its mirror angle}, where the mirror reprojects clearly better
         for t, k, i in lone:
             if failures[t]:
                 continue
+            margin_px2, mirror = _mirror_margin(calibration, obs[t, k + 1, i], tips[t, i], angles[t, k + 1])
             one = slice(t, t + 1)
             noise_px2 = np.nanmean(_residuals(calibration, obs[one], tips[one], angles[one], mask[one]) ** 2)
-            if _mirror_margin_px2(calibration, obs[t, k + 1, i], tips[t, i], angles[t, k + 1]) < (
-                MIRROR_MARGIN * noise_px2
-            ):
+            if margin_px2 < 0 and restart:
+                mirrors.setdefault(t, {})[k + 1] = mirror
+            elif margin_px2 < 0:
                 failures[t] = (
                     f"view {k + 1} has one valid pin, and the other view angle its x-coordinate fits (the pin on "
-                    "the other side of its circle, a mirror solution) reprojects it about as well or better in "
-                    "(u, v): the angle is ambiguous"
+                    "the other side of its circle, a mirror solution) reprojects it better in (u, v), but the "
+                    "fit started there does not stay there: the angle is ambiguous"
+                )
+            elif margin_px2 < MIRROR_MARGIN * noise_px2:
+                failures[t] = (
+                    f"view {k + 1} has one valid pin, and the other view angle its x-coordinate fits (the pin on "
+                    "the other side of its circle, a mirror solution) reprojects it about as well in (u, v): "
+                    "the angle is ambiguous"
                 )
             elif stalled[t, k + 1]:
                 failures[t] = (
@@ -757,14 +765,28 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                     f"{iterations[t]} outer iterations (near where the pin's ray grazes its circle its "
                     "x-coordinate hardly moves with the angle): the angle is unreliable"
                 )
+        again = np.array([t for t in mirrors if not failures[t]], int)
+        if again.size:  # run again from the mirror angles: the loop keeps to the side of the tangent it starts on
+            restarted = start[again].copy()
+            for j, t in enumerate(again):
+                for k, mirror in mirrors[t].items():
+                    restarted[j, k] = mirror
+            got = solve(obs[again], restarted, mask[again], restart=False)
+            tips[again], angles[again], converged[again] = got[:3]
+            iterations[again] += got[3]
+            for j, t in enumerate(again):
+                failures[t] = got[4][j]
         return tips, angles, converged, iterations, failures
 
     return solve
 
 
-def _mirror_margin_px2(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.ndarray, angle_rad: float) -> float:
+def _mirror_margin(
+    calibration: Calibration, uv_px: np.ndarray, tip_mm: np.ndarray, angle_rad: float
+) -> tuple[float, float]:
     """How much worse a lone pin's mirror angle reprojects it in (u, v) than the fitted angle, px^2
-    (the squared reprojection error at the mirror less that at the fit; inf where there is no mirror).
+    (the squared reprojection error at the mirror less that at the fit; inf where there is no
+    mirror), and the mirror angle, rad.
 
     The x-coordinate of a pin seen alone in a view is met by two shaft angles: the pin where the
     observation's ray plane cuts its circle on the near and on the far side.  With the tip fixed,
@@ -778,7 +800,7 @@ def _mirror_margin_px2(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.n
     c = g[1] * y0 + calibration.axis_distance_mm * g[2]
     radius = np.hypot(a, b)
     if not abs(c) < radius:
-        return np.inf
+        return np.inf, np.nan
     phi, base = np.arctan2(b, a), np.arcsin(-c / radius)
     roots = np.array([base - phi, np.pi - base - phi])
     roots = angle_rad + (roots - angle_rad + np.pi) % (2 * np.pi) - np.pi  # the turn nearest the fit
@@ -794,7 +816,7 @@ def _mirror_margin_px2(calibration: Calibration, uv_px: np.ndarray, tip_mm: np.n
         )
         for th in (fitted, mirror)
     ]
-    return float(errors[1] - errors[0])
+    return float(errors[1] - errors[0]), float(mirror)
 
 
 def fit_iterative(

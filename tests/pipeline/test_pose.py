@@ -148,32 +148,85 @@ def test_first_view_at_a_nonzero_angle(quiet_rig):
     assert np.abs(fit.tips_mm - trial.tips_mm).max() < EXACT_MM
 
 
-@pytest.mark.parametrize("slip_deg", [5.0, 6.0])
-def test_a_view_of_one_pin_has_a_mirror_angle_the_iterative_fit_refuses(slip_deg):
-    """Issue 17's slipped shaft, constructed: the 2-pin part in 5 views, view 3 slipped by slip_deg
-    with its second pin hidden.  Its one u-coordinate is met by two view angles (the pin on the near
-    or the far side of its circle, either side of where its ray is tangent to the circle), so the
-    x-only iterative fit cannot choose.  It lands on the mirror, sees that the other root reprojects
-    the pin better in (u, v), and refuses; the joint fit, which also sees v, finds the slip.  (Nearer
-    the tangent, at slips of 1 to 3.5 deg, it still settles on a wrong angle that is no mirror root.)"""
+# issue 17's slipped shaft, constructed: the 2-pin part in 5 views, view 3 slipped with its second
+# pin hidden.  Pin 0's ray in view 3 grazes its circle 3.39 deg past the commanded angle (where its
+# u is least), so near there u hardly moves with the angle and each u is met by two angles.
+MIRROR_CAL = {
+    "focal_length_mm": 16.0,
+    "pixel_pitch_mm": 0.0048,
+    "principal_point_px": (640.0, 480.0),
+    "axis_distance_mm": 121.0,
+}
+MIRROR_TIPS = np.array([[6.0, -5.0, 8.0], [-4.5, -5.0, 8.0]])
+MIRROR_COMMANDED = np.deg2rad([0.0, 45.0, 135.0, 225.0, 315.0])
+MIRROR_SLIPS_DEG = [0.5, 1.0, 2.0, 3.0, 3.5, 5.0, 6.0]
+
+
+def _slipped_view(slip_deg, noise_px=0.0, seeds=(0,)):
+    """Calibration, observations (T, 5, 2, 2) (one per noise seed), valid (5, 2) and true view angles."""
     from pipeline.camera import Calibration, project, rotate_about_axis
 
-    cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
-    tips = np.array([[6.0, -5.0, 8.0], [-4.5, -5.0, 8.0]])
-    commanded = np.deg2rad([0.0, 45.0, 135.0, 225.0, 315.0])
-    true = commanded + np.deg2rad([0.0, 3.0, -2.5, slip_deg, 2.0])
-    obs = project(cal, rotate_about_axis(tips[None], true[:, None]))
+    cal = Calibration(**MIRROR_CAL)
+    true = MIRROR_COMMANDED + np.deg2rad([0.0, 3.0, -2.5, slip_deg, 2.0])
+    exact = project(cal, rotate_about_axis(MIRROR_TIPS[None], true[:, None]))
+    obs = np.stack([exact + noise_px * np.random.default_rng(seed).standard_normal(exact.shape) for seed in seeds])
     valid = np.ones((5, 2), bool)
     valid[3, 1] = False
-    obs[3, 1] = np.nan
+    obs[:, 3, 1] = np.nan
+    return cal, obs, valid, true
+
+
+@pytest.mark.parametrize("slip_deg", [5.0, 6.0])
+def test_a_view_of_one_pin_has_a_mirror_angle_the_iterative_fit_leaves(slip_deg):
+    """View 3's one u-coordinate is met by two view angles (the pin on the near or the far side of
+    its circle, either side of where its ray is tangent to the circle), so the x-only iterative fit
+    cannot choose from u.  Started at the commanded angle it lands on the root on that side of the
+    tangent, the mirror; v, through the depth, shows the other root reprojects the pin better, and
+    the fit runs again from there.  Given the outer iterations it finds the slip; at the default 10
+    it has not settled and refuses.  The joint fit, which also sees v, finds the slip."""
+    from pipeline.camera import project, rotate_about_axis
+
+    cal, obs, valid, true = _slipped_view(slip_deg)
+    obs = obs[0]
     # the mirror exists: scan view 3's angle for where pin 0's predicted u meets the observed u
-    scan = commanded[3] + np.deg2rad(np.linspace(-10.0, 10.0, 20001) + 5e-4)  # no sample on a root
-    u = project(cal, rotate_about_axis(tips[0], scan))[:, 0]
-    roots_deg = np.rad2deg(scan[np.flatnonzero(np.diff(np.sign(u - obs[3, 0, 0])))] - commanded[3])
+    scan = MIRROR_COMMANDED[3] + np.deg2rad(np.linspace(-10.0, 10.0, 20001) + 5e-4)  # no sample on a root
+    u = project(cal, rotate_about_axis(MIRROR_TIPS[0], scan))[:, 0]
+    roots_deg = np.rad2deg(scan[np.flatnonzero(np.diff(np.sign(u - obs[3, 0, 0])))] - MIRROR_COMMANDED[3])
     assert len(roots_deg) == 2 and np.min(np.abs(roots_deg - slip_deg)) < 2e-3
-    assert np.max(np.abs(roots_deg - slip_deg)) > 0.1  # the mirror angle, deg
-    with pytest.raises(ValueError, match="view 3 has one valid pin.*mirror solution"):
-        fit_iterative(cal, obs, commanded, valid)
-    joint = fit_joint(cal, obs, commanded, valid)
-    assert np.rad2deg(joint.view_angles_rad[3] - commanded[3]) == pytest.approx(slip_deg, abs=1e-9)
-    assert np.abs(joint.tips_mm - tips).max() < EXACT_MM
+    mirror_deg = roots_deg[np.argmax(np.abs(roots_deg - slip_deg))]
+    assert abs(mirror_deg - slip_deg) > 0.1 and abs(mirror_deg) < abs(slip_deg)  # nearer the commanded angle
+    with pytest.raises(ValueError, match="view 3 has one valid pin.*not settled"):
+        fit_iterative(cal, obs, MIRROR_COMMANDED, valid)
+    fit = fit_iterative(cal, obs, MIRROR_COMMANDED, valid, IterativeOptions(outer_iterations=80))
+    assert fit.converged and np.abs(fit.view_angles_rad - true).max() < 1e-6
+    joint = fit_joint(cal, obs, MIRROR_COMMANDED, valid)
+    assert np.rad2deg(joint.view_angles_rad[3] - MIRROR_COMMANDED[3]) == pytest.approx(slip_deg, abs=1e-9)
+    assert np.abs(joint.tips_mm - MIRROR_TIPS).max() < EXACT_MM
+
+
+@pytest.mark.parametrize("outer_iterations", [10, 80])
+@pytest.mark.parametrize("noise_px", [0.0, 0.01])
+@pytest.mark.parametrize("slip_deg", [s * sign for s in MIRROR_SLIPS_DEG for sign in (1, -1)])
+def test_a_slipped_one_pin_view_gets_the_right_sign_or_a_reason(slip_deg, noise_px, outer_iterations):
+    """Slips of 0.5 to 6 deg either way, either side of the tangent: the iterative fit either finds
+    view 3's angle, with the slip's sign and within half the slip (1e-4 deg noise-free), or refuses
+    naming the view -- never a confident wrong answer.  A batch of five noise draws gives what the
+    single fits give.  Noise-free with 80 outer iterations it answers every slip but +3.5 deg (0.11
+    deg past the tangent, where the loop does not keep to either side); at the default 10 the loop,
+    slowed where u hardly moves with the angle, has not settled and refuses every one."""
+    seeds = range(5) if noise_px else (0,)
+    cal, obs, valid, true = _slipped_view(slip_deg, noise_px, seeds)
+    options = IterativeOptions(outer_iterations=outer_iterations)
+    fits = fit_iterative(cal, obs, MIRROR_COMMANDED, valid, options)
+    tolerance_deg = abs(slip_deg) / 2 if noise_px else 1e-4
+    for t in seeds:
+        try:
+            single = fit_iterative(cal, obs[t], MIRROR_COMMANDED, valid, options)
+        except ValueError as exc:
+            assert str(exc).startswith("view 3 has one valid pin") and fits.failures[t] == str(exc)
+            continue
+        assert fits.failures[t] == "" and np.abs(fits[t].view_angles_rad - single.view_angles_rad).max() < 1e-12
+        fitted_deg = np.rad2deg(single.view_angles_rad[3] - MIRROR_COMMANDED[3])
+        assert np.sign(fitted_deg) == np.sign(slip_deg) and abs(fitted_deg - slip_deg) < tolerance_deg
+    if noise_px == 0.0:
+        assert fits.ok[0] == (outer_iterations == 80 and slip_deg != 3.5)
