@@ -618,7 +618,7 @@ def _circles(points_xz: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np
 
 # a lone pin's fitted angle stands when its mirror angle reprojects it worse by this many times the
 # fit's mean squared residual (per coordinate): a 5-sigma separation of the two roots in (u, v)
-MIRROR_MARGIN = 25.0
+_MIRROR_MARGIN = 25.0
 
 
 def _iterative(calibration: Calibration, options: IterativeOptions):
@@ -753,7 +753,7 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                     "the other side of its circle, a mirror solution) reprojects it better in (u, v), but the "
                     "fit started there does not stay there: the angle is ambiguous"
                 )
-            elif margin_px2 < MIRROR_MARGIN * noise_px2:
+            elif margin_px2 < _MIRROR_MARGIN * noise_px2:
                 failures[t] = (
                     f"view {k + 1} has one valid pin, and the other view angle its x-coordinate fits (the pin on "
                     "the other side of its circle, a mirror solution) reprojects it about as well in (u, v): "
@@ -832,6 +832,16 @@ def fit_iterative(
     to the calibrated tilt and the fitted centre: the projection of (c_x + r sin, y, c_z + r cos).
     M = 1 is the non-iterative triangulation, as in the paper.
 
+    A later view with one valid pin rests on one x-coordinate, which two view angles meet: the pin
+    on the near or the far side of its circle, either side of where its ray is tangent to it.  The
+    loop keeps to the side of the tangent it starts on, so at the end each such view's other root
+    (its mirror) is found in closed form and compared in (u, v), where v tells the two apart
+    through the depth.  If the mirror reprojects the pin better, the fit runs once more from the
+    mirror angles; if the mirror is not worse by 25 times the fit's mean squared residual, or the
+    loop stopped short of its rule with the view's angle not settled (see
+    ``IterativeOptions.lone_view_tol_rad``: near the tangent u hardly moves with the angle and the
+    loop slows), the fit is refused.
+
     Parameters
     ----------
     calibration : Calibration
@@ -848,16 +858,18 @@ def fit_iterative(
     Returns
     -------
     PoseFit
-        ``method`` ``iterative``; ``iterations`` counts the outer iterations.
+        ``method`` ``iterative``; ``iterations`` counts the outer iterations (of both runs where
+        a one-pin view was fitted again from its mirror).
 
     Raises
     ------
     ValueError
         If the inputs are malformed (see :func:`fit_noniterative`; here every view k >= 2 also
         needs a valid observation), ``options.outer_iterations`` is below 1, the circle or angle
-        fit is degenerate, the fit diverges, or a view of one valid pin is ambiguous: the mirror
-        angle its x-coordinate also fits (the pin on the other side of its circle) reprojects it
-        better in (u, v) than the fitted angle.
+        fit is degenerate, the fit diverges, or a view of one valid pin is ambiguous (the mirror
+        angle its x-coordinate also fits reprojects the pin about as well in (u, v), or better
+        even after the fit ran again from it) or unsettled (the loop stopped short of its rule with
+        that view's angle still moving by more than ``options.lone_view_tol_rad``).
 
     Examples
     --------
