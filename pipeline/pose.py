@@ -113,8 +113,10 @@ class IterativeOptions:
     lone_view_tol_rad : float, optional
         A later view with one valid pin, in a fit that stops before meeting its stopping rule, is
         refused when its angle is still this far from where the loop is heading (the last move
-        times r / (1 - r), r the ratio of the last two moves), or when r >= 1, rad.  Default 1e-4
-        (2 um at 20 mm radius).
+        times r / (1 - r), r the ratio of the last two moves), or when r >= 1, rad.  Default 0.01
+        (0.57 deg: on the default rig's 2- and 4-pin parts a one-pin view stops at M = 10 up to
+        0.005 rad from where it is heading, within its own noise of 0.4-1.4 deg; one stalled near
+        the tangent is 0.07 rad or more away).
 
     Examples
     --------
@@ -129,7 +131,7 @@ class IterativeOptions:
     weight_other_views: float = 1.0
     angle_tol_rad: float = 1e-7  # 2 nm at 20 mm radius
     residual_tol_px2: float = 0.0
-    lone_view_tol_rad: float = 1e-4  # 2 um at 20 mm radius
+    lone_view_tol_rad: float = 0.01  # 0.57 deg
 
 
 @dataclass(frozen=True)
