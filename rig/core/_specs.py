@@ -143,6 +143,16 @@ class PinSpec(_Model):
         Largest over smallest diameter of an elliptic cross-section, in [1, 1.5], the mean of the
         two the (drawn) diameter and the major axis's direction drawn per part; 1 (the default)
         is round.
+    section : {"round", "rect"}, optional
+        The cross-section (default ``round``, a cylinder).  ``rect``: a rectangular prism of sides
+        ``side_mm`` (docs/specs.md, "Square and rectangular pins"); its ``diameter_mm`` is then
+        the inscribed circle's, the smaller side, set from ``side_mm`` (give no ``diameter_mm``).
+    side_mm : (2,) tuple of float, optional
+        A ``rect`` section's sides (a along the pin's own x, b along its z before the rotation),
+        each in (0, 20] mm; required for ``rect``, refused for ``round``.
+    section_rotation_deg : float, optional
+        A ``rect`` section's rotation about the pin's own axis (+Y), from x toward z, deg, in
+        [-90, 90]; 0 (the default) puts side a along the component's x.
 
     Raises
     ------
@@ -156,7 +166,10 @@ class PinSpec(_Model):
     >>> load_component("table1-2pin").pins[0]  # doctest: +NORMALIZE_WHITESPACE
     PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0,
             finish='black', roughness_alpha=0.0, tilt_bound_deg=0.0, diameter_tolerance_mm=0.0,
-            out_of_round_ratio=1.0)
+            out_of_round_ratio=1.0, section='round', side_mm=None, section_rotation_deg=0.0)
+    >>> square = PinSpec(name="S", x_mm=0.0, z_mm=0.0, length_mm=6.0, section="rect", side_mm=(0.64, 0.64))
+    >>> square.diameter_mm, round(square.reach_mm, 6)  # the inscribed and the circumscribed radius
+    (0.64, 0.452548)
     >>> PinSpec(name="P9", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, tip="chamfered", tip_size_mm=0.1).tip
     'chamfered'
     """
@@ -180,6 +193,38 @@ class PinSpec(_Model):
         FiniteFloat,
         _within(1, 1.5, "drawn wire is round to a few percent; beyond 1.5 it is a flattened lead, not a pin"),
     ] = 1.0
+    section: Literal["round", "rect"] = "round"
+    side_mm: (
+        tuple[
+            Annotated[PositiveFloat, _within(None, 20, "a through-hole pin is under 20 mm across (um for mm?)")],
+            Annotated[PositiveFloat, _within(None, 20, "a through-hole pin is under 20 mm across (um for mm?)")],
+        ]
+        | None
+    ) = None
+    section_rotation_deg: Annotated[
+        FiniteFloat, _within(-90, 90, "a rectangle turned by 180 deg is itself; beyond 90 deg it is in radians?")
+    ] = 0.0
+
+    @model_validator(mode="before")
+    @classmethod
+    def _rect_diameter(cls, data):
+        # a rect pin's diameter is its inscribed circle's, one way: from its sides
+        if isinstance(data, dict) and data.get("section") == "rect":
+            if "diameter_mm" in data:
+                raise ValueError("diameter_mm: a rect section takes its size from side_mm (give no diameter_mm)")
+            sides = data.get("side_mm")
+            if sides is None:
+                raise ValueError("side_mm: a rect section needs its two sides (a, b), mm")
+            if isinstance(sides, (list, tuple)) and len(sides) == 2 and all(isinstance(v, float) for v in sides):
+                data = {**data, "diameter_mm": min(sides)}
+        return data
+
+    @property
+    def reach_mm(self) -> float:
+        """The circumscribed radius of the cross-section (the farthest the pin's side is from its axis), mm."""
+        if self.section == "rect":
+            return math.hypot(*self.side_mm) / 2
+        return self.diameter_mm / 2
 
     @property
     def deviates(self) -> bool:
@@ -197,6 +242,16 @@ class PinSpec(_Model):
             )
         if self.tip_size_mm >= self.length_mm:
             raise ValueError("tip_size_mm: must be shorter than the pin")
+        if self.section == "round" and (self.side_mm is not None or self.section_rotation_deg != 0):
+            raise ValueError("side_mm, section_rotation_deg: only a rect section has sides")
+        if self.section == "rect":
+            if self.tip == "rounded":
+                raise ValueError("tip: a rect section's tip is flat or chamfered (a rounded one is not modelled)")
+            if self.deviates:
+                raise ValueError(
+                    "tilt_bound_deg, diameter_tolerance_mm, out_of_round_ratio: a rect section is drawn nominal "
+                    "(its per-part deviations are not modelled)"
+                )
         if self.diameter_tolerance_mm >= self.diameter_mm / 4:
             raise ValueError(
                 f"diameter_tolerance_mm: must be below a quarter of the diameter {self.diameter_mm:g} mm "
@@ -325,7 +380,7 @@ class ComponentSpec(_Model):
         for i, a in enumerate(self.pins):
             for j in range(i + 1, len(self.pins)):
                 b = self.pins[j]
-                gap = math.hypot(a.x_mm - b.x_mm, a.z_mm - b.z_mm) - (a.diameter_mm + b.diameter_mm) / 2
+                gap = math.hypot(a.x_mm - b.x_mm, a.z_mm - b.z_mm) - (a.reach_mm + b.reach_mm)
                 if gap <= 0:
                     raise ValueError(
                         f"pins[{j}]: pin {b.name} overlaps pin {a.name} "
@@ -335,7 +390,7 @@ class ComponentSpec(_Model):
         # across the body's edge, where the box would cut into the pin
         (cx, cz), (sx, sz) = self.body.center_mm, self.body.size_mm
         for i, p in enumerate(self.pins):
-            r = p.diameter_mm / 2
+            r = p.reach_mm
             inside = abs(p.x_mm - cx) + r <= sx / 2 and abs(p.z_mm - cz) + r <= sz / 2
             outside = math.hypot(max(abs(p.x_mm - cx) - sx / 2, 0.0), max(abs(p.z_mm - cz) - sz / 2, 0.0)) >= r
             if not (inside or outside):

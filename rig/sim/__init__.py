@@ -61,7 +61,7 @@ from ._sensor import (
     undistort_points,
 )
 from ._trial import PIN_STREAM, PinDraw, TrialDraw, draw_pins, draw_trial, pin_frames, pin_rng, trial_rng
-from ._truth import edge_u_at_row, tangent_points, view_truth, views_truth
+from ._truth import edge_u_at_row, rect_corners, tangent_points, view_truth, views_truth
 
 __all__ = [
     "Scenario",
@@ -128,6 +128,7 @@ __all__ = [
     "draw_trial",
     "trial_rng",
     "tangent_points",
+    "rect_corners",
     "view_truth",
     "views_truth",
     "edge_u_at_row",

@@ -27,6 +27,7 @@ import trimesh
 from rig.core import BodySpec, ComponentSpec, PinSpec, write_bytes_atomic
 
 from ._trial import PinDraw, pin_frames
+from ._truth import rect_corners
 
 __all__ = ["PIN_SECTIONS", "ROUNDED_STEPS", "tip_profile", "pin_mesh", "body_mesh", "component_meshes", "export_ply"]
 
@@ -84,6 +85,8 @@ def pin_mesh(
     >>> np.round(mesh.bounds[:, 1], 6)  # y: from the tip to the root, 8 mm above it
     array([-5.,  3.])
     """
+    if pin.section == "rect":
+        return _prism_mesh(pin, tip_y_mm, frame)
     profile = tip_profile(pin)
     profile[:, 0] /= (1.0 + np.cos(np.pi / sections)) / 2.0
     mesh = trimesh.creation.revolve(profile, sections=sections)  # about +Z
@@ -95,6 +98,21 @@ def pin_mesh(
         tip, linear = frame
         vertices = np.stack((v[:, 0], v[:, 2], v[:, 1]), axis=1) @ np.asarray(linear, float).T + tip
     return trimesh.Trimesh(vertices, mesh.faces[:, ::-1], process=False)
+
+
+def _prism_mesh(pin: PinSpec, tip_y_mm: float, frame) -> trimesh.Trimesh:
+    """A rect pin: the convex hull of its end face (inset by a chamfer's leg), its full section at
+    the chamfer's top and at the root; exact, its silhouette sides are its lateral edges."""
+    full = rect_corners([pin])[0]
+    rings = [(rect_corners([pin], pin.tip_size_mm)[0], 0.0)] if pin.tip == "chamfered" else []
+    rings += [(full, pin.tip_size_mm), (full, pin.length_mm)]
+    local = np.concatenate([np.stack((c[:, 0], np.full(4, h), c[:, 1]), axis=1) for c, h in rings])
+    if frame is None:
+        vertices = local + (pin.x_mm, tip_y_mm, pin.z_mm)
+    else:
+        tip, linear = frame
+        vertices = local @ np.asarray(linear, float).T + tip
+    return trimesh.convex.convex_hull(vertices)
 
 
 def body_mesh(body: BodySpec, bottom_y_mm: float) -> trimesh.Trimesh:

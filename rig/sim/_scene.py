@@ -224,7 +224,7 @@ def crop_window(component: ComponentSpec, rig: RigSpec, margin_px: int = 8) -> t
     camera = Camera.from_spec(rig)
     width, height = camera.resolution_px
     grip_r = math.hypot(rig.grip.offset_mm, rig.grip.offset_mm) + rig.runout.amplitude_um * 1e-3
-    radius = np.hypot(*component.layout_xz_mm.T) + grip_r + component.diameters_mm / 2
+    radius = np.hypot(*component.layout_xz_mm.T) + grip_r + np.array([p.reach_mm for p in component.pins])
     if any(p.deviates for p in component.pins):  # the widest a drawn pin can reach
         for i, p in enumerate(component.pins):
             q = p.out_of_round_ratio

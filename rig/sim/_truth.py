@@ -19,17 +19,18 @@ and views at once (:func:`views_truth`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from pipeline.camera import shaft_rotation_matrix
-from rig.core import ComponentSpec
+from rig.core import ComponentSpec, PinSpec
 
 from ._camera import Camera
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
 from ._trial import PinDraw, pin_frames
 
-__all__ = ["tangent_points", "view_truth", "views_truth", "edge_u_at_row"]
+__all__ = ["tangent_points", "rect_corners", "view_truth", "views_truth", "edge_u_at_row"]
 
 _FILLET_GRID = 33  # fillet angles searched first for a rounded tip's lowest circle
 
@@ -153,7 +154,59 @@ def _lowest_points(
     lifted = centres + height[..., None] * axis
     u, w = rho[..., None] * ex, rho[..., None] * ez
     phi, _ = _lowest_on_circles(m, lifted, u, w)
-    return camera.project(lifted + u * np.sin(phi)[..., None] + w * np.cos(phi)[..., None])
+    lowest = lifted + u * np.sin(phi)[..., None] + w * np.cos(phi)[..., None]
+    rect = np.array([p.section == "rect" for p in component.pins])
+    if rect.any():  # a prism's end face: the lowest point of its silhouette is one of its corners
+        local = rect_corners(component.pins, np.where(flat, 0.0, size))[rect]  # (n, 4, 2)
+        corners = (
+            centres[:, rect, None]
+            + ex[:, rect, None] * local[None, ..., 0, None]
+            + ez[:, rect, None] * local[None, ..., 1, None]
+        )  # (K, n, 4, 3)
+        ratio = (corners @ m[1, :3] + m[1, 3]) / (corners @ m[2, :3] + m[2, 3])
+        best = np.argmin(ratio, axis=-1)[..., None, None]
+        lowest[:, rect] = np.take_along_axis(corners, best, -2)[..., 0, :]
+    return camera.project(lowest)
+
+
+def rect_corners(pins: Sequence[PinSpec], inset_mm=0.0) -> np.ndarray:
+    """(N, 4, 2) corners (x, z) of each pin's rect cross-section about its own axis, mm, in
+    order around it (NaN for a round pin).
+
+    Parameters
+    ----------
+    pins : sequence of PinSpec
+    inset_mm : float or (N,) array_like, optional
+        Each side shrunk by this on both ends, mm (a chamfered tip's end face: its leg).
+
+    Returns
+    -------
+    (N, 4, 2) ndarray
+        The sides (a, b) along (x, z), turned by ``section_rotation_deg`` from x toward z.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rig.core import PinSpec
+    >>> from rig.sim import rect_corners
+    >>> pin = PinSpec(name="S", x_mm=0.0, z_mm=0.0, length_mm=5.0, section="rect", side_mm=(2.0, 1.0),
+    ...               section_rotation_deg=90.0)
+    >>> np.round(rect_corners([pin])[0], 9) + 0.0  # side a (2 mm) turned from x onto z
+    array([[-0.5,  1. ],
+           [-0.5, -1. ],
+           [ 0.5, -1. ],
+           [ 0.5,  1. ]])
+    """
+    inset = np.broadcast_to(np.asarray(inset_mm, float), (len(pins),))
+    corners = np.full((len(pins), 4, 2), np.nan)
+    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    for i, p in enumerate(pins):
+        if p.section == "rect":
+            half = np.array(p.side_mm) / 2 - inset[i]
+            t = np.deg2rad(p.section_rotation_deg)  # from x toward z
+            turn = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+            corners[i] = (signs * half) @ turn.T
+    return corners
 
 
 def _cross_xz(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -246,6 +299,20 @@ def views_truth(
     on_l[..., 1] = 0.0
     # each side's generator, from the top of the tip shape to the root (axial heights above the tip)
     rim = at_view[..., None, :] + u[..., None, :] * s + w[..., None, :] * c  # (K, N, 2, 3)
+    rect = np.array([p.section == "rect" for p in component.pins])
+    if rect.any():  # a prism's sides are the lateral edges through the extreme corners seen from C
+        local = rect_corners(component.pins)[rect][None, :, :, None]  # (1, n, 4, 1, 2)
+        ex, ez = view_maps[:, rect, None, :, 0], view_maps[:, rect, None, :, 2]  # (K, n, 1, 3)
+        ax = axis[:, rect, None]
+        ex_a, ez_a = ex - (ex[..., 1:2] / ax[..., 1:2]) * ax, ez - (ez[..., 1:2] / ax[..., 1:2]) * ax
+        corners_l = centre[:, rect, None] + ex_a * local[..., 0] + ez_a * local[..., 1]  # (K, n, 4, 3)
+        angle = np.arctan2(corners_l[..., 0], corners_l[..., 2] + lz)
+        pick = np.stack((np.argmin(angle, axis=-1), np.argmax(angle, axis=-1)), axis=-1)  # (K, n, 2)
+        on_l[:, rect] = np.take_along_axis(corners_l, pick[..., None], -2)
+        on_l[:, rect, :, 1] = 0.0
+        side_angle[:, rect] = np.take_along_axis(angle, pick, -1)
+        corners = at_view[:, rect, None] + ex * local[..., 0] + ez * local[..., 1]
+        rim[:, rect] = np.take_along_axis(corners, pick[..., None], -2)
     heights = np.stack(
         (np.array([p.tip_size_mm for p in component.pins]), np.array([p.length_mm for p in component.pins])), axis=-1
     )  # (N, 2)
