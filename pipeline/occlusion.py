@@ -308,12 +308,15 @@ def silhouette_gap_px(
     focal_length_px: float,
     angles_rad: np.ndarray,
     poses: np.ndarray,
+    corners_xz_mm: np.ndarray | None = None,
 ) -> np.ndarray:
     """Smallest gap between neighbouring pin silhouettes in the image row, px, per angle and pose.
 
     Each pin is a disc in the plane of the optical centre's circle; seen from the optical centre
     its silhouette spans the directions phi -+ asin(r / distance) (perspective), i.e. the image
     columns u = f tan(phi -+ asin(r / distance)) from the principal point.  Negative: overlap.
+    A pin given ``corners_xz_mm`` (a prism: square or rectangular) spans the columns of its
+    extreme corners instead, u = f x / z of each corner.
 
     Parameters
     ----------
@@ -327,6 +330,9 @@ def silhouette_gap_px(
         Commanded shaft angles, rad.
     poses : array_like (P, 3)
         Grip poses (tx mm, tz mm, rho rad), e.g. :func:`grip_poses`.
+    corners_xz_mm : array_like (N, C, 2), optional
+        Per pin the corners (x, z) of a polygonal cross-section about its centre in the part's
+        frame, mm; a row of NaN keeps that pin round (default: every pin round).
 
     Returns
     -------
@@ -369,6 +375,15 @@ def silhouette_gap_px(
     t = radius / np.sqrt(np.maximum(x * x + z * z - radius**2, 1e-300))
     lo = focal_length_px * (x - z * t) / (z + x * t)
     hi = focal_length_px * (x + z * t) / (z - x * t)
+    polygon = None if corners_xz_mm is None else ~np.isnan(np.asarray(corners_xz_mm, float)[:, 0, 0])
+    if polygon is not None and polygon.any():
+        at = p[polygon, None, :] + np.asarray(corners_xz_mm, float)[polygon]  # (n, C, 2)
+        moved = np.einsum("pab,nkb->pnka", shaft_rotation_matrix_xz(poses[:, 2]), at) + poses[:, None, None, :2]
+        cx, cz = rotate_xz_components(moved[..., 0], moved[..., 1], angles[:, None, None, None])  # (M, P, n, C)
+        cz = cz + camera_radius_mm
+        if np.any(cz <= 0):
+            raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
+        lo[..., polygon], hi[..., polygon] = (focal_length_px * cx / cz).min(-1), (focal_length_px * cx / cz).max(-1)
     if p.shape[0] < 2:
         return np.full(lo.shape[:2], np.inf)
     order = np.argsort(lo, axis=-1)
@@ -386,6 +401,7 @@ def exact_free_intervals(
     grip: str = "box",
     step_rad: float = np.deg2rad(0.05),
     tolerance_rad: float = 1e-9,
+    corners_xz_mm: np.ndarray | None = None,
 ) -> np.ndarray:
     """Free intervals by the exact visual-angle test (gap >= margin_px at every grip pose).
 
@@ -413,6 +429,8 @@ def exact_free_intervals(
         Sampling step of the circle, rad.  Default 0.05 deg.
     tolerance_rad : float, optional
         Bisection tolerance of each interval end, rad.  Default 1e-9.
+    corners_xz_mm : array_like (N, C, 2), optional
+        Prism pins' corners, as :func:`silhouette_gap_px` takes them (default: every pin round).
 
     Returns
     -------
@@ -447,7 +465,9 @@ def exact_free_intervals(
     poses = grip_poses(bounds, grip)
 
     def is_free(angles):
-        gaps = silhouette_gap_px(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles, poses)
+        gaps = silhouette_gap_px(
+            layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles, poses, corners_xz_mm
+        )
         return gaps.min(axis=1) > margin_px
 
     n = int(np.ceil(TWO_PI / step_rad))

@@ -12,7 +12,7 @@ from pipeline import occlusion as occ
 from pipeline.silhouettes import silhouettes_touch
 from rig.core import ComponentSpec, RigSpec, UsageError, figure_png, pyplot, write_bytes_atomic
 from rig.render import render_silhouettes
-from rig.sim import OcclusionPlan, focal_length_px, free_intervals, predicted_error_mm, split_at_zero
+from rig.sim import OcclusionPlan, focal_length_px, free_intervals, predicted_error_mm, rect_corners, split_at_zero
 
 __all__ = [
     "FAR_DEG",
@@ -121,6 +121,8 @@ def occlusion_payload(
         ("tangent_paper_six", "tangent", "paper", 0.0),
         (f"exact_box_margin_{margin_px:g}px", "exact", "box", margin_px),
     ):
+        if m == "tangent" and any(p.section == "rect" for p in component.pins):
+            continue  # the paper's construction is of round pins
         other = free_intervals(component, rig, method=m, grip=g, margin_px=mp)
         constructions[name] = {"intervals_deg": split_at_zero(other.free_deg), "elapsed_ms": other.elapsed_ms}
     payload = {
@@ -326,6 +328,7 @@ def render_check(
         occ.GripBounds(0.0, 0.0),
         0.0,
         "nominal",
+        corners_xz_mm=rect_corners(component.pins),
     )
     predicted_free = occ.in_intervals(np.deg2rad(angles), nominal)
     distance = np.rad2deg(occ.distance_to_boundary(np.deg2rad(angles), nominal))

@@ -21,6 +21,7 @@ from rig.core import ComponentSpec, RigSpec, UsageError
 from ._analytic import Scenario
 from ._camera import rig_calibration
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
+from ._truth import rect_corners
 
 __all__ = [
     "DEFAULT_MARGIN_PX",
@@ -178,13 +179,19 @@ def free_intervals(
             f"the tangent construction has no pixel margin (got {margin_px:g} px): use a margin of 0 px "
             f"or the exact test"
         )
+    rect = any(p.section == "rect" for p in component.pins)
+    if method == "tangent" and rect:
+        raise UsageError("the tangent construction is of round pins: use the exact test for square or rect pins")
     belt = rig.shaft.amplitude_deg if belt_deg is None else belt_deg
     layout, diameters, lz = component.layout_xz_mm, component.diameters_mm, rig.camera.distance_to_axis_mm
     start = time.perf_counter()
     if method == "tangent":
         free = occ.free_complement(occ.tangent_occluded_arcs(layout, diameters, lz, grip_bounds(rig), grip))
     else:
-        free = occ.exact_free_intervals(layout, diameters, lz, focal_length_px(rig), grip_bounds(rig), margin_px, grip)
+        corners = rect_corners(component.pins) if rect else None  # prisms: their extreme corners at each angle
+        free = occ.exact_free_intervals(
+            layout, diameters, lz, focal_length_px(rig), grip_bounds(rig), margin_px, grip, corners_xz_mm=corners
+        )
     usable = occ.shrink_intervals(free, np.deg2rad(belt))
     elapsed = (time.perf_counter() - start) * 1e3
     return OcclusionPlan(method, grip, margin_px, belt, np.rad2deg(free), np.rad2deg(usable), elapsed)
