@@ -146,7 +146,7 @@ class PinSpec(_Model):
     section : {"round", "rect"}, optional
         The cross-section (default ``round``, a cylinder).  ``rect``: a rectangular prism of sides
         ``side_mm`` (docs/specs.md, "Square and rectangular pins"); its ``diameter_mm`` is then
-        the inscribed circle's, the smaller side, set from ``side_mm`` (give no ``diameter_mm``).
+        the inscribed circle's, the smaller side, set from ``side_mm`` (give none, or that one).
     side_mm : (2,) tuple of float, optional
         A ``rect`` section's sides (a along the pin's own x, b along its z before the rotation),
         each in (0, 20] mm; required for ``rect``, refused for ``round``.
@@ -210,12 +210,16 @@ class PinSpec(_Model):
     def _rect_diameter(cls, data):
         # a rect pin's diameter is its inscribed circle's, one way: from its sides
         if isinstance(data, dict) and data.get("section") == "rect":
-            if "diameter_mm" in data:
-                raise ValueError("diameter_mm: a rect section takes its size from side_mm (give no diameter_mm)")
             sides = data.get("side_mm")
             if sides is None:
                 raise ValueError("side_mm: a rect section needs its two sides (a, b), mm")
             if isinstance(sides, (list, tuple)) and len(sides) == 2 and all(isinstance(v, float) for v in sides):
+                # a stored spec (a dataset's manifest) carries the derived diameter back
+                if data.get("diameter_mm", min(sides)) != min(sides):
+                    raise ValueError(
+                        f"diameter_mm: a rect section's is its inscribed circle's, the smaller side {min(sides):g} mm "
+                        f"(got {data['diameter_mm']!r}); give side_mm only"
+                    )
                 data = {**data, "diameter_mm": min(sides)}
         return data
 

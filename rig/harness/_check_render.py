@@ -72,21 +72,33 @@ DEFAULT_SETTINGS = (
 )
 
 
-def check_component(finish: str = "black", roughness_alpha: float = 0.0, pins=CHECK_PINS) -> ComponentSpec:
+SQUARE_ROTATION_STEP_DEG = 17.0  # check pin i's square section is turned by 17 i deg: many corner phases
+
+
+def check_component(
+    finish: str = "black", roughness_alpha: float = 0.0, pins=CHECK_PINS, section: str = "round"
+) -> ComponentSpec:
     """The check's part: flat pins (x_mm, z_mm, diameter_mm) at known positions (default
     :data:`CHECK_PINS`), all of one finish (:attr:`rig.core.PinSpec.finish`, with its GGX
-    ``roughness_alpha``)."""
+    ``roughness_alpha``); ``section="square"`` makes pin i a square prism of side diameter_mm
+    turned by ``SQUARE_ROTATION_STEP_DEG * i`` about its axis."""
+    shapes = [
+        {"diameter_mm": d}
+        if section == "round"
+        else {"section": "rect", "side_mm": (d, d), "section_rotation_deg": SQUARE_ROTATION_STEP_DEG * i}
+        for i, (_, _, d) in enumerate(pins)
+    ]
     pins = [
         {
             "name": f"C{i + 1}",
             "x_mm": x,
             "z_mm": z,
-            "diameter_mm": d,
+            **shapes[i],
             "length_mm": 8.0,
             "finish": finish,
             "roughness_alpha": roughness_alpha,
         }
-        for i, (x, z, d) in enumerate(pins)
+        for i, (x, z, _) in enumerate(pins)
     ]
     return ComponentSpec.model_validate(
         {"name": "check", "pins": pins, "body": {"center_mm": [0.0, 0.0], "size_mm": [2.0, 2.0], "height_mm": 1.0}}
@@ -149,6 +161,7 @@ def measure(
     finish: str = "black",
     roughness_alpha: float = 0.0,
     pins=CHECK_PINS,
+    section: str = "round",
 ) -> dict:
     """Edge residuals (measured - analytic, px) of one setting; see the module notes.
 
@@ -171,11 +184,14 @@ def measure(
         The check pins' finish (default ``black``) and, for ``tin``, its GGX roughness alpha.
     pins : sequence of (x_mm, z_mm, diameter_mm), optional
         The check's pins (default :data:`CHECK_PINS`).
+    section : {"round", "square"}, optional
+        Round pins (default) or square prisms of side diameter_mm (:func:`check_component`),
+        measured against the prism's truth (its lateral edges through the extreme corners).
 
     Returns
     -------
     dict
-        ``setting`` (the settings as a dict), ``variant``, ``finish``, ``roughness_alpha``,
+        ``setting`` (the settings as a dict), ``variant``, ``finish``, ``roughness_alpha``, ``section``,
         ``bias_px`` (mean residual of left and right edges), ``max_abs_bias_px``, ``mean_px``,
         ``std_px``, ``max_abs_edge_bias_px``, ``max_abs_px`` (px), ``inward_px`` and
         ``inward_std_px`` (the mean and single-row spread of how far the edge lies inside the
@@ -205,7 +221,7 @@ def measure(
         result["bias_px"], result["std_px"]  # px
     """
     rig = check_rig(rig)
-    component = check_component(finish, roughness_alpha, pins)
+    component = check_component(finish, roughness_alpha, pins, section)
     camera = Camera.from_spec(rig)
     renderer = MitsubaRenderer(describe_scene(component, rig), settings, variant, verbose=False)
     grip = GripPose(0.0, 0.0, 0.0)
@@ -254,6 +270,7 @@ def measure(
         "variant": renderer.variant,
         "finish": finish,
         "roughness_alpha": roughness_alpha,
+        "section": section,
         "bias_px": bias,
         "inward_px": float(inward.mean()),
         "inward_std_px": float(inward.std(ddof=1)),

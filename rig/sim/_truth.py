@@ -302,7 +302,7 @@ def views_truth(
     rect = np.array([p.section == "rect" for p in component.pins])
     if rect.any():  # a prism's sides are the lateral edges through the extreme corners seen from C
         local = rect_corners(component.pins)[rect][None, :, :, None]  # (1, n, 4, 1, 2)
-        ex, ez = view_maps[:, rect, None, :, 0], view_maps[:, rect, None, :, 2]  # (K, n, 1, 3)
+        ex, ez = view_maps[:, rect][:, :, None, :, 0], view_maps[:, rect][:, :, None, :, 2]  # (K, n, 1, 3)
         ax = axis[:, rect, None]
         ex_a, ez_a = ex - (ex[..., 1:2] / ax[..., 1:2]) * ax, ez - (ez[..., 1:2] / ax[..., 1:2]) * ax
         corners_l = centre[:, rect, None] + ex_a * local[..., 0] + ez_a * local[..., 1]  # (K, n, 4, 3)
