@@ -34,7 +34,8 @@ def _errors(truth: dict, est: dict, against: str, key: str | None = None) -> np.
     by_trial = {t["trial"]: t for t in truth["trials"]}
     out = []
     for t in est["trials"]:
-        ref = np.asarray(by_trial[t["trial"]][against], float)[:, [0, 2]]
+        truth_t = by_trial[t["trial"]]  # straight pins' plane-A crossings are their tips (none recorded)
+        ref = np.asarray(truth_t.get(against, truth_t["tips_mm"]), float)[:, [0, 2]]
         value = t.get(key) if key else t.get("tips_mm", t.get("centres_xz_mm"))
         if value is None:
             out.append(np.full(ref.shape, np.nan))
@@ -56,12 +57,16 @@ def main() -> None:
     args = parser.parse_args()
     truth, estimates = _load(args.deviating)
     base_truth, base_estimates = _load(args.baseline)
-    draws = np.array([[(p["diameter_mm"], p["tilt_deg"]) for p in t["pin_draws"]] for t in truth["trials"]])
     nominal = np.array(
         [
             p["diameter_mm"]
             for p in json.loads((args.deviating / "manifest.json").read_text())["settings"]["component"]["pins"]
         ]
+    )
+    # a part without drawn pins (square pins against round ones) has no pin_draws: nominal, straight
+    draws = np.array(
+        [[(p["diameter_mm"], p["tilt_deg"]) for p in t.get("pin_draws", [])] or [(d, 0.0) for d in nominal]
+         for t in truth["trials"]]
     )
     d_diameter = draws[..., 0] - nominal  # (T, N)
     tips = np.array([t["tips_mm"] for t in truth["trials"]])
