@@ -65,8 +65,10 @@ def main() -> None:
     )
     # a part without drawn pins (square pins against round ones) has no pin_draws: nominal, straight
     draws = np.array(
-        [[(p["diameter_mm"], p["tilt_deg"]) for p in t.get("pin_draws", [])] or [(d, 0.0) for d in nominal]
-         for t in truth["trials"]]
+        [
+            [(p["diameter_mm"], p["tilt_deg"]) for p in t.get("pin_draws", [])] or [(d, 0.0) for d in nominal]
+            for t in truth["trials"]
+        ]
     )
     d_diameter = draws[..., 0] - nominal  # (T, N)
     tips = np.array([t["tips_mm"] for t in truth["trials"]])

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from pipeline.occlusion import grip_poses, GripBounds, silhouette_gap_px
+from pipeline.occlusion import GripBounds, grip_poses, silhouette_gap_px
 from rig.core import PinSpec, load_component, load_rig
 from rig.sim import (
     Camera,
@@ -101,7 +101,8 @@ def _section_extremes(camera, mesh):
 
 @pytest.mark.parametrize("tip", ["flat", "chamfered"])
 def test_truth_is_the_posed_prism_silhouette(rig, tip):
-    part = _rect(load_component("table1-4pin"), (0.8, 0.5), [0.0, 30.0, 45.0, -80.0], tip, 0.0 if tip == "flat" else 0.1)
+    size = 0.0 if tip == "flat" else 0.1
+    part = _rect(load_component("table1-4pin"), (0.8, 0.5), [0.0, 30.0, 45.0, -80.0], tip, size)
     tilted = rig.model_copy(update={"axis": rig.axis.model_copy(update={"tilt_deg": (0.4, -0.3)})})
     for r in (rig, tilted):
         camera = Camera.from_spec(r)
