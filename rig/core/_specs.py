@@ -217,7 +217,7 @@ class PinSpec(_Model):
                 # a stored spec (a dataset's manifest) carries the derived diameter back
                 if data.get("diameter_mm", min(sides)) != min(sides):
                     raise ValueError(
-                        f"diameter_mm: a rect section's is its inscribed circle's, the smaller side {min(sides):g} mm "
+                        f"diameter_mm: a rect section's diameter is its inscribed circle's, the smaller side {min(sides):g} mm "
                         f"(got {data['diameter_mm']!r}); give side_mm only"
                     )
                 data = {**data, "diameter_mm": min(sides)}
