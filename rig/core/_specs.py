@@ -217,8 +217,8 @@ class PinSpec(_Model):
                 # a stored spec (a dataset's manifest) carries the derived diameter back
                 if data.get("diameter_mm", min(sides)) != min(sides):
                     raise ValueError(
-                        f"diameter_mm: a rect section's diameter is its inscribed circle's, the smaller side {min(sides):g} mm "
-                        f"(got {data['diameter_mm']!r}); give side_mm only"
+                        f"diameter_mm: a rect section's diameter is its inscribed circle's, the smaller side "
+                        f"{min(sides):g} mm (got {data['diameter_mm']!r}); give side_mm only"
                     )
                 data = {**data, "diameter_mm": min(sides)}
         return data
@@ -1382,13 +1382,13 @@ def check_fits(component: ComponentSpec, rig: RigSpec) -> None:
     for i, pin in enumerate(component.pins):
         x = pin.x_mm * np.cos(angles) + pin.z_mm * np.sin(angles)
         z = -pin.x_mm * np.sin(angles) + pin.z_mm * np.cos(angles) + cam.distance_to_axis_mm
-        if np.any(z <= pin.diameter_mm):
+        if np.any(z <= 2 * pin.reach_mm):
             raise SpecError(
                 spec_path(component),
                 f"pins[{i}]",
                 f"pin {pin.name} reaches the camera (Lz = {cam.distance_to_axis_mm:g} mm)",
             )
-        half = pin.diameter_mm / 2
+        half = pin.reach_mm  # a prism's full width reaches its circumscribed circle
         u_lo = cx + fx * (x - half) / z
         u_hi = cx + fx * (x + half) / z
         v_tip = cy - fx * rig.grip.tip_y_mm / z

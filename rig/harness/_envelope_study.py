@@ -141,7 +141,8 @@ def run_study(
     ------
     rig.core.UsageError
         The part's occlusion leaves no ``k`` shooting angles (:func:`rig.sim.plan_angles`), or
-        its pins deviate (bent, toleranced, out of round), which this study does not image.
+        its pins deviate (bent, toleranced, out of round) or are not round, which this study does
+        not image.
 
     Examples
     --------
@@ -155,10 +156,10 @@ def run_study(
     >>> bool(study["abs_pitch_error_mm"]["max"] < 0.05)  # mm
     True
     """
-    if any(p.deviates for p in component.pins):  # its edges are the nominal circles about the tips
+    if any(p.deviates or p.section != "round" for p in component.pins):  # its edges: nominal circles about the tips
         raise UsageError(
-            f"the envelope study images straight, round, nominal pins; {component.name} has bent, toleranced or "
-            f"out-of-round pins: render it (rig validate) instead"
+            f"the envelope study images straight, round, nominal pins; {component.name} has bent, toleranced, "
+            f"out-of-round or square pins: render it (rig validate) instead"
         )
     try:
         commanded_deg = plan_angles(component, rig, k)

@@ -8,7 +8,8 @@ applied later as one rigid transform (:func:`rig.sim.part_to_axis`).  A part's d
 the drawn diameter mapped by each pin's affine frame (:func:`rig.sim.pin_frames`): a cylinder
 leaning from its root, elliptic in section, with the same vertex and face count.
 
-Pins are watertight surfaces of revolution.  A polygon of ``n`` sections drawn through radius
+Round pins are watertight surfaces of revolution (a ``rect`` pin is its exact prism, the convex
+hull of its corners, chamfer included).  A polygon of ``n`` sections drawn through radius
 ``rho`` has a silhouette half-width between ``rho cos(pi/n)`` and ``rho`` depending on the view, so
 the vertices are put at ``rho = r / ((1 + cos(pi/n)) / 2)``: the silhouette is then within
 ``r (1 - cos(pi/n)) / 2`` of the true cylinder's at every view (3e-6 mm, 1e-4 px at the default
