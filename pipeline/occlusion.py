@@ -311,15 +311,29 @@ def _in_camera_frame(points_xz_mm, camera_radius_mm: float, angles_rad, poses):
     return x, z + camera_radius_mm
 
 
-def _silhouette_columns(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses):
-    """Image columns (lo, hi) (M, P, N) of every pin's silhouette, px from the principal point."""
+def _silhouette_columns(
+    layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses, corners_xz_mm=None
+):
+    """Image columns (lo, hi) (M, P, N) of every pin's silhouette, px from the principal point: a
+    round pin's tangents, a prism's (a pin with ``corners_xz_mm``, NaN for round ones) extreme corners."""
     radius = np.asarray(diameters_mm, float) / 2
     x, z = _in_camera_frame(layout_xz_mm, camera_radius_mm, angles_rad, poses)
     if np.any(z <= radius):  # the perspective below needs every pin in front of the optical centre
         raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
     # tan(phi -+ alpha) with tan phi = x / z and tan alpha = r / sqrt(x^2 + z^2 - r^2), without trig
     t = radius / np.sqrt(np.maximum(x * x + z * z - radius**2, 1e-300))
-    return focal_length_px * (x - z * t) / (z + x * t), focal_length_px * (x + z * t) / (z - x * t)
+    lo = focal_length_px * (x - z * t) / (z + x * t)
+    hi = focal_length_px * (x + z * t) / (z - x * t)
+    polygon = None if corners_xz_mm is None else ~np.isnan(np.asarray(corners_xz_mm, float)[:, 0, 0])
+    if polygon is not None and polygon.any():
+        corners = np.asarray(layout_xz_mm, float)[polygon, None, :] + np.asarray(corners_xz_mm, float)[polygon]
+        n, c = corners.shape[:2]
+        cx, cz = _in_camera_frame(corners.reshape(-1, 2), camera_radius_mm, angles_rad, poses)  # (M, P, n C)
+        if np.any(cz <= 0):
+            raise ValueError(f"a pin reaches the camera (Lz = {camera_radius_mm:g} mm does not enclose the part)")
+        u = (focal_length_px * cx / cz).reshape(*cx.shape[:2], n, c)
+        lo[..., polygon], hi[..., polygon] = u.min(-1), u.max(-1)
+    return lo, hi
 
 
 def occluder_gap_px(
@@ -330,6 +344,7 @@ def occluder_gap_px(
     focal_length_px: float,
     angles_rad: np.ndarray,
     poses: np.ndarray,
+    corners_xz_mm: np.ndarray | None = None,
 ) -> np.ndarray:
     """Smallest gap between any pin's silhouette and any occluder's in the image row, px.
 
@@ -343,7 +358,7 @@ def occluder_gap_px(
     ----------
     occluders_xz_mm : sequence of array_like (K_i, 2)
         Each occluder's points (x, z) in the nominal layout's frame, mm.
-    layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses
+    layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses, corners_xz_mm
         As :func:`silhouette_gap_px`.
 
     Returns
@@ -369,7 +384,9 @@ def occluder_gap_px(
     >>> bool(gap[0, 0] < 0), bool(gap[1, 0] > 100)
     (True, True)
     """
-    lo, hi = _silhouette_columns(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses)
+    lo, hi = _silhouette_columns(
+        layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses, corners_xz_mm
+    )
     gap = np.full(lo.shape[:2], np.inf)
     for points in occluders_xz_mm:
         x, z = _in_camera_frame(points, camera_radius_mm, angles_rad, poses)
@@ -388,12 +405,15 @@ def silhouette_gap_px(
     focal_length_px: float,
     angles_rad: np.ndarray,
     poses: np.ndarray,
+    corners_xz_mm: np.ndarray | None = None,
 ) -> np.ndarray:
     """Smallest gap between neighbouring pin silhouettes in the image row, px, per angle and pose.
 
     Each pin is a disc in the plane of the optical centre's circle; seen from the optical centre
     its silhouette spans the directions phi -+ asin(r / distance) (perspective), i.e. the image
     columns u = f tan(phi -+ asin(r / distance)) from the principal point.  Negative: overlap.
+    A pin given ``corners_xz_mm`` (a prism: square or rectangular) spans the columns of its
+    extreme corners instead, u = f x / z of each corner.
 
     Parameters
     ----------
@@ -407,6 +427,9 @@ def silhouette_gap_px(
         Commanded shaft angles, rad.
     poses : array_like (P, 3)
         Grip poses (tx mm, tz mm, rho rad), e.g. :func:`grip_poses`.
+    corners_xz_mm : array_like (N, C, 2), optional
+        Per pin the corners (x, z) of a polygonal cross-section about its centre in the part's
+        frame, mm; a row of NaN keeps that pin round (default: every pin round).
 
     Returns
     -------
@@ -436,7 +459,9 @@ def silhouette_gap_px(
         ...
     ValueError: a pin reaches the camera (Lz = 2 mm does not enclose the part)
     """
-    lo, hi = _silhouette_columns(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses)
+    lo, hi = _silhouette_columns(
+        layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles_rad, poses, corners_xz_mm
+    )
     if lo.shape[-1] < 2:
         return np.full(lo.shape[:2], np.inf)
     order = np.argsort(lo, axis=-1)
@@ -455,6 +480,7 @@ def exact_free_intervals(
     step_rad: float = np.deg2rad(0.05),
     tolerance_rad: float = 1e-9,
     occluders_xz_mm=(),
+    corners_xz_mm: np.ndarray | None = None,
 ) -> np.ndarray:
     """Free intervals by the exact visual-angle test (gap >= margin_px at every grip pose).
 
@@ -485,6 +511,8 @@ def exact_free_intervals(
     occluders_xz_mm : sequence of array_like (K_i, 2), optional
         Solids other than pins in the measured rows (:func:`occluder_gap_px`); every pin's
         silhouette must also keep ``margin_px`` from theirs.  Default none.
+    corners_xz_mm : array_like (N, C, 2), optional
+        Prism pins' corners, as :func:`silhouette_gap_px` takes them (default: every pin round).
 
     Returns
     -------
@@ -519,12 +547,21 @@ def exact_free_intervals(
     poses = grip_poses(bounds, grip)
 
     def is_free(angles):
-        gaps = silhouette_gap_px(layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles, poses)
+        gaps = silhouette_gap_px(
+            layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles, poses, corners_xz_mm
+        )
         if len(occluders_xz_mm):
             gaps = np.minimum(
                 gaps,
                 occluder_gap_px(
-                    occluders_xz_mm, layout_xz_mm, diameters_mm, camera_radius_mm, focal_length_px, angles, poses
+                    occluders_xz_mm,
+                    layout_xz_mm,
+                    diameters_mm,
+                    camera_radius_mm,
+                    focal_length_px,
+                    angles,
+                    poses,
+                    corners_xz_mm,
                 ),
             )
         return gaps.min(axis=1) > margin_px

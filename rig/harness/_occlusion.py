@@ -12,7 +12,15 @@ from pipeline import occlusion as occ
 from pipeline.silhouettes import silhouettes_touch
 from rig.core import ComponentSpec, RigSpec, UsageError, figure_png, pyplot, write_bytes_atomic
 from rig.render import render_silhouettes
-from rig.sim import OcclusionPlan, body_occluders_xz, focal_length_px, free_intervals, predicted_error_mm, split_at_zero
+from rig.sim import (
+    OcclusionPlan,
+    body_occluders_xz,
+    focal_length_px,
+    free_intervals,
+    predicted_error_mm,
+    rect_corners,
+    split_at_zero,
+)
 
 __all__ = [
     "FAR_DEG",
@@ -119,8 +127,8 @@ def occlusion_payload(
     # pins, so a body hanging below line L leaves it out
     constructions = {}
     tangent = [("tangent_box", "tangent", "box", 0.0), ("tangent_paper_six", "tangent", "paper", 0.0)]
-    if body_occluders_xz(component, rig):
-        tangent = []
+    if body_occluders_xz(component, rig) or any(p.section == "rect" for p in component.pins):
+        tangent = []  # the paper's construction is of round pins and knows no body
     for name, m, g, mp in (*tangent, (f"exact_box_margin_{margin_px:g}px", "exact", "box", margin_px)):
         other = free_intervals(component, rig, method=m, grip=g, margin_px=mp)
         constructions[name] = {"intervals_deg": split_at_zero(other.free_deg), "elapsed_ms": other.elapsed_ms}
@@ -329,6 +337,7 @@ def render_check(
         0.0,
         "nominal",
         occluders_xz_mm=occluders,
+        corners_xz_mm=rect_corners(component.pins),
     )
     predicted_free = occ.in_intervals(np.deg2rad(angles), nominal)
     distance = np.rad2deg(occ.distance_to_boundary(np.deg2rad(angles), nominal))

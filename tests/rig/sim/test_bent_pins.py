@@ -239,5 +239,5 @@ def test_envelope_study_refuses_pins_it_does_not_image(bent, rig):
     from rig.core import UsageError
     from rig.harness import run_study
 
-    with pytest.raises(UsageError, match="bent, toleranced or out-of-round"):
+    with pytest.raises(UsageError, match="bent, toleranced, out-of-round or square pins"):
         run_study(bent, rig, trials=2)
