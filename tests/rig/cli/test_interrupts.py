@@ -275,7 +275,8 @@ def _without_ms(payload):
 
 def test_envelope_study_stops_and_reruns_to_the_same_result(tmp_path):
     rng = np.random.default_rng(9)
-    args = ["envelope-study", "--trials", "2", "--angles", "true", "--envelope", "exact"]
+    # enough trials that the study is still at work when the signal comes (2 trials end within it)
+    args = ["envelope-study", "--trials", "40", "--angles", "true", "--envelope", "exact"]
     assert main([*args, "--json", str(tmp_path / "reference.json")]) == 0
     stop(
         [RIG, *args, "--json", str(tmp_path / "run.json")],
