@@ -105,6 +105,14 @@ COMPONENT_OTHERS = {
     "body.center_mm": "geometry",
     "body.size_mm": "geometry",
     "body.height_mm": "geometry",
+    "pins.section": "geometry: the cross-section's shape",
+    "pins.side_mm": "geometry: a prism's sides",
+    "pins.section_rotation_deg": "geometry: a prism's turn",
+    "body.mesh": "geometry: the body as a mesh file",
+    "body.mesh_scale": "geometry: the mesh file's unit",
+    "body.mesh_offset_mm": "geometry: the mesh's placement",
+    "body.mesh_rotation_deg": "geometry: the mesh's placement",
+    "body.mesh_sha256": "the mesh file's checksum",
 }
 
 
