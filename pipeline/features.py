@@ -433,21 +433,44 @@ def _components(normalised: np.ndarray, r_lo: int, r_hi: int, step: int, level: 
 
 def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float) -> np.ndarray:
     """The shift of all found-minus-predicted candidates that brings the most pins within the gate
-    (ties: smallest summed distance), refined as the median over the matched pairs."""
-    cand = (found_uv[:, None, :] - predicted_uv[None, :, :]).reshape(-1, 2)  # (C, 2)
-    # squared distance of every found tip to every shifted prediction, per candidate (C, M, N), by
-    # coordinate; the root of the smallest is the nearest distance (the root is monotonic)
-    dx = found_uv[None, :, None, 0] - predicted_uv[None, None, :, 0] - cand[:, None, None, 0]
-    dy = found_uv[None, :, None, 1] - predicted_uv[None, None, :, 1] - cand[:, None, None, 1]
-    nearest = np.sqrt((dx * dx + dy * dy).min(axis=2))
+    (ties: smallest summed distance), refined as the median over the matched pairs.
+
+    Candidate c shifts the predictions by cand[c] = found[i] - predicted[j], so found tip m lies
+    cand[k] - cand[c] (k = (m, n)) from shifted prediction n: each candidate's nearest distance
+    per found tip is the smallest over the candidates k whose u lies within the gate of cand[c]'s
+    (the pairs beyond count for no candidate's score), taken from the u-sorted candidates."""
+    diff = found_uv[:, None, :] - predicted_uv[None, :, :]  # (M, N, 2)
+    n_found, n_pred = diff.shape[:2]
+    cand = diff.reshape(-1, 2)  # (C, 2), C = M N
+    n_cand = len(cand)
+    order = np.argsort(cand[:, 0], kind="stable")
+    u_sorted = cand[order, 0]
+    reach = gate_px * (1 + 1e-6) + 1e-9  # a margin over the gate for the rounding of the u differences
+    lo = np.searchsorted(u_sorted, cand[:, 0] - reach, "left")
+    count = np.searchsorted(u_sorted, cand[:, 0] + reach, "right") - lo
+    c = np.repeat(np.arange(n_cand), count)
+    k = order[np.arange(c.size) - np.repeat(np.cumsum(count) - count - lo, count)]
+    dx = cand[k, 0] - cand[c, 0]
+    dy = cand[k, 1] - cand[c, 1]
+    # the smallest squared distance per (candidate, found tip); the root is monotonic
+    key = c * n_found + k // n_pred
+    by_key = np.argsort(key, kind="stable")
+    key, squared = key[by_key], (dx * dx + dy * dy)[by_key]
+    first = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1])))
+    nearest2 = np.full(n_cand * n_found, np.inf)
+    nearest2[key[first]] = np.minimum.reduceat(squared, first)
+    nearest = np.sqrt(nearest2.reshape(n_cand, n_found))
     within = nearest < gate_px
-    score = within.sum(axis=1) - np.where(within, nearest, 0).sum(axis=1) / (gate_px * (within.sum(axis=1) + 1))
+    n_within = within.sum(axis=1)
+    score = n_within - np.where(within, nearest, 0).sum(axis=1) / (gate_px * (n_within + 1))
     best = cand[int(np.argmax(score))]
-    d_best = np.linalg.norm(found_uv[:, None, :] - predicted_uv[None, :, :] - best, axis=-1)
+    d_best = np.linalg.norm(diff - best, axis=-1)
     rows, cols = linear_sum_assignment(d_best)
     ok = d_best[rows, cols] < gate_px
-    if ok.any():
-        best = np.median(found_uv[rows[ok]] - predicted_uv[cols[ok]], axis=0)
+    if ok.any():  # the median of the matched pairs' shifts (the mean of the middle two for an even count)
+        pairs = np.sort(diff[rows[ok], cols[ok]], axis=0)
+        mid = len(pairs) // 2
+        best = pairs[mid] if len(pairs) % 2 else (pairs[mid - 1] + pairs[mid]) / 2
     return best
 
 
