@@ -43,6 +43,7 @@ __all__ = [
 ]
 
 OPERATORS = ("moment", "area", "crossing")
+_NO_NEXT = np.iinfo(np.int64).max  # the gap after a profile's last crossing
 
 
 @dataclass(frozen=True)
@@ -275,8 +276,8 @@ def identify(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()):
     polarity = np.where(above[rows, left + 1], 1, -1)
     w = options.half_window_px
     inside = (left - w >= 0) & (left + w + 1 < prof.shape[1])
-    same_row_next = np.r_[rows[1:] == rows[:-1], False]
-    gap_next = np.r_[left[1:] - left[:-1], np.iinfo(np.int64).max]
+    same_row_next = np.concatenate((rows[1:] == rows[:-1], [False]))
+    gap_next = np.concatenate((left[1:] - left[:-1], [_NO_NEXT]))
     # the levels come from the window's two end samples, which must lie on the plateau between the
     # two crossings: a neighbour closer than w + 2 samples would bias them (and the edge) toward it
     crowded = same_row_next & (gap_next <= w + 1)

@@ -666,6 +666,9 @@ def extract_view(
     return ViewFeatures(tips, valid, hidden, merged, edges, polarity, shift)
 
 
+_NO_BOUND = np.iinfo(np.int64).max  # no component on the right
+
+
 def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per pin and band row the columns [c0, c1) that no silhouette beside the pin's reaches there.
 
@@ -677,13 +680,20 @@ def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tupl
     it (else they would be one), not beside it, and does not bound it.  Returns c0, c1 (P, B).
     """
     u_lo, u_hi, bottom = span.T
-    big = np.iinfo(np.int64).max
+    big = _NO_BOUND
     reaches = bottom[None, None, :] + 1 >= rows[:, :, None]  # (P, B, M)
     on_left = (u_hi[None, :] <= u_lo[comp][:, None])[:, None, :] & reaches
     on_right = (u_lo[None, :] >= u_hi[comp][:, None])[:, None, :] & reaches
     c0 = np.max(np.where(on_left, u_hi + 1, 0), axis=2, initial=0)
     c1 = np.min(np.where(on_right, u_lo - 1, big), axis=2, initial=big)
     return c0, c1
+
+
+def _nanmean_rows(values: np.ndarray) -> np.ndarray:
+    """Each row's mean over its non-NaN entries (rows with at least one), as ``np.nanmean(axis=1)``
+    computes it (the sum with NaN as 0 over the count) without its overhead."""
+    nan = np.isnan(values)
+    return np.where(nan, 0.0, values).sum(axis=1) / (~nan).sum(axis=1)
 
 
 def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
@@ -729,9 +739,9 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     a_r = (right + x0 - cx) / fx
     u_mid = np.where(good, cx + fx * np.tan((np.arctan(a_l) + np.arctan(a_r)) / 2), np.nan)  # per row
     any_good = good.any(axis=1)
-    u_mean = np.where(any_good, np.nanmean(np.where(any_good[:, None], u_mid, 0.0), axis=1), np.nan)
+    u_mean = np.where(any_good, _nanmean_rows(np.where(any_good[:, None], u_mid, 0.0)), np.nan)
     # bottom edge on the columns at the mid-line: the image's columns are the profiles
-    mid = np.where(any_good, np.floor(np.nan_to_num(u_mean) - x0), 0).astype(np.int64)
+    mid = np.where(any_good, np.floor(np.where(any_good, u_mean, 0.0) - x0), 0).astype(np.int64)
     bcols = np.clip(mid[:, None] + np.arange(-options.bottom_columns, options.bottom_columns + 1), 0, w_img - 1)
     r0, r1 = np.maximum(bottom - 2 * w, 0), np.minimum(bottom + 2 * w, h)
     brows = np.minimum(r0[:, None] + np.arange(4 * w), r1[:, None] - 1)
@@ -742,10 +752,8 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     np.fmax.at(lowest, found.profile[rising], found.position_px[rising])
     lowest = lowest.reshape(n_pins, -1)
     has_bottom = np.isfinite(lowest).any(axis=1) & any_good
-    v_bottom = r0 + np.nanmean(np.where(has_bottom[:, None], lowest, 0.0), axis=1) + y0
+    v_bottom = r0 + _nanmean_rows(np.where(has_bottom[:, None], lowest, 0.0)) + y0
     # the lowest silhouette point is the near rim at depth z - rho: the centre images higher
     v_c = v_bottom - fx * abs(tip_y_mm) * radius_mm / (depth_mm * (depth_mm - radius_mm))
-    u_c = np.nanmean(
-        np.where(any_good[:, None], u_mid + lean[:, None] * (v_c[:, None] - (rows + 0.5 + y0)), 0.0), axis=1
-    )
+    u_c = _nanmean_rows(np.where(any_good[:, None], u_mid + lean[:, None] * (v_c[:, None] - (rows + 0.5 + y0)), 0.0))
     return np.where(has_bottom[:, None], np.stack((u_c, v_c), axis=1), np.nan)
