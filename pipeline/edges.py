@@ -272,7 +272,7 @@ def identify(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()):
     prof = np.atleast_2d(np.asarray(profiles, dtype=np.float64))
     above = prof >= options.level
     change = above[:, 1:] != above[:, :-1]
-    rows, left = np.nonzero(change)
+    rows, left = np.divmod(np.flatnonzero(change), change.shape[1])  # np.nonzero's order, 2-D nonzero is slow
     polarity = np.where(above[rows, left + 1], 1, -1)
     w = options.half_window_px
     inside = (left - w >= 0) & (left + w + 1 < prof.shape[1])
