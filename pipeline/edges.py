@@ -43,7 +43,6 @@ __all__ = [
 ]
 
 OPERATORS = ("moment", "area", "crossing")
-_NO_NEXT = np.iinfo(np.int64).max  # the gap after a profile's last crossing
 
 
 @dataclass(frozen=True)
@@ -273,17 +272,14 @@ def identify(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()):
     above = prof >= options.level
     change = above[:, 1:] != above[:, :-1]
     rows, left = np.divmod(np.flatnonzero(change), change.shape[1])  # np.nonzero's order, 2-D nonzero is slow
-    polarity = np.where(above[rows, left + 1], 1, -1)
+    polarity = np.where(above.reshape(-1)[rows * prof.shape[1] + left + 1], 1, -1)
     w = options.half_window_px
-    inside = (left - w >= 0) & (left + w + 1 < prof.shape[1])
-    same_row_next = np.concatenate((rows[1:] == rows[:-1], [False]))
-    gap_next = np.concatenate((left[1:] - left[:-1], [_NO_NEXT]))
+    keep = (left >= w) & (left + w + 1 < prof.shape[1])  # the window inside the profile
     # the levels come from the window's two end samples, which must lie on the plateau between the
     # two crossings: a neighbour closer than w + 2 samples would bias them (and the edge) toward it
-    crowded = same_row_next & (gap_next <= w + 1)
-    lone = ~crowded
-    lone[1:] &= ~crowded[:-1]
-    keep = inside & lone
+    crowded = (rows[1:] == rows[:-1]) & (left[1:] - left[:-1] <= w + 1)  # crossing i and i + 1
+    keep[:-1] &= ~crowded
+    keep[1:] &= ~crowded
     return rows[keep], left[keep], polarity[keep]
 
 
@@ -327,9 +323,9 @@ def refine(profiles: np.ndarray, identified, options: EdgeOptions = EdgeOptions(
     prof = np.atleast_2d(np.asarray(profiles, dtype=np.float64))
     rows, left, polarity = identified
     w = options.half_window_px
-    offsets = np.arange(-w, w + 2)
     start = left - w  # first sample of the window
-    window = prof[rows[:, None], left[:, None] + offsets]  # (n, 2w + 2)
+    # (n, 2w + 2), indexed on the flat profiles: 2-D fancy indexing is several times slower
+    window = prof.reshape(-1)[(rows * prof.shape[1] + start)[:, None] + np.arange(2 * w + 2)]
     n = window.shape[1]
     ends = min(2, w)
     first = window[:, :ends].sum(axis=1) / ends  # the means, without np.mean's overhead

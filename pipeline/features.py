@@ -601,7 +601,7 @@ def extract_view(
     >>> features.edges_L_uv.shape, features.edges_L_polarity
     ((2, 4), array([-1,  1, -1,  1]))
     """
-    img = np.asarray(normalised, np.float32)
+    img = np.ascontiguousarray(normalised, np.float32)  # the tip features index it flat
     x0, y0 = origin_px
     n = model.n_pins
     fx = calibration.focal_length_px
@@ -725,7 +725,8 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     hi = np.minimum(u_hi[:, None] + w, clear_hi).ravel()
     # one width for all rows: a row's profile is padded with its last (background) column, no edge
     cols = np.minimum(lo[:, None] + np.arange(np.max(hi - lo)), hi[:, None] - 1)
-    profiles = img[np.maximum(rows, 0).reshape(-1, 1), cols]
+    flat = img.reshape(-1)  # indexed flat: 2-D fancy indexing is several times slower
+    profiles = flat[np.maximum(rows, 0).reshape(-1, 1) * w_img + cols]
     offset = lo.astype(float)
     left = np.full(len(profiles), np.nan)
     right = np.full(len(profiles), np.nan)
@@ -745,7 +746,7 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     bcols = np.clip(mid[:, None] + np.arange(-options.bottom_columns, options.bottom_columns + 1), 0, w_img - 1)
     r0, r1 = np.maximum(bottom - 2 * w, 0), np.minimum(bottom + 2 * w, h)
     brows = np.minimum(r0[:, None] + np.arange(4 * w), r1[:, None] - 1)
-    columns = img[brows[:, None, :], bcols[:, :, None]].reshape(-1, brows.shape[1])
+    columns = flat[brows[:, None, :] * w_img + bcols[:, :, None]].reshape(-1, brows.shape[1])
     found = profile_edges(columns, options.edge)
     rising = found.polarity > 0  # dark (pin) to bright going down
     lowest = np.full(len(columns), np.nan)
