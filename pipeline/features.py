@@ -617,8 +617,8 @@ def extract_view(
     # search only the rows from line L to well below the predicted tips (the pins' region of interest)
     v_l, slope = line_L(calibration)
     v_l_lo = v_l + min(slope * (x0 - cx), slope * (x0 + img.shape[1] - cx)) - y0
-    r_lo = int(np.clip(np.floor(v_l_lo) - 1, 0, img.shape[0]))
-    r_hi = int(np.clip(np.ceil(np.max(predicted[:, 1]) + 2 * np.max(width_px)), r_lo, img.shape[0]))
+    r_lo = int(min(max(np.floor(v_l_lo) - 1, 0), img.shape[0]))  # scalars: np.clip's overhead is 7x
+    r_hi = int(min(max(np.ceil(np.max(predicted[:, 1]) + 2 * np.max(width_px)), r_lo), img.shape[0]))
     span = _components(img, r_lo, r_hi, options.search_step_rows, options.edge.level, options.min_area_px)
     tips = np.full((n, 2), np.nan)
     hidden = np.ones(n, bool)
