@@ -443,15 +443,16 @@ def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float
     n_found, n_pred = diff.shape[:2]
     cand = diff.reshape(-1, 2)  # (C, 2), C = M N
     n_cand = len(cand)
-    order = np.argsort(cand[:, 0], kind="stable")
-    u_sorted = cand[order, 0]
+    u, v = cand[:, 0].copy(), cand[:, 1].copy()  # contiguous: their takes are several times faster
+    order = np.argsort(u, kind="stable")
+    u_sorted = u[order]
     reach = gate_px * (1 + 1e-6) + 1e-9  # a margin over the gate for the rounding of the u differences
-    lo = np.searchsorted(u_sorted, cand[:, 0] - reach, "left")
-    count = np.searchsorted(u_sorted, cand[:, 0] + reach, "right") - lo
+    lo = np.searchsorted(u_sorted, u - reach, "left")
+    count = np.searchsorted(u_sorted, u + reach, "right") - lo
     c = np.repeat(np.arange(n_cand), count)
     k = order[np.arange(c.size) - np.repeat(np.cumsum(count) - count - lo, count)]
-    dx = cand[k, 0] - cand[c, 0]
-    dy = cand[k, 1] - cand[c, 1]
+    dx = u[k] - np.repeat(u, count)
+    dy = v[k] - np.repeat(v, count)
     # the smallest squared distance per (candidate, found tip); the root is monotonic
     key = c * n_found + k // n_pred
     by_key = np.argsort(key, kind="stable")
