@@ -327,9 +327,11 @@ def refine(profiles: np.ndarray, identified, options: EdgeOptions = EdgeOptions(
     # (n, 2w + 2), indexed on the flat profiles: 2-D fancy indexing is several times slower
     window = prof.reshape(-1)[(rows * prof.shape[1] + start)[:, None] + np.arange(2 * w + 2)]
     n = window.shape[1]
-    ends = min(2, w)
-    first = window[:, :ends].sum(axis=1) / ends  # the means, without np.mean's overhead
-    last = window[:, -ends:].sum(axis=1) / ends
+    if w >= 2:  # the means of the end pairs (as the sum of a length-2 axis adds them)
+        first = (window[:, 0] + window[:, 1]) / 2
+        last = (window[:, -2] + window[:, -1]) / 2
+    else:
+        first, last = window[:, 0], window[:, -1]
     bright = np.maximum(first, last)
     dark = np.minimum(first, last)
     contrast = bright - dark
