@@ -433,21 +433,45 @@ def _components(normalised: np.ndarray, r_lo: int, r_hi: int, step: int, level: 
 
 def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float) -> np.ndarray:
     """The shift of all found-minus-predicted candidates that brings the most pins within the gate
-    (ties: smallest summed distance), refined as the median over the matched pairs."""
-    cand = (found_uv[:, None, :] - predicted_uv[None, :, :]).reshape(-1, 2)  # (C, 2)
-    # squared distance of every found tip to every shifted prediction, per candidate (C, M, N), by
-    # coordinate; the root of the smallest is the nearest distance (the root is monotonic)
-    dx = found_uv[None, :, None, 0] - predicted_uv[None, None, :, 0] - cand[:, None, None, 0]
-    dy = found_uv[None, :, None, 1] - predicted_uv[None, None, :, 1] - cand[:, None, None, 1]
-    nearest = np.sqrt((dx * dx + dy * dy).min(axis=2))
+    (ties: smallest summed distance), refined as the median over the matched pairs.
+
+    Candidate c shifts the predictions by cand[c] = found[i] - predicted[j], so found tip m lies
+    cand[k] - cand[c] (k = (m, n)) from shifted prediction n: each candidate's nearest distance
+    per found tip is the smallest over the candidates k whose u lies within the gate of cand[c]'s
+    (the pairs beyond count for no candidate's score), taken from the u-sorted candidates."""
+    diff = found_uv[:, None, :] - predicted_uv[None, :, :]  # (M, N, 2)
+    n_found, n_pred = diff.shape[:2]
+    cand = diff.reshape(-1, 2)  # (C, 2), C = M N
+    n_cand = len(cand)
+    u, v = cand[:, 0].copy(), cand[:, 1].copy()  # contiguous: their takes are several times faster
+    order = np.argsort(u, kind="stable")
+    u_sorted = u[order]
+    reach = gate_px * (1 + 1e-6) + 1e-9  # a margin over the gate for the rounding of the u differences
+    lo = np.searchsorted(u_sorted, u - reach, "left")
+    count = np.searchsorted(u_sorted, u + reach, "right") - lo
+    c = np.repeat(np.arange(n_cand), count)
+    k = order[np.arange(c.size) - np.repeat(np.cumsum(count) - count - lo, count)]
+    dx = u[k] - np.repeat(u, count)
+    dy = v[k] - np.repeat(v, count)
+    # the smallest squared distance per (candidate, found tip); the root is monotonic
+    key = c * n_found + k // n_pred
+    by_key = np.argsort(key, kind="stable")
+    key, squared = key[by_key], (dx * dx + dy * dy)[by_key]
+    first = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1])))
+    nearest2 = np.full(n_cand * n_found, np.inf)
+    nearest2[key[first]] = np.minimum.reduceat(squared, first)
+    nearest = np.sqrt(nearest2.reshape(n_cand, n_found))
     within = nearest < gate_px
-    score = within.sum(axis=1) - np.where(within, nearest, 0).sum(axis=1) / (gate_px * (within.sum(axis=1) + 1))
+    n_within = within.sum(axis=1)
+    score = n_within - np.where(within, nearest, 0).sum(axis=1) / (gate_px * (n_within + 1))
     best = cand[int(np.argmax(score))]
-    d_best = np.linalg.norm(found_uv[:, None, :] - predicted_uv[None, :, :] - best, axis=-1)
+    d_best = np.linalg.norm(diff - best, axis=-1)
     rows, cols = linear_sum_assignment(d_best)
     ok = d_best[rows, cols] < gate_px
-    if ok.any():
-        best = np.median(found_uv[rows[ok]] - predicted_uv[cols[ok]], axis=0)
+    if ok.any():  # the median of the matched pairs' shifts (the mean of the middle two for an even count)
+        pairs = np.sort(diff[rows[ok], cols[ok]], axis=0)
+        mid = len(pairs) // 2
+        best = pairs[mid] if len(pairs) % 2 else (pairs[mid - 1] + pairs[mid]) / 2
     return best
 
 
@@ -578,7 +602,7 @@ def extract_view(
     >>> features.edges_L_uv.shape, features.edges_L_polarity
     ((2, 4), array([-1,  1, -1,  1]))
     """
-    img = np.asarray(normalised, np.float32)
+    img = np.ascontiguousarray(normalised, np.float32)  # the tip features index it flat
     x0, y0 = origin_px
     n = model.n_pins
     fx = calibration.focal_length_px
@@ -594,8 +618,8 @@ def extract_view(
     # search only the rows from line L to well below the predicted tips (the pins' region of interest)
     v_l, slope = line_L(calibration)
     v_l_lo = v_l + min(slope * (x0 - cx), slope * (x0 + img.shape[1] - cx)) - y0
-    r_lo = int(np.clip(np.floor(v_l_lo) - 1, 0, img.shape[0]))
-    r_hi = int(np.clip(np.ceil(np.max(predicted[:, 1]) + 2 * np.max(width_px)), r_lo, img.shape[0]))
+    r_lo = int(min(max(np.floor(v_l_lo) - 1, 0), img.shape[0]))  # scalars: np.clip's overhead is 7x
+    r_hi = int(min(max(np.ceil(np.max(predicted[:, 1]) + 2 * np.max(width_px)), r_lo), img.shape[0]))
     span = _components(img, r_lo, r_hi, options.search_step_rows, options.edge.level, options.min_area_px)
     tips = np.full((n, 2), np.nan)
     hidden = np.ones(n, bool)
@@ -643,6 +667,9 @@ def extract_view(
     return ViewFeatures(tips, valid, hidden, merged, edges, polarity, shift)
 
 
+_NO_BOUND = np.iinfo(np.int64).max  # no component on the right
+
+
 def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per pin and band row the columns [c0, c1) that no silhouette beside the pin's reaches there.
 
@@ -654,13 +681,20 @@ def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tupl
     it (else they would be one), not beside it, and does not bound it.  Returns c0, c1 (P, B).
     """
     u_lo, u_hi, bottom = span.T
-    big = np.iinfo(np.int64).max
+    big = _NO_BOUND
     reaches = bottom[None, None, :] + 1 >= rows[:, :, None]  # (P, B, M)
     on_left = (u_hi[None, :] <= u_lo[comp][:, None])[:, None, :] & reaches
     on_right = (u_lo[None, :] >= u_hi[comp][:, None])[:, None, :] & reaches
     c0 = np.max(np.where(on_left, u_hi + 1, 0), axis=2, initial=0)
     c1 = np.min(np.where(on_right, u_lo - 1, big), axis=2, initial=big)
     return c0, c1
+
+
+def _nanmean_rows(values: np.ndarray) -> np.ndarray:
+    """Each row's mean over its non-NaN entries (rows with at least one), as ``np.nanmean(axis=1)``
+    computes it (the sum with NaN as 0 over the count) without its overhead."""
+    nan = np.isnan(values)
+    return np.where(nan, 0.0, values).sum(axis=1) / (~nan).sum(axis=1)
 
 
 def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
@@ -692,7 +726,8 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     hi = np.minimum(u_hi[:, None] + w, clear_hi).ravel()
     # one width for all rows: a row's profile is padded with its last (background) column, no edge
     cols = np.minimum(lo[:, None] + np.arange(np.max(hi - lo)), hi[:, None] - 1)
-    profiles = img[np.maximum(rows, 0).reshape(-1, 1), cols]
+    flat = img.reshape(-1)  # indexed flat: 2-D fancy indexing is several times slower
+    profiles = flat[np.maximum(rows, 0).reshape(-1, 1) * w_img + cols]
     offset = lo.astype(float)
     left = np.full(len(profiles), np.nan)
     right = np.full(len(profiles), np.nan)
@@ -706,23 +741,21 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     a_r = (right + x0 - cx) / fx
     u_mid = np.where(good, cx + fx * np.tan((np.arctan(a_l) + np.arctan(a_r)) / 2), np.nan)  # per row
     any_good = good.any(axis=1)
-    u_mean = np.where(any_good, np.nanmean(np.where(any_good[:, None], u_mid, 0.0), axis=1), np.nan)
+    u_mean = np.where(any_good, _nanmean_rows(np.where(any_good[:, None], u_mid, 0.0)), np.nan)
     # bottom edge on the columns at the mid-line: the image's columns are the profiles
-    mid = np.where(any_good, np.floor(np.nan_to_num(u_mean) - x0), 0).astype(np.int64)
+    mid = np.where(any_good, np.floor(np.where(any_good, u_mean, 0.0) - x0), 0).astype(np.int64)
     bcols = np.clip(mid[:, None] + np.arange(-options.bottom_columns, options.bottom_columns + 1), 0, w_img - 1)
     r0, r1 = np.maximum(bottom - 2 * w, 0), np.minimum(bottom + 2 * w, h)
     brows = np.minimum(r0[:, None] + np.arange(4 * w), r1[:, None] - 1)
-    columns = img[brows[:, None, :], bcols[:, :, None]].reshape(-1, brows.shape[1])
+    columns = flat[brows[:, None, :] * w_img + bcols[:, :, None]].reshape(-1, brows.shape[1])
     found = profile_edges(columns, options.edge)
     rising = found.polarity > 0  # dark (pin) to bright going down
     lowest = np.full(len(columns), np.nan)
     np.fmax.at(lowest, found.profile[rising], found.position_px[rising])
     lowest = lowest.reshape(n_pins, -1)
     has_bottom = np.isfinite(lowest).any(axis=1) & any_good
-    v_bottom = r0 + np.nanmean(np.where(has_bottom[:, None], lowest, 0.0), axis=1) + y0
+    v_bottom = r0 + _nanmean_rows(np.where(has_bottom[:, None], lowest, 0.0)) + y0
     # the lowest silhouette point is the near rim at depth z - rho: the centre images higher
     v_c = v_bottom - fx * abs(tip_y_mm) * radius_mm / (depth_mm * (depth_mm - radius_mm))
-    u_c = np.nanmean(
-        np.where(any_good[:, None], u_mid + lean[:, None] * (v_c[:, None] - (rows + 0.5 + y0)), 0.0), axis=1
-    )
+    u_c = _nanmean_rows(np.where(any_good[:, None], u_mid + lean[:, None] * (v_c[:, None] - (rows + 0.5 + y0)), 0.0))
     return np.where(has_bottom[:, None], np.stack((u_c, v_c), axis=1), np.nan)
