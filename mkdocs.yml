@@ -56,3 +56,4 @@ nav:
   - Mutation testing: mutation.md
   - Reproducing the figures: reproduce.md
   - Benchmarks: benchmarks.md
+  - "Validation: the ideal rig against the hardware": validation.md
