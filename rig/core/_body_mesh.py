@@ -8,7 +8,8 @@ and +Y away from the tips, where the box body's bottom face lies.  ``R = Rz(c) R
 each counter-clockwise seen from the axis's positive end.
 
 The checks: the mesh must be watertight (every edge shared by exactly two faces, after merging
-coincident vertices), and no pin may enter its interior below the pin's root (:func:`pin_hits_body`).
+coincident vertices), and no pin, as bent and as thick as its spec lets a part's draw make it,
+may enter its interior below the pin's root (:func:`pin_hits_body`).
 """
 
 from __future__ import annotations
@@ -112,36 +113,54 @@ def open_edge_count(faces: np.ndarray) -> int:
     return int(np.count_nonzero(counts != 2))
 
 
-def _vertical_hits(vertices: np.ndarray, faces: np.ndarray, xz: np.ndarray) -> list[np.ndarray]:
-    """Heights y where each vertical line through ``xz`` (L, 2) crosses the mesh's surface."""
+def _line_hits(vertices: np.ndarray, faces: np.ndarray, bottoms: np.ndarray, slopes: np.ndarray) -> list[np.ndarray]:
+    """Heights y where each line ``bottoms[i] + (y - bottoms[i, 1]) (slopes[i, 0], 1, slopes[i, 1])``
+    crosses the mesh's surface, for lines through ``bottoms`` (L, 3) rising with (dx/dy, dz/dy) ``slopes`` (L, 2)."""
     tri = vertices[faces]  # (F, 3, 3)
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    # barycentric coordinates of each line's (x, z) in each triangle's (x, z) projection
-    e1, e2 = (b - a)[:, [0, 2]], (c - a)[:, [0, 2]]
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]  # (F,)
-    keep = np.abs(det) > 1e-18  # a face seen edge-on from below adds no crossing
-    a, b, c, e1, e2, det = a[keep], b[keep], c[keep], e1[keep], e2[keep], det[keep]
-    d = xz[:, None, :] - a[None, :, [0, 2]]  # (L, F, 2)
-    s = (d[..., 0] * e2[:, 1] - d[..., 1] * e2[:, 0]) / det
-    t = (e1[:, 0] * d[..., 1] - e1[:, 1] * d[..., 0]) / det
-    inside = (s >= 0) & (t >= 0) & (s + t <= 1)
-    y = a[:, 1] + s * (b[:, 1] - a[:, 1]) + t * (c[:, 1] - a[:, 1])
-    return [y[i][inside[i]] for i in range(len(xz))]
+    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    hits = []
+    for bottom, (sx, sz) in zip(bottoms, slopes):
+        # Moller-Trumbore: bottom + lam d = a + s e1 + t e2, d = (sx, 1, sz) so lam is the rise in y
+        d = np.array([sx, 1.0, sz])
+        p = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, p)
+        keep = np.abs(det) > 1e-18  # a face seen edge-on along the line adds no crossing
+        q, det_k = bottom - a[keep], det[keep]
+        s = np.einsum("ij,ij->i", q, p[keep]) / det_k
+        qe = np.cross(q, e1[keep])
+        t = (qe @ d) / det_k
+        lam = np.einsum("ij,ij->i", qe, e2[keep]) / det_k
+        inside = (s >= 0) & (t >= 0) & (s + t <= 1)
+        hits.append(bottom[1] + lam[inside])
+    return hits
 
 
 def pin_hits_body(
-    vertices: np.ndarray, faces: np.ndarray, x_mm: float, z_mm: float, radius_mm: float, tip_y_mm: float
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    x_mm: float,
+    z_mm: float,
+    radius_mm: float,
+    tip_y_mm: float,
+    tilt_bound_deg: float = 0.0,
 ) -> str | None:
-    """Why a pin's solid (root at y = 0 of the root frame) meets the body's interior, or None.
+    """Why the room a pin (root at y = 0 of the root frame) may take meets the body's interior, or None.
 
-    The rule: the pin, a cylinder of ``radius_mm`` about the vertical line through
-    (``x_mm``, ``z_mm``) from its tip at ``tip_y_mm`` (< 0) up to its root at y = 0, must lie
-    outside the body; the body may touch it (within :data:`TOUCH_MM`) and may hold it above the
-    root, where the pin enters the body.  Tested on the pin's axis and :data:`GENERATORS` lines
-    along its side (a crossing of any of them below the root, or the tip inside the body) and on
-    the mesh's vertices (one inside the pin's solid): a body that cuts into the pin between two
-    lines without a vertex inside misses the test by at most ``r (1 - cos(pi / 32))``, 0.5 % of
-    the radius.
+    The rule: the pin, a solid within ``radius_mm`` of its axis, from its root at (``x_mm``, 0,
+    ``z_mm``) down to its tip ``-tip_y_mm`` along the axis (``tip_y_mm`` < 0), its axis leaning
+    from the vertical by up to ``tilt_bound_deg`` in any direction, must lie outside the body;
+    the body may touch it (within :data:`TOUCH_MM`) and may hold it above the root, where the pin
+    enters the body.  The axes such pins can have fill a cone about the vertical (apex at the
+    root, half-angle ``theta`` = ``tilt_bound_deg``) and their solids lie within ``radius_mm``
+    ``r`` of it, so within the frustum whose radius at depth ``s`` below the root is
+    ``r / cos(theta) + s tan(theta)`` (the cone moved up by ``r / sin(theta)``, whose side is
+    ``r`` from the cone's) down to the lowest point a leaning pin's end face reaches,
+    ``max(L cos(a) + r sin(a))`` over leans ``a`` <= ``theta`` for ``L = -tip_y_mm``; with no
+    lean it is the straight pin's cylinder.  Tested on the frustum's axis and :data:`GENERATORS`
+    lines along its side (a crossing of any of them below the root, or a bottom point inside the
+    body) and on the mesh's vertices (one inside the frustum): a body that cuts into it between
+    two lines without a vertex inside misses the test by at most ``R (1 - cos(pi / 32))``, 0.5 %
+    of its radius ``R`` there.
 
     Examples
     --------
@@ -152,20 +171,32 @@ def pin_hits_body(
     True
     >>> pin_hits_body(box.vertices, box.faces, 0.0, 0.0, 0.3, -8.0)
     'crosses the body 1 mm below its root'
+    >>> pin_hits_body(box.vertices, box.faces, 1.35, 0.0, 0.3, -8.0) is None  # 0.05 mm beside it
+    True
+    >>> pin_hits_body(box.vertices, box.faces, 1.35, 0.0, 0.3, -8.0, tilt_bound_deg=5.0)  # leaning in
+    'crosses the body 1 mm below its root'
     """
     vertices, faces = np.asarray(vertices, float), np.asarray(faces, np.int64)
     r = radius_mm * (1.0 - 1e-6)  # a body flush with the pin's side touches it
+    theta, length = np.deg2rad(tilt_bound_deg), -tip_y_mm
+    lean = min(theta, np.arctan2(r, length))  # the lean whose end face reaches lowest
+    depth = length * np.cos(lean) + r * np.sin(lean)
+    top, slope = r / np.cos(theta), np.tan(theta)  # the frustum's radius at the root, its widening per mm
     phi = np.linspace(0.0, 2 * np.pi, GENERATORS, endpoint=False)
-    xz = np.concatenate(([[x_mm, z_mm]], np.stack((x_mm + r * np.cos(phi), z_mm + r * np.sin(phi)), axis=1)))
-    for heights in _vertical_hits(vertices, faces, xz):
-        crossing = heights[(heights > tip_y_mm + TOUCH_MM) & (heights < -TOUCH_MM)]
+    ring = np.concatenate(([[0.0, 0.0]], np.stack((np.cos(phi), np.sin(phi)), axis=1)))  # the axis, then the side
+    reach = np.concatenate(([0.0], np.full(GENERATORS, top + slope * depth)))
+    bottoms = np.stack((x_mm + reach * ring[:, 0], np.full(len(ring), -depth), z_mm + reach * ring[:, 1]), axis=1)
+    slopes = -slope * ring * (reach > 0)[:, None]  # the side narrows toward the root, the axis stays vertical
+    for heights in _line_hits(vertices, faces, bottoms, slopes):
+        crossing = heights[(heights > -depth + TOUCH_MM) & (heights < -TOUCH_MM)]
         if len(crossing):
             return f"crosses the body {-crossing.min():.4g} mm below its root"
-        if np.count_nonzero(heights > tip_y_mm + TOUCH_MM) % 2:  # odd: the tip is inside a closed surface
+        if np.count_nonzero(heights > -depth + TOUCH_MM) % 2:  # odd: the bottom is inside a closed surface
             return "has its tip inside the body"
     v = vertices
-    near = np.hypot(v[:, 0] - x_mm, v[:, 2] - z_mm) < r - TOUCH_MM
-    within = near & (v[:, 1] > tip_y_mm + TOUCH_MM) & (v[:, 1] < -TOUCH_MM)
+    below = -v[:, 1]
+    near = np.hypot(v[:, 0] - x_mm, v[:, 2] - z_mm) < top + slope * below - TOUCH_MM
+    within = near & (below < depth - TOUCH_MM) & (below > TOUCH_MM)
     if np.any(within):
         return f"holds a body vertex at y {v[within][0, 1]:.4g} mm, below its root"
     return None

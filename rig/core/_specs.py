@@ -232,6 +232,16 @@ class PinSpec(_Model):
         return self.diameter_mm / 2
 
     @property
+    def reach_bound_mm(self) -> float:
+        """The farthest any part's drawn pin can reach from its own axis, mm: a rect section's
+        circumscribed radius, a round one's major semi-axis at the largest drawn diameter,
+        ``(diameter_mm + diameter_tolerance_mm) q / (1 + q)`` for ``q = out_of_round_ratio``."""
+        if self.section == "rect":
+            return self.reach_mm
+        q = self.out_of_round_ratio
+        return (self.diameter_mm + self.diameter_tolerance_mm) * q / (1 + q)
+
+    @property
     def deviates(self) -> bool:
         """Whether a part's draw gives this pin a tilt, a diameter or an ellipse of its own."""
         return self.tilt_bound_deg > 0 or self.diameter_tolerance_mm > 0 or self.out_of_round_ratio > 1
@@ -481,10 +491,11 @@ class ComponentSpec(_Model):
         if self.body.is_mesh:
             return self._pins_clear_of_mesh()
         # a pin stands out of the body's bottom face or (a synthetic target) clear of it, never
-        # across the body's edge, where the box would cut into the pin
+        # across the body's edge, where the box would cut into the pin (at its largest drawn
+        # reach; a lean from the root keeps a pin below the face)
         (cx, cz), (sx, sz) = self.body.center_mm, self.body.size_mm
         for i, p in enumerate(self.pins):
-            r = p.reach_mm
+            r = p.reach_bound_mm
             inside = abs(p.x_mm - cx) + r <= sx / 2 and abs(p.z_mm - cz) + r <= sz / 2
             outside = math.hypot(max(abs(p.x_mm - cx) - sx / 2, 0.0), max(abs(p.z_mm - cz) - sz / 2, 0.0)) >= r
             if not (inside or outside):
@@ -496,15 +507,19 @@ class ComponentSpec(_Model):
 
     def _pins_clear_of_mesh(self) -> ComponentSpec:
         # the rule of rig.core.pin_hits_body; each pin's root is below the body's y = 0 by the
-        # difference of its length from the longest's
+        # difference of its length from the longest's; a pin bends at its root, so its lean
+        # widens the room it may take below
         vertices, faces = self.body.mesh_in_root_frame()
         longest = max(p.length_mm for p in self.pins)
         for i, p in enumerate(self.pins):
             shifted = vertices + (0.0, longest - p.length_mm, 0.0)
-            why = pin_hits_body(shifted, faces, p.x_mm, p.z_mm, p.diameter_mm / 2, -p.length_mm)
+            # the worst pin a draw can give: its largest reach, leaning the most
+            r, lean = p.reach_bound_mm, p.tilt_bound_deg
+            why = pin_hits_body(shifted, faces, p.x_mm, p.z_mm, r, -p.length_mm, lean)
             if why is not None:
+                leaning = f", leaning up to {lean:g} deg" if lean > 0 else ""
                 raise ValueError(
-                    f"pins[{i}]: pin {p.name} (x {p.x_mm:g}, z {p.z_mm:g}, radius {p.diameter_mm / 2:g} mm) {why} "
+                    f"pins[{i}]: pin {p.name} (x {p.x_mm:g}, z {p.z_mm:g}, radius up to {r:g} mm{leaning}) {why} "
                     f"(body mesh {self.body.mesh})"
                 )
         return self
