@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pipeline.camera import shaft_rotation_matrix
+from pipeline.camera import rotate_xz, shaft_rotation_matrix
 from rig.core import ComponentSpec, PinSpec
 
 from ._camera import Camera
@@ -209,6 +209,59 @@ def rect_corners(pins: Sequence[PinSpec], inset_mm=0.0) -> np.ndarray:
     return corners
 
 
+def _body_section_xz(component: ComponentSpec, tip_y_mm: float) -> np.ndarray:
+    """(S, 2, 2) the body's section just below plane A (y = 0), one segment (x, z) per triangle
+    the plane cuts, in the component frame, mm; (0, 2, 2) for a body clear of plane A.
+
+    The body as rendered (:func:`rig.sim.body_mesh`, its roots at ``tip_y_mm`` plus the longest
+    pin); a vertex counts below when y < 0, as in :func:`rig.sim.body_occluders_xz`, so a body
+    whose bottom face lies in plane A cuts nothing.
+    """
+    from ._mesh import body_mesh  # _mesh imports this module (rect_corners)
+
+    root_y = tip_y_mm + max(p.length_mm for p in component.pins)
+    if not component.body.is_mesh and root_y >= 0.0:  # a box on roots at or above plane A (saves building it)
+        return np.zeros((0, 2, 2))
+    body = body_mesh(component.body, root_y)
+    v, f = np.asarray(body.vertices, float), np.asarray(body.faces, np.int64)
+    tri = v[f]  # (F, 3, 3)
+    below = tri[..., 1] < 0.0
+    count = below.sum(axis=1)
+    cut = (count == 1) | (count == 2)
+    tri, below = tri[cut], below[cut]
+    # the corner alone on its side of the plane, and the two edges from it that cross the plane
+    alone = np.argmax(below != (below.sum(axis=1, keepdims=True) == 2), axis=1)
+    ends = []
+    for step in (1, 2):
+        a = tri[np.arange(len(tri)), alone]
+        b = tri[np.arange(len(tri)), (alone + step) % 3]
+        t = a[:, 1] / (a[:, 1] - b[:, 1])
+        ends.append((a + t[:, None] * (b - a))[:, [0, 2]])
+    return np.stack(ends, axis=1)
+
+
+def _body_covers(
+    section_xz: np.ndarray, grip: GripPose, angles: np.ndarray, runout: np.ndarray, lz: float, side_angle: np.ndarray
+) -> np.ndarray:
+    """(K, N, 2) whether the ray from the optical centre (0, 0, -lz) at each side's angle
+    ``side_angle`` (K, N, 2) (from +z toward +x) crosses a segment of the body's section
+    ``section_xz`` (S, 2, 2) placed at each view as the tips are; false for no segment."""
+    if len(section_xz) == 0:
+        return np.zeros(side_angle.shape, bool)
+    gripped = rotate_xz(section_xz.reshape(-1, 2), grip.rotation_rad) + (grip.offset_x_mm, grip.offset_z_mm)
+    flat = np.stack((gripped[:, 0], np.zeros(len(gripped)), gripped[:, 1]), axis=1)
+    placed = points_at_views(flat, angles, runout)[..., [0, 2]] + (0.0, lz)  # (K, 2S, 2) seen from C
+    ends = placed.reshape(len(angles), 1, 1, -1, 2, 2)  # (K, 1, 1, S, end, xz)
+    d = np.stack((np.sin(side_angle), np.cos(side_angle)), axis=-1)[..., None, :]  # (K, N, 2, 1, xz)
+    side = d[..., None, 0] * ends[..., 1] - d[..., None, 1] * ends[..., 0]  # (K, N, 2, S, end): of the ray's line
+    c0, c1 = side[..., 0], side[..., 1]
+    across = c0 * c1 < 0  # the line passes strictly between the segment's ends
+    t = np.where(across, c0 / np.where(across, c0 - c1, 1.0), 0.0)
+    meet = ends[..., 0, :] + t[..., None] * (ends[..., 1, :] - ends[..., 0, :])
+    ahead = np.sum(meet * d, axis=-1) > 0  # on the ray, not behind the optical centre
+    return np.any(across & ahead, axis=-1)
+
+
 def _cross_xz(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """z-component-free 2-D cross product a_x b_z - a_z b_x of vectors (..., 3) in the (x, z) plane."""
     return a[..., 0] * b[..., 2] - a[..., 2] * b[..., 0]
@@ -317,12 +370,14 @@ def views_truth(
         (np.array([p.tip_size_mm for p in component.pins]), np.array([p.length_mm for p in component.pins])), axis=-1
     )  # (N, 2)
     lines = rim[..., None, :] + heights[:, None, :, None] * axis[..., None, None, :]  # (K, N, 2, 2, 3)
-    # a side on L is free when no other pin's angular interval seen from C covers it
+    # a side on L is free when no other pin's angular interval seen from C covers it, nor the
+    # body's section in plane A (the plane through C that images as L)
     lo, hi = side_angle[..., 0], side_angle[..., 1]  # (K, N)
     covered = (lo[:, None, None, :] < side_angle[..., None]) & (side_angle[..., None] < hi[:, None, None, :])
     n = len(component.pins)
     covered[:, np.arange(n), :, np.arange(n)] = False
-    free = ~covered.any(axis=-1)
+    body = _body_covers(_body_section_xz(component, tip_y_mm), grip, angles, runout, lz, side_angle)
+    free = ~covered.any(axis=-1) & ~body
     centre_uv, bottom_uv = camera.project(at_view), _lowest_points(camera, component, at_view, view_maps, radius)
     edges_uv, lines_uv = camera.project(on_l), camera.project(lines)
     return [
@@ -369,8 +424,8 @@ def view_truth(
         ``edges_L_uv``: (2, 2) left and right silhouette edges on line L, px;
         ``silhouette_lines_uv``: (2, 2, 2) left and right silhouette sides, each from the top of the
         tip shape to the root, px (straight lines: any row's edge lies on them);
-        ``edges_L_free``: (2,) whether each edge on L borders the background (no other pin's
-        silhouette covers it).
+        ``edges_L_free``: (2,) whether each edge on L borders the background (neither another
+        pin's silhouette nor the body covers it; exact on line L: the body's section in plane A).
 
     Raises
     ------

@@ -168,6 +168,82 @@ def test_a_leg_below_plane_a_takes_its_angles_out_of_the_plan(tmp_path, default_
         assert not inside(leg_plan, angle) or inside(box_plan, angle)
 
 
+def _pixel_ray_hits(camera: Camera, mesh: trimesh.Trimesh, uv) -> bool:
+    """Whether the camera ray through pixel ``uv`` meets ``mesh`` (frame R) in front of the camera:
+    the pinhole's inverse and a plain ray-triangle test, nothing of the truth's section."""
+    to_axis = camera.camera_to_axis
+    pitch_over_f = camera.pixel_pitch_mm / camera.focal_length_mm
+    (u, v), (cx, cy) = uv, camera.principal_point_px
+    origin = to_axis[:3, 3]
+    direction = to_axis[:3, :3] @ [(u - cx) * pitch_over_f, -(v - cy) * pitch_over_f, 1.0]
+    tri = mesh.triangles
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    normal = np.cross(e1, e2)
+    denom = normal @ direction
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.einsum("ij,ij->i", normal, tri[:, 0] - origin) / denom
+        hit = origin + t[:, None] * direction
+        # inside the triangle: the hit on the inner side of its three edges
+        inside = np.ones(len(tri), bool)
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            inside &= np.einsum("ij,ij->i", np.cross(tri[:, b] - tri[:, a], hit - tri[:, a]), normal) >= 0
+    return bool(np.any(inside & (t > 0) & (np.abs(denom) > 0)))
+
+
+@pytest.mark.parametrize("rig_tilt_deg", [(0.0, 0.0), (0.3, -0.2)])
+def test_the_truth_marks_edges_the_leg_covers_on_line_l(tmp_path, default_rig, rig_tilt_deg):
+    """An edge on L is free in the truth exactly when a pixel ray just outside it misses the posed body
+    (and the box-bodied part's truth has it free: the pins alone)."""
+    from rig.core import AxisSpec
+    from rig.sim import part_to_axis, views_truth
+
+    rig = default_rig.model_copy(update={"axis": AxisSpec(tilt_deg=rig_tilt_deg)})
+    camera, box, leg = Camera.from_spec(rig), load_component("table1-2pin"), _leg_part(tmp_path)
+    grip, angles = GripPose(0.2, -0.1, 0.02), np.deg2rad(np.arange(0.0, 360.0, 7.5))
+    runout = np.random.default_rng(5).normal(0.0, 0.005, (len(angles), 2))
+    truths = [views_truth(camera, part, grip, rig.grip.tip_y_mm, angles, runout) for part in (box, leg)]
+    body = component_meshes(leg, rig.grip.tip_y_mm, sections=16)["body"]
+    counts = {"covered": 0, "free": 0}
+    for k, angle in enumerate(angles):
+        posed = body.copy()
+        posed.apply_transform(part_to_axis(grip, angle, runout[k]))
+        for i in range(2):
+            for side, outward in enumerate((-1e-3, 1e-3)):  # px beyond the left, the right edge
+                u, v = truths[1][k][i]["edges_L_uv"][side]
+                covered = _pixel_ray_hits(camera, posed, (u + outward, v))
+                want = truths[0][k][i]["edges_L_free"][side] and not covered
+                assert truths[1][k][i]["edges_L_free"][side] == want, (np.rad2deg(angle), i, side)
+                counts["covered" if covered else "free"] += 1
+    assert counts["covered"] >= 4 and counts["free"] >= 100  # the leg hides a few edges, not most
+
+
+def test_a_box_body_below_plane_a_covers_every_edge_under_it(default_rig):
+    # table1-2pin's pins stand under its box: with the roots 0.5 mm below plane A every ray to a
+    # pin's edge on L passes through the box; with them in plane A the box only touches L
+    camera, part = Camera.from_spec(default_rig), load_component("table1-2pin")
+    angles = np.deg2rad(np.arange(0.0, 360.0, 30.0))
+    for tip_y_mm, free in ((-8.5, False), (-8.0, True)):
+        views = views_truth_of(camera, part, tip_y_mm, angles)
+        assert {f for view in views for p in view for f in p["edges_L_free"]} == {free}
+    at_rest = views_truth_of(camera, part, default_rig.grip.tip_y_mm, angles)
+    pins_only = views_truth_of(camera, part.model_copy(update={"body": _far_box()}), default_rig.grip.tip_y_mm, angles)
+    assert [[p["edges_L_free"] for p in view] for view in at_rest] == [
+        [p["edges_L_free"] for p in view] for view in pins_only
+    ]
+
+
+def views_truth_of(camera, part, tip_y_mm, angles):
+    from rig.sim import views_truth
+
+    return views_truth(camera, part, GripPose(0.0, 0.0, 0.0), tip_y_mm, angles, np.zeros((len(angles), 2)))
+
+
+def _far_box():
+    from rig.core import BodySpec
+
+    return BodySpec(center_mm=(0.0, 300.0), size_mm=(1.0, 1.0), height_mm=1.0)
+
+
 @pytest.mark.render
 def test_a_box_from_a_file_renders_as_the_box_from_fields(tmp_path, default_rig):
     from rig.render import MitsubaRenderer, RenderSettings
