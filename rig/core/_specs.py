@@ -171,6 +171,9 @@ class PinSpec(_Model):
     >>> square = PinSpec(name="S", x_mm=0.0, z_mm=0.0, length_mm=6.0, section="rect", side_mm=(0.64, 0.64))
     >>> square.diameter_mm, round(square.reach_mm, 6)  # the inscribed and the circumscribed radius
     (0.64, 0.452548)
+    >>> loose = PinSpec(name="T", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, diameter_tolerance_mm=0.05)
+    >>> round(loose.reach_bound_mm, 6)  # the largest drawn radius
+    0.325
     >>> PinSpec(name="P9", x_mm=0.0, z_mm=0.0, diameter_mm=0.6, length_mm=8.0, tip="chamfered", tip_size_mm=0.1).tip
     'chamfered'
     """
@@ -425,8 +428,8 @@ class ComponentSpec(_Model):
         At least one; names unique, no two overlapping.
     body : BodySpec
         The box on the pins' roots, where a pin stands out of its bottom face or clear of it,
-        never across its edge; or a mesh no pin enters below its root
-        (:func:`rig.core.pin_hits_body`).
+        never across its edge; or a mesh no pin enters below its root, at the largest reach and
+        lean its spec allows (:attr:`PinSpec.reach_bound_mm`, :func:`rig.core.pin_hits_body`).
 
     Attributes
     ----------

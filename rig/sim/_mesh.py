@@ -25,12 +25,13 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from rig.core import BodySpec, ComponentSpec, PinSpec, write_bytes_atomic
+from rig.core import ComponentSpec, PinSpec, write_bytes_atomic
 
+from ._body import body_mesh
 from ._trial import PinDraw, pin_frames
 from ._truth import rect_corners
 
-__all__ = ["PIN_SECTIONS", "ROUNDED_STEPS", "tip_profile", "pin_mesh", "body_mesh", "component_meshes", "export_ply"]
+__all__ = ["PIN_SECTIONS", "ROUNDED_STEPS", "tip_profile", "pin_mesh", "component_meshes", "export_ply"]
 
 PIN_SECTIONS = 512
 
@@ -114,21 +115,6 @@ def _prism_mesh(pin: PinSpec, tip_y_mm: float, frame) -> trimesh.Trimesh:
         tip, linear = frame
         vertices = local @ np.asarray(linear, float).T + tip
     return trimesh.convex.convex_hull(vertices)
-
-
-def body_mesh(body: BodySpec, bottom_y_mm: float) -> trimesh.Trimesh:
-    """The body, its root frame's y = 0 at ``bottom_y_mm`` (the longest pin's root).
-
-    A box body has its bottom face there; a mesh body is its placed file
-    (:meth:`rig.core.BodySpec.mesh_in_root_frame`) shifted up by ``bottom_y_mm``.
-    """
-    if body.is_mesh:
-        vertices, faces = body.mesh_in_root_frame()
-        return trimesh.Trimesh(vertices + (0.0, bottom_y_mm, 0.0), faces, process=False)
-    (cx, cz), (sx, sz), h = body.center_mm, body.size_mm, body.height_mm
-    box = trimesh.creation.box(extents=(sx, h, sz))
-    box.apply_translation((cx, bottom_y_mm + h / 2, cz))
-    return box
 
 
 def component_meshes(

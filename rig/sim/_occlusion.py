@@ -19,8 +19,8 @@ from pipeline.bounds import tip_crb
 from rig.core import ComponentSpec, RigSpec, UsageError
 
 from ._analytic import Scenario
+from ._body import body_mesh
 from ._camera import rig_calibration
-from ._mesh import body_mesh
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
 from ._truth import rect_corners
 

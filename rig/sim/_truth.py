@@ -7,6 +7,9 @@ parallel to +Y: in the (x, z) plane they are the tangent points from C to the pi
 C lies in plane A (y = 0), so on line L (the image of plane A) the edges are the projections of
 those tangent points themselves.  The tip feature is the projection of the end-face centre and the
 silhouette's lowest image point (the near rim, not the centre; docs/conventions.md, the tip model).
+An edge on L is free when no other pin's silhouette covers it there, nor the body: line L shows
+plane A alone, so the body there is its section by plane A, segments the ray from C through the
+edge must not pass between (exact, for a body that hangs below plane A; none for one above it).
 
 The lowest point is found in closed form: on a horizontal circle p(phi) = c + rho (sin phi, h,
 cos phi) the image row v = cy - f y_C / z_C, and y_C, z_C are both affine in (sin phi, cos phi),
@@ -26,6 +29,7 @@ import numpy as np
 from pipeline.camera import rotate_xz, shaft_rotation_matrix
 from rig.core import ComponentSpec, PinSpec
 
+from ._body import body_mesh
 from ._camera import Camera
 from ._motion import GripPose, points_at_views, tips_in_axis_frame
 from ._trial import PinDraw, pin_frames
@@ -213,12 +217,10 @@ def _body_section_xz(component: ComponentSpec, tip_y_mm: float) -> np.ndarray:
     """(S, 2, 2) the body's section just below plane A (y = 0), one segment (x, z) per triangle
     the plane cuts, in the component frame, mm; (0, 2, 2) for a body clear of plane A.
 
-    The body as rendered (:func:`rig.sim.body_mesh`, its roots at ``tip_y_mm`` plus the longest
+    The body as rendered (:func:`rig.sim._body.body_mesh`, its roots at ``tip_y_mm`` plus the longest
     pin); a vertex counts below when y < 0, as in :func:`rig.sim.body_occluders_xz`, so a body
     whose bottom face lies in plane A cuts nothing.
     """
-    from ._mesh import body_mesh  # _mesh imports this module (rect_corners)
-
     root_y = tip_y_mm + max(p.length_mm for p in component.pins)
     if not component.body.is_mesh and root_y >= 0.0:  # a box on roots at or above plane A (saves building it)
         return np.zeros((0, 2, 2))

@@ -13,6 +13,7 @@ from rig.sim import (
     describe_scene,
     free_intervals,
     view_truth,
+    views_truth,
 )
 
 # the box of table1-2pin in its root frame (y = 0 on the roots): x 0.75 +- 6.75, z 8 +- 1.5, 5 high
@@ -195,7 +196,7 @@ def test_the_truth_marks_edges_the_leg_covers_on_line_l(tmp_path, default_rig, r
     """An edge on L is free in the truth exactly when a pixel ray just outside it misses the posed body
     (and the box-bodied part's truth has it free: the pins alone)."""
     from rig.core import AxisSpec
-    from rig.sim import part_to_axis, views_truth
+    from rig.sim import part_to_axis
 
     rig = default_rig.model_copy(update={"axis": AxisSpec(tilt_deg=rig_tilt_deg)})
     camera, box, leg = Camera.from_spec(rig), load_component("table1-2pin"), _leg_part(tmp_path)
@@ -217,31 +218,26 @@ def test_the_truth_marks_edges_the_leg_covers_on_line_l(tmp_path, default_rig, r
     assert counts["covered"] >= 4 and counts["free"] >= 100  # the leg hides a few edges, not most
 
 
+def test_no_free_interval_of_the_plan_holds_a_view_with_an_edge_hidden_in_the_truth(tmp_path, default_rig):
+    camera, angles = Camera.from_spec(default_rig), np.arange(0.0, 360.0, 1.0)
+    for part in (load_component("table1-2pin"), _leg_part(tmp_path)):
+        free = free_intervals(part, default_rig).free_deg
+        views = views_truth(
+            camera, part, GripPose(0.0, 0.0, 0.0), default_rig.grip.tip_y_mm, np.deg2rad(angles), np.zeros((360, 2))
+        )
+        hidden = [a for a, view in zip(angles, views) if not all(f for p in view for f in p["edges_L_free"])]
+        assert hidden  # both have views with an edge hidden (by a pin, by the leg)
+        assert not [a for a in hidden if any(lo <= b <= hi for lo, hi in free for b in (a, a + 360.0))]
+
+
 def test_a_box_body_below_plane_a_covers_every_edge_under_it(default_rig):
     # table1-2pin's pins stand under its box: with the roots 0.5 mm below plane A every ray to a
     # pin's edge on L passes through the box; with them in plane A the box only touches L
     camera, part = Camera.from_spec(default_rig), load_component("table1-2pin")
     angles = np.deg2rad(np.arange(0.0, 360.0, 30.0))
     for tip_y_mm, free in ((-8.5, False), (-8.0, True)):
-        views = views_truth_of(camera, part, tip_y_mm, angles)
+        views = views_truth(camera, part, GripPose(0.0, 0.0, 0.0), tip_y_mm, angles, np.zeros((len(angles), 2)))
         assert {f for view in views for p in view for f in p["edges_L_free"]} == {free}
-    at_rest = views_truth_of(camera, part, default_rig.grip.tip_y_mm, angles)
-    pins_only = views_truth_of(camera, part.model_copy(update={"body": _far_box()}), default_rig.grip.tip_y_mm, angles)
-    assert [[p["edges_L_free"] for p in view] for view in at_rest] == [
-        [p["edges_L_free"] for p in view] for view in pins_only
-    ]
-
-
-def views_truth_of(camera, part, tip_y_mm, angles):
-    from rig.sim import views_truth
-
-    return views_truth(camera, part, GripPose(0.0, 0.0, 0.0), tip_y_mm, angles, np.zeros((len(angles), 2)))
-
-
-def _far_box():
-    from rig.core import BodySpec
-
-    return BodySpec(center_mm=(0.0, 300.0), size_mm=(1.0, 1.0), height_mm=1.0)
 
 
 @pytest.mark.render
@@ -266,7 +262,8 @@ def test_a_leg_below_plane_a_hides_a_pins_edges_on_line_l(tmp_path, default_rig)
 
     camera = Camera.from_spec(default_rig)
     box, leg = load_component("table1-2pin"), _leg_part(tmp_path)
-    left, right = view_truth(camera, box, GripPose(0.0, 0.0, 0.0), -5.0, 0.0, (0.0, 0.0))[0]["edges_L_uv"]
+    truths = [view_truth(camera, part, GripPose(0.0, 0.0, 0.0), -5.0, 0.0, (0.0, 0.0))[0] for part in (box, leg)]
+    left, right = truths[0]["edges_L_uv"]
     row = int(left[1])  # line L's row (no tilt: both edges on it)
     x0 = int(left[0]) - 40
     rows = []
@@ -277,6 +274,7 @@ def test_a_leg_below_plane_a_hides_a_pins_edges_on_line_l(tmp_path, default_rig)
     beside = [int(left[0]) - 3 - x0, int(right[0]) + 3 - x0]  # columns just outside P1's silhouette on L
     assert np.all(rows[0][beside] > 0.9)  # the box body: backlight beside the pin, both edges seen
     assert np.all(rows[1][beside] < 0.1)  # the leg in front: no edge of P1 on line L
+    assert truths[0]["edges_L_free"] == [True, True] and truths[1]["edges_L_free"] == [False, False]
 
 
 @pytest.mark.render
