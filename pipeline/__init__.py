@@ -13,5 +13,6 @@ __all__ = [
     "features",
     "occlusion",
     "pose",
+    "sections",
     "silhouettes",
 ]

@@ -54,6 +54,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .camera import Calibration, ray_directions, rotate_xz
+from .sections import PinSection
 
 __all__ = [
     "PIN_OK",
@@ -73,6 +74,7 @@ __all__ = [
     "raster_mask",
     "raster_regions",
     "refine_raster",
+    "ray_supports_mm",
     "circle_fit_to_rays",
     "rigid_fit",
     "correction_eq18",
@@ -189,29 +191,38 @@ class ViewWedges:
 
 @dataclass(frozen=True)
 class Layout:
-    """What the machine knows of the part: nominal pin centres and diameters.
+    """What the machine knows of the part: nominal pin centres, diameters and cross-sections.
 
     Parameters
     ----------
     centres_xz : ndarray (N, 2)
         Nominal centres (x, z) in the component frame, mm.
     diameters : ndarray (N,)
-        Pin diameters, mm.
+        Pin diameters, mm (a rectangular pin's: its inscribed circle's).
     names : tuple of str, optional
         Pin names.  Default: none.
+    sections : tuple of PinSection (N,), optional
+        Each pin's cross-section in the component frame (:class:`pipeline.sections.PinSection`),
+        for the known-radius fit's ray distances (:func:`ray_supports_mm`).  Default None: round
+        pins of ``diameters``.
 
     Examples
     --------
     >>> import numpy as np
     >>> from pipeline.envelope import Layout
+    >>> from pipeline.sections import PinSection
     >>> layout = Layout(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), ("P1", "P2"))
-    >>> layout.centres_xz.shape, layout.names
-    ((2, 2), ('P1', 'P2'))
+    >>> layout.centres_xz.shape, layout.names, layout.sections
+    ((2, 2), ('P1', 'P2'), None)
+    >>> square = Layout(np.array([[0.0, 8.0]]), np.array([0.64]), ("S",), (PinSection.rect(0.64, 0.64),))
+    >>> square.sections[0].shape
+    'rect'
     """
 
     centres_xz: np.ndarray
     diameters: np.ndarray
     names: tuple[str, ...] = ()
+    sections: tuple[PinSection, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -922,6 +933,57 @@ def refine_raster(views: list[ViewWedges], region: Region, coarse_mm: float, res
 # --------------------------------------------------------------------------- circle fit
 
 
+def ray_supports_mm(
+    views: list[ViewWedges], wedges: np.ndarray, sections: list[PinSection], rotation_rad: float
+) -> np.ndarray:
+    """How far each ray of each pin's wedges passes from the pin's axis, by its cross-section, mm.
+
+    A ray bounding the pin (unit normal n into its wedge) is tangent to the section, so it
+    passes at the section's support h(-n) from the axis (:meth:`PinSection.support_mm`): a round
+    pin's radius for every ray, a rectangle's between its inscribed radius and its
+    half-diagonal by the ray's direction against its sides.  The sections are in the component
+    frame, which lies in frame R turned by the part's rotation ``rotation_rad`` (the
+    :class:`Correction` convention: a direction n in R is ``rotate_xz(n, -rotation_rad)`` in the
+    component frame).
+
+    Parameters
+    ----------
+    views : list of ViewWedges
+        The wedges of every view (K views).
+    wedges : array_like (P, K) of int
+        Wedge of each view per pin (every index valid).
+    sections : sequence of PinSection (P,)
+        Each pin's cross-section in the component frame.
+    rotation_rad : float
+        The part's rotation in frame R (a coarse pose's), rad.
+
+    Returns
+    -------
+    ndarray (P, 2K)
+        The support distance of view k's left ray in column 2k, its right ray in 2k + 1, mm.
+
+    Examples
+    --------
+    A 0.64 mm square pin, sides along x and z, and one wedge 10 px wide right of the principal
+    point in two views: at angle 0 its rays are nearly parallel to z and touch the square about
+    face on (0.32 mm, a little more by their slopes 0.0075 and 0.0105), at 45 deg corner on (the
+    half-diagonal, 0.4525 mm):
+
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.envelope import LineEdges, ray_supports_mm, view_wedges
+    >>> from pipeline.sections import PinSection
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> edges = LineEdges(np.array([[665.0, 675.0], [480.0, 480.0]]), np.array([-1, 1]))
+    >>> views = [view_wedges(cal, edges, a) for a in (0.0, np.pi / 4)]
+    >>> np.round(ray_supports_mm(views, np.zeros((1, 2), int), [PinSection.rect(0.64, 0.64)], 0.0), 4)
+    array([[0.3224, 0.3233, 0.4525, 0.4525]])
+    """
+    a, _ = _half_planes(views, wedges)  # a = -n: the direction in which the pin reaches the ray
+    in_part = rotate_xz(a, -rotation_rad)
+    return np.stack([section.support_mm(d) for section, d in zip(sections, in_part)]).reshape(len(a), -1)
+
+
 def circle_fit_to_rays(
     views: list[ViewWedges],
     wedges: np.ndarray,
@@ -934,7 +996,9 @@ def circle_fit_to_rays(
     """Robust least-squares circles of known radius tangent to the rays of each pin's wedges.
 
     Each ray i (unit normal n_i into the wedge, origin o_i) is tangent to the pin when
-    n_i . (c - o_i) = r with r the pin's nominal radius: linear in the centre c.  Rays of a
+    n_i . (c - o_i) = r_i with r_i the pin's nominal radius (or, for a pin that is not round, the
+    ray's distance from the axis by the pin's section, :func:`ray_supports_mm`): linear in the
+    centre c.  Rays of a
     merged silhouette (its outer rays belong to other pins) and faulty edges would drag a plain
     fit, so from ``start_xz`` (the inscribed-circle centre, which only binding rays move) the
     fit keeps the rays whose residual is within ``reject_sigma`` robust standard deviations
@@ -946,8 +1010,9 @@ def circle_fit_to_rays(
         The wedges of every view (K views).
     wedges : array_like (P, K) of int
         Wedge of each view per pin (every index valid).
-    radii_mm : array_like (P,)
-        Known (nominal) radii, mm.
+    radii_mm : array_like (P,) or (P, 2K)
+        Known (nominal) radii, mm; or each ray's known distance from the axis (the columns of
+        :func:`ray_supports_mm`), mm.
     start_xz : array_like (P, 2)
         Starting centres, mm (the inscribed-circle centres).
     iterations : int, optional
@@ -964,7 +1029,8 @@ def circle_fit_to_rays(
         Fitted centres, mm (NaN where the kept rays do not determine one).
     radii : ndarray (P,)
         The mean distance from each centre to its kept rays, mm (a measured radius; equals the
-        known one when the rays are exact).
+        known one when the rays are exact; the mean of the kept rays' known distances for a
+        section that is not round).
 
     Examples
     --------
@@ -989,7 +1055,7 @@ def circle_fit_to_rays(
     (array([[1., 2.]]), array([0.3]))
     """
     a, b = _half_planes(views, wedges)
-    n, target = -a, -b + np.asarray(radii_mm, float)[:, None]  # n . c = n . o + r
+    n, target = -a, -b + np.asarray(radii_mm, float).reshape(len(b), -1)  # n . c = n . o + r
     c = np.array(start_xz, float).reshape(-1, 2)
     for _ in range(iterations):
         res = np.einsum("phi,pi->ph", n, c) - target
@@ -1332,7 +1398,9 @@ def estimate_envelope(
     view_angles_rad : array_like (K,)
         Shaft angle of each view from the first (commanded or fitted), rad.
     layout : Layout
-        Nominal pin centres and diameters.
+        Nominal pin centres and diameters (and, optionally, cross-sections: the known-radius
+        fit then takes each ray's distance from the pin's section, :func:`ray_supports_mm`, with
+        the part turned by the coarse pose's rotation).
     method : str, optional
         ``exact`` (polygons and LP; default) or ``raster`` (virtual imaging plane).
     resolution_mm : float, optional
@@ -1424,9 +1492,11 @@ def estimate_envelope(
         )
         inside = (wedges >= 0).all(axis=1)
         sel = ok[inside]
-        fit_c[sel], fit_r[sel] = circle_fit_to_rays(
-            views, wedges[inside], np.asarray(layout.diameters, float)[sel] / 2, out_c[sel]
-        )
+        if layout.sections is None:
+            known = np.asarray(layout.diameters, float)[sel] / 2
+        else:  # each ray's distance by the pin's section, turned with the part by the coarse pose
+            known = ray_supports_mm(views, wedges[inside], [layout.sections[j] for j in sel], pose.rotation_rad)
+        fit_c[sel], fit_r[sel] = circle_fit_to_rays(views, wedges[inside], known, out_c[sel])
     usable = status == PIN_OK
     rigid = rigid_fit(layout.centres_xz[usable], out_c[usable]) if usable.sum() >= 2 else None
     if rigid is not None:

@@ -34,7 +34,10 @@ Per view (a normalised image, background about 1, pin about 0, see :func:`pipeli
    the lowest silhouette point is the near rim of the end face, at depth z - rho instead of z, so
    it images at f |y| / (z - rho) from the principal row and the centre, at f |y| / z, is
    f |y| rho / (z (z - rho)) px higher (about f |y| rho / z^2 for rho << z; f in px, |y| the
-   tip's distance from plane A).
+   tip's distance from plane A).  rho is the pin's radius, or, given the end faces
+   (:attr:`PartModel.end_faces`), the end face's boundary distance toward the camera
+   (:meth:`PartModel.rim_distances_mm`: a chamfered tip's face is smaller than the pin, a
+   square's reaches farther corner on).
 4. *Edges on line L* (the image of plane A, the plane through the optical centre perpendicular to
    the calibrated axis; paper 001, eq. 9-11): every silhouette edge crossing it, each the
    mean of its crossings of the image rows a few rows either side of L, carried to L along the
@@ -55,8 +58,17 @@ import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .camera import Calibration, project, rotate_about_axis, to_camera, undistort_line_L, undistort_points
+from .camera import (
+    Calibration,
+    project,
+    rotate_about_axis,
+    rotate_xz,
+    to_camera,
+    undistort_line_L,
+    undistort_points,
+)
 from .edges import EdgeOptions, profile_edges, sample_line
+from .sections import PinSection
 
 __all__ = [
     "PartModel",
@@ -84,6 +96,10 @@ class PartModel:
         Height of the pin tips in frame R (negative: below plane A), mm.
     names : tuple of str (N,)
         Pin names, for messages.
+    end_faces : tuple of PinSection (N,), optional
+        Each tip's flat end face in the part frame (:class:`pipeline.sections.PinSection`; a
+        chamfered tip's: the section shrunk by the chamfer's leg), for the tip-height correction
+        (:meth:`rim_distances_mm`).  Default None: round, of ``diameters_mm``.
 
     Attributes
     ----------
@@ -106,6 +122,7 @@ class PartModel:
     diameters_mm: np.ndarray
     tip_y_mm: float
     names: tuple[str, ...]
+    end_faces: tuple[PinSection, ...] | None = None
 
     @property
     def n_pins(self) -> int:
@@ -116,6 +133,52 @@ class PartModel:
         """(N, 3) nominal tips (x, tip_y_mm, z) in frame R, mm."""
         xz = np.asarray(self.layout_xz_mm, float)
         return np.stack((xz[:, 0], np.full(len(xz), self.tip_y_mm), xz[:, 1]), axis=1)
+
+    def rim_distances_mm(self, calibration: Calibration, commanded_rad: float) -> np.ndarray:
+        """(N,) how far each end face's boundary is from the pin's axis toward the camera, mm.
+
+        The lowest silhouette point of a flat end face below plane A is its boundary's point
+        nearest the optical centre (0, 0, -Lz) (images lower the nearer it is), found along the
+        horizontal line of sight from the optical centre to the end face's centre, nominal part
+        at the commanded angle: the radius for a round face
+        (:meth:`pipeline.sections.PinSection.radial_mm` of the line of sight in the part frame
+        otherwise).
+
+        Parameters
+        ----------
+        calibration : Calibration
+            The calibrated camera and axis (its Lz).
+        commanded_rad : float
+            The view's shaft angle from the first view, rad.
+
+        Returns
+        -------
+        ndarray (N,)
+            Distances, mm; ``diameters_mm / 2`` without ``end_faces``.
+
+        Examples
+        --------
+        A 0.44 mm square end face at x = 0 seen face on at angle 0 (0.22 mm) and an eighth of a
+        turn later about corner on (the line of sight leans 2.6 deg from the diagonal: short of
+        the half-diagonal 0.3111 mm), and the round model:
+
+        >>> import numpy as np
+        >>> from pipeline.camera import Calibration
+        >>> from pipeline.features import PartModel
+        >>> from pipeline.sections import PinSection
+        >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+        >>> model = PartModel(np.array([[0.0, 8.0]]), np.array([0.64]), -5.0, ("S",), (PinSection.rect(0.44, 0.44),))
+        >>> np.round([model.rim_distances_mm(cal, 0.0)[0], model.rim_distances_mm(cal, np.pi / 4)[0]], 4)
+        array([0.22  , 0.2981])
+        >>> PartModel(np.array([[0.0, 8.0]]), np.array([0.64]), -5.0, ("S",)).rim_distances_mm(cal, 0.0)
+        array([0.32])
+        """
+        if self.end_faces is None:
+            return np.asarray(self.diameters_mm, float) / 2
+        at_view = rotate_xz(np.asarray(self.layout_xz_mm, float), commanded_rad)  # as the fixed camera sees it
+        sight = rotate_xz(at_view + [0.0, calibration.axis_distance_mm], -commanded_rad)  # in the part frame
+        sight /= np.linalg.norm(sight, axis=1, keepdims=True)
+        return np.array([face.radial_mm(d) for face, d in zip(self.end_faces, sight)])
 
 
 @dataclass(frozen=True)
@@ -657,7 +720,7 @@ def extract_view(
                 (x0, y0),
                 depth[measure],
                 lean[measure],
-                np.asarray(model.diameters_mm, float)[measure] / 2,
+                model.rim_distances_mm(calibration, commanded_rad)[measure],
                 model.tip_y_mm,
                 options,
             )
@@ -697,7 +760,7 @@ def _nanmean_rows(values: np.ndarray) -> np.ndarray:
     return np.where(nan, 0.0, values).sum(axis=1) / (~nan).sum(axis=1)
 
 
-def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radius_mm, tip_y_mm, options):
+def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, rim_mm, tip_y_mm, options):
     """(P, 2) u, v sensor px of the tip centres of P pins, whose silhouettes are components
     ``comp`` (P,) of ``span_all`` (M, 3) (NaN where the edges fail); all pins' profiles are measured
     in one stack.
@@ -756,6 +819,6 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     has_bottom = np.isfinite(lowest).any(axis=1) & any_good
     v_bottom = r0 + _nanmean_rows(np.where(has_bottom[:, None], lowest, 0.0)) + y0
     # the lowest silhouette point is the near rim at depth z - rho: the centre images higher
-    v_c = v_bottom - fx * abs(tip_y_mm) * radius_mm / (depth_mm * (depth_mm - radius_mm))
+    v_c = v_bottom - fx * abs(tip_y_mm) * rim_mm / (depth_mm * (depth_mm - rim_mm))
     u_c = _nanmean_rows(np.where(any_good[:, None], u_mid + lean[:, None] * (v_c[:, None] - (rows + 0.5 + y0)), 0.0))
     return np.where(has_bottom[:, None], np.stack((u_c, v_c), axis=1), np.nan)

@@ -14,6 +14,7 @@ from rig.evaluate import (
     ANGLE_SOURCES,
     ENVELOPES,
     ESTIMATORS,
+    SECTION_SOURCES,
     estimate_dataset,
     estimate_envelope_dataset,
     estimates_path,
@@ -56,9 +57,11 @@ def cmd_estimate(args) -> int:
     # written before the checkpoint goes: a kill at any point loses no finished trial
     path = estimates_path(args.dir, args.method)
     if args.method == "envelope":
-        payload = estimate_envelope_dataset(args.dir, args.envelope, args.angles, out=path)
+        payload = estimate_envelope_dataset(
+            args.dir, args.envelope, args.angles, pin_sections=args.pin_sections, out=path
+        )
     else:
-        payload = estimate_dataset(args.dir, args.method, out=path)
+        payload = estimate_dataset(args.dir, args.method, pin_sections=args.pin_sections, out=path)
     if args.method == "envelope":
         not_ok = sum(int(np.sum(np.asarray(t["status"]) != "ok")) for t in payload["trials"] if "status" in t)
         envelope_ms = payload["median_envelope_ms"]
@@ -172,10 +175,20 @@ def cmd_validate(args) -> int:
         check_value(RenderSpec, "spp", args.spp, "--spp")
     refuse_dataset_file(args.json, args.out)
     refuse_dataset_outputs(args.json)
-    payload = validate_payload(args.component, args.rig, args.trials, args.out, args.seed, args.spp, args.angles)
+    payload = validate_payload(
+        args.component,
+        args.rig,
+        args.trials,
+        args.out,
+        args.seed,
+        args.spp,
+        args.angles,
+        pin_sections=args.pin_sections,
+    )
     print(
         f"{payload['component']} on {payload['rig']}: {payload['trials']} rendered trials, seed {payload['seed']}, "
-        f"commanded {', '.join(f'{a:g}' for a in payload['commanded_deg'])} deg, "
+        f"commanded {', '.join(f'{a:g}' for a in payload['commanded_deg'])} deg, pin sections "
+        f"{payload['pin_sections']}, "
         f"angle error {payload['angle_error_deg']:g} deg; feature noise u {payload['feature_noise_px'][0]:.4f} px, "
         f"v {payload['feature_noise_px'][1]:.4f} px (analytic matched: {payload['matched_noise_um']:.3f} um)"
     )
@@ -195,6 +208,16 @@ def cmd_validate(args) -> int:
     if args.json:
         print(f"wrote {write_json_atomic(args.json, payload)}")
     return 0
+
+
+def _add_pin_sections(p) -> None:
+    p.add_argument(
+        "--pin-sections",
+        default=SECTION_SOURCES[0],
+        choices=SECTION_SOURCES,
+        help="what the pipeline is told of the pins: round (its round model of the diameters; default) or "
+        "spec (the component spec's cross-sections and tip end faces)",
+    )
 
 
 def add_commands(sub) -> None:
@@ -225,6 +248,7 @@ def add_commands(sub) -> None:
         choices=ANGLE_SOURCES,
         help="with --method envelope: commanded view angles or the joint fit's (default commanded)",
     )
+    _add_pin_sections(p)
     p.add_argument("--json", type=path_arg, default=None, help="also write the estimates here")
     p.set_defaults(func=cmd_estimate)
 
@@ -256,6 +280,7 @@ def add_commands(sub) -> None:
         help="commanded angles: paper (k*45 deg), auto (occlusion-free plan) or a list: 0,45,90 "
         "(default: the rig's [shooting] angles_deg)",
     )
+    _add_pin_sections(p)
     p.add_argument("--json", type=path_arg, default=None, help="write the comparison as JSON here")
     p.set_defaults(func=cmd_validate)
     add_check_edges(sub)

@@ -31,7 +31,7 @@ from ._estimate import (
 )
 from ._estimators import ESTIMATORS, run_estimator
 from ._failures import REASONS, angle_check, volume_check
-from ._model import layout_of, part_model
+from ._model import SECTION_SOURCES, layout_of, part_model
 from ._score import abs_stats, max_error_statistic, nan_bounds, pitch_errors
 from ._score_dataset import score_dataset
 
@@ -62,6 +62,7 @@ __all__ = [
     "REASONS",
     "angle_check",
     "volume_check",
+    "SECTION_SOURCES",
     "part_model",
     "layout_of",
     "max_error_statistic",

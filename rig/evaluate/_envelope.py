@@ -110,6 +110,7 @@ def estimate_envelope_dataset(
     *,
     resolution_mm: float = 0.002,
     options: FeatureOptions = FeatureOptions(),
+    pin_sections: str = "round",
     out: str | Path | None = None,
 ) -> dict:
     """The envelope on every trial of a dataset; resumable as :func:`rig.evaluate.estimate_dataset`
@@ -129,6 +130,10 @@ def estimate_envelope_dataset(
         Raster cell, mm (``raster`` only).
     options : pipeline.features.FeatureOptions, optional
         The feature extraction's options (edge operator, ...).
+    pin_sections : {"round", "spec"}, optional
+        What the pipeline is told of the pins (:func:`rig.evaluate.layout_of`,
+        :func:`rig.evaluate.part_model`): the round model (default) or the spec's sections, for
+        the known-radius fit (and the tip end faces, for the joint fit's tips with fitted angles).
     out : str or os.PathLike, optional
         Write the payload here (atomically) before removing the checkpoint.
 
@@ -150,6 +155,8 @@ def estimate_envelope_dataset(
     ------
     rig.core.EstimateError
         An unknown envelope or angle source, or a manifest without specs.
+    rig.core.UsageError
+        An unknown ``pin_sections``.
     rig.core.DatasetError
         The manifest or an image cannot be used (:func:`rig.evaluate.load_manifest`).
     rig.core.FolderBusyError
@@ -171,15 +178,21 @@ def estimate_envelope_dataset(
     if angles not in ANGLE_SOURCES:
         raise EstimateError(f"unknown angle source '{angles}' (choose from {', '.join(ANGLE_SOURCES)})")
     folder = Path(folder)
-    manifest, calibration, component, rig, model = open_dataset(folder)
-    layout = layout_of(component)
+    manifest, calibration, component, rig, model = open_dataset(folder, pin_sections)
+    layout = layout_of(component, pin_sections)
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
     scenario = Scenario.from_specs(component, rig)
     grip_bound_mm = 1.5 * rig.grip.offset_mm
     checkpoint = Checkpoint(
         folder,
         "estimates-envelope",
-        {"envelope": envelope, "angles": angles, "resolution_mm": resolution_mm, "options": asdict(options)},
+        {
+            "envelope": envelope,
+            "angles": angles,
+            "resolution_mm": resolution_mm,
+            "options": asdict(options),
+            "pin_sections": pin_sections,
+        },
     )
     with checkpoint.lock():
         finished = checkpoint.records(
@@ -201,6 +214,7 @@ def estimate_envelope_dataset(
                 "resolution_mm": resolution_mm if envelope == "raster" else None,
                 "grip_bound_mm": grip_bound_mm,
                 "edge_operator": options.edge.operator,
+                "pin_sections": pin_sections,
             },
             "frame": "centres: R at the first view's pose; corrections: the grip at shaft angle 0",
             "failures": len(trials) - len(done),

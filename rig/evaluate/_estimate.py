@@ -170,13 +170,16 @@ def manifest_specs(manifest: dict) -> tuple[ComponentSpec, RigSpec]:
     return ComponentSpec.model_validate(settings["component"]), RigSpec.model_validate(settings["rig"])
 
 
-def open_dataset(folder: str | Path):
+def open_dataset(folder: str | Path, pin_sections: str = "round"):
     """What a pipeline run may know of a dataset: (manifest, calibration, component, rig, part model).
 
     Parameters
     ----------
     folder : str or os.PathLike
         Dataset folder; ``truth.json`` is not read.
+    pin_sections : {"round", "spec"}, optional
+        What the part model is told of the pins' sections (:func:`rig.evaluate.part_model`;
+        default ``round``).
 
     Returns
     -------
@@ -196,6 +199,8 @@ def open_dataset(folder: str | Path):
         The manifest or an image cannot be used (:func:`load_manifest`).
     rig.core.EstimateError
         No specs in the manifest.
+    rig.core.UsageError
+        An unknown ``pin_sections``.
 
     Examples
     --------
@@ -207,7 +212,7 @@ def open_dataset(folder: str | Path):
     """
     manifest = load_manifest(folder)
     component, rig = manifest_specs(manifest)
-    return manifest, manifest_calibration(manifest), component, rig, part_model(component, rig)
+    return manifest, manifest_calibration(manifest), component, rig, part_model(component, rig, pin_sections)
 
 
 def view_features(
@@ -330,6 +335,7 @@ def estimate_dataset(
     *,
     options: FeatureOptions = FeatureOptions(),
     outer_iterations: int = 10,
+    pin_sections: str = "round",
     out: str | Path | None = None,
 ) -> dict:
     """Estimate every trial of a dataset with one estimator; resumable.
@@ -350,6 +356,10 @@ def estimate_dataset(
         The feature extraction's options (part of the checkpoint's key).
     outer_iterations : int, optional
         Outer iterations M of the ``iterative`` fit (default 10).
+    pin_sections : {"round", "spec"}, optional
+        What the tip features are told of the pins (:func:`rig.evaluate.part_model`): the round
+        model (default) or the spec's tip end faces for the tip-height correction (part of the
+        checkpoint's key).
     out : str or os.PathLike, optional
         Write the payload here (atomically) before removing the checkpoint.
 
@@ -357,7 +367,7 @@ def estimate_dataset(
     -------
     dict
         The JSON of ``rig estimate``: ``dataset``, ``method``, ``pins``, ``commanded_deg`` (K,), deg,
-        ``feature_options``, ``failures`` (count), ``median_ms_per_part`` and ``trials``: per trial
+        ``feature_options``, ``pin_sections``, ``failures`` (count), ``median_ms_per_part`` and ``trials``: per trial
         ``tips_mm`` (N, 3) in frame R at the first view's pose, mm, or null with ``error`` and
         ``reason`` (a code of :data:`rig.evaluate.REASONS`) when there is no estimate,
         ``valid``/``hidden``/``merged`` (K, N), ``notes`` (what was left out: per view or pin, its
@@ -369,6 +379,8 @@ def estimate_dataset(
     ------
     rig.core.EstimateError
         An unknown method, or a manifest without specs.
+    rig.core.UsageError
+        An unknown ``pin_sections``.
     rig.core.DatasetError
         The manifest or an image cannot be used (:func:`load_manifest`).
     rig.core.FolderBusyError
@@ -389,13 +401,18 @@ def estimate_dataset(
     if method not in ESTIMATORS:
         raise EstimateError(f"unknown method '{method}' (choose from {', '.join(ESTIMATORS)})")
     folder = Path(folder)
-    manifest, calibration, component, rig, model = open_dataset(folder)
+    manifest, calibration, component, rig, model = open_dataset(folder, pin_sections)
     commanded_deg = np.asarray(manifest["commanded_deg"], float)
     scenario = Scenario.from_specs(component, rig)
     checkpoint = Checkpoint(
         folder,
         f"estimates-{method}",
-        {"method": method, "options": asdict(options), "outer_iterations": outer_iterations},
+        {
+            "method": method,
+            "options": asdict(options),
+            "outer_iterations": outer_iterations,
+            "pin_sections": pin_sections,
+        },
     )
     with checkpoint.lock():
         done = checkpoint.records(
@@ -416,6 +433,7 @@ def estimate_dataset(
                 "band_rows": options.band_rows,
                 "band_gap_rows": options.band_gap_rows,
             },
+            "pin_sections": pin_sections,
             "failures": sum(t["tips_mm"] is None for t in trials),
             "median_ms_per_part": float(np.median([t["features_ms"] + t["fit_ms"] for t in trials])),
             "trials": trials,

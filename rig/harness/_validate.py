@@ -123,7 +123,9 @@ def abs_pitch_error_mm(estimates: dict, layout, pitch_mm: float | None) -> dict:
     return abs_stats(np.abs(np.concatenate(e))) if e else {"n": 0}
 
 
-def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, angles=None, progress=True) -> dict:
+def validate_payload(
+    component_name, rig_name, trials, out, seed=0, spp=None, angles=None, progress=True, pin_sections="round"
+) -> dict:
     """Render, estimate with every pose method and the envelope, score; and the analytic figures of the same trials.
 
     Parameters
@@ -147,12 +149,15 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
         for the rig's ``[shooting] angles_deg`` (:func:`rig.sim.commanded_angles`).
     progress : bool, optional
         Show the render's progress bar on stderr (default true).
+    pin_sections : {"round", "spec"}, optional
+        What the pipeline is told of the pins' sections (:func:`rig.evaluate.part_model`,
+        :func:`rig.evaluate.layout_of`; default ``round``, the round model).
 
     Returns
     -------
     dict
         The JSON of ``rig validate``: the run (``component``, ``rig``, ``trials``, ``seed``,
-        ``dataset``, ``commanded_deg``, ``angle_error_deg``), ``feature_noise_px`` (u, v) and
+        ``dataset``, ``commanded_deg``, ``angle_error_deg``, ``pin_sections``), ``feature_noise_px`` (u, v) and
         ``matched_noise_um``, ``methods`` per pose method (max_error_mm, max_error_y_mm, failures,
         failed, per_pin; mm) and ``envelope`` / ``envelope_commanded`` (those, plus settings,
         pitch_mm, pitch_error_mm and abs_pitch_error_mm, correction_error and
@@ -205,7 +210,8 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
     truth = json.loads((out / "truth.json").read_text())
     methods, timing = {}, {}
     for m in ESTIMATORS:
-        est = estimate_dataset(out, m, out=estimates_path(out, m))  # a killed run resumes from its checkpoint
+        # a killed run resumes from its checkpoint
+        est = estimate_dataset(out, m, pin_sections=pin_sections, out=estimates_path(out, m))
         s = score_estimates(est, truth)
         methods[m] = {k: s[k] for k in _SCORE_KEYS}
         timing[m] = est["median_ms_per_part"]
@@ -213,7 +219,11 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
     for key, envelope, source in ENVELOPE_RUNS:
         # the headline run is what `rig score` reads
         est = estimate_envelope_dataset(
-            out, envelope, source, out=estimates_path(out, "envelope") if key == "envelope" else None
+            out,
+            envelope,
+            source,
+            pin_sections=pin_sections,
+            out=estimates_path(out, "envelope") if key == "envelope" else None,
         )
         s = score_envelope(est, truth, layout)
         methods[key] = {
@@ -262,6 +272,7 @@ def validate_payload(component_name, rig_name, trials, out, seed=0, spp=None, an
         "dataset": str(out),
         "commanded_deg": commanded,
         "angle_error_deg": rig.shaft.amplitude_deg,
+        "pin_sections": pin_sections,
         "feature_noise_px": sigma.tolist(),
         "matched_noise_um": float(3 * sigma.mean() * pitch_um),
         "methods": methods,
