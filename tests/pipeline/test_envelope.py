@@ -280,3 +280,66 @@ def test_pruned_polygon_distances_agree_with_all_pairs_within_reach():
                 assert got[i, j] == pytest.approx(d, abs=1e-12)
             else:
                 assert got[i, j] > reach[i]
+
+
+def _edges_of_squares(cal, centres_xz, side_mm, part_rotation_rad, section_rotation_rad, angle_rad):
+    """Exact line-L edges of square pins (an untilted camera's row 480) at one view, from the corners
+    seen from the optical centre: the part turned by ``part_rotation_rad`` in frame R (the
+    Correction convention), each square's side turned by ``section_rotation_rad`` from +X toward +Z."""
+    t = section_rotation_rad
+    side_a = np.array([np.cos(t), np.sin(t)]) * side_mm / 2
+    side_b = np.array([-np.sin(t), np.cos(t)]) * side_mm / 2
+    corners = np.array([side_a + side_b, -side_a + side_b, -side_a - side_b, side_a - side_b])
+    spans = []
+    for centre in centres_xz:
+        seen = rotate_xz(rotate_xz(corners, part_rotation_rad) + centre, angle_rad)  # as the fixed camera sees it
+        phi = np.arctan2(seen[:, 0], seen[:, 1] + cal.axis_distance_mm)
+        spans.append(cal.principal_point_px[0] + cal.focal_length_px * np.tan([phi.min(), phi.max()]))
+    spans = np.array(sorted(spans, key=lambda s: s[0]))
+    assert (spans[1:, 0] > spans[:-1, 1]).all()  # apart: one wedge per pin
+    u = spans.ravel()
+    return LineEdges(np.stack((u, np.full(u.size, 480.0))), np.tile([-1, 1], len(spans)))
+
+
+@pytest.mark.parametrize("section_rotation_rad", [0.0, 0.3])
+@pytest.mark.parametrize("part_rotation_rad", [0.0, 0.01, -0.017])
+def test_known_radius_fit_of_square_pins_is_exact_with_their_sections_and_biased_without(
+    section_rotation_rad, part_rotation_rad
+):
+    from pipeline.sections import PinSection
+
+    cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    nominal = np.array([[3.0, 8.0], [-3.0, 8.0]])
+    true_xz = Correction(0.05, -0.03, part_rotation_rad).apply(nominal)
+    angles = np.deg2rad([0.0, 40.0, 130.0, 180.0, 220.0, 310.0])  # not symmetric about the squares' sides
+    edges = [_edges_of_squares(cal, true_xz, 0.64, part_rotation_rad, section_rotation_rad, a) for a in angles]
+    squares = tuple(PinSection.rect(0.64, 0.64, section_rotation_rad) for _ in nominal)
+    told = estimate_envelope(cal, edges, angles, Layout(nominal, np.full(2, 0.64), (), squares))
+    round_model = estimate_envelope(cal, edges, angles, Layout(nominal, np.full(2, 0.64)))
+    assert told.status.tolist() == round_model.status.tolist() == ["ok", "ok"]
+    # the rays are tangent to the squares: with each ray's support the fit is exact but for the
+    # coarse pose's error in the part's rotation (mrad: supports off by well under 0.01 um);
+    # with the inscribed radius every ray is up to 0.13 mm off and the centres move
+    assert np.abs(told.fit_centres_xz - true_xz).max() < 1e-5
+    assert np.abs(round_model.fit_centres_xz - true_xz).max() > 5e-5
+    assert np.array_equal(told.centres_xz, round_model.centres_xz)  # the inscribed circles know no section
+
+
+def test_round_sections_give_the_default_layouts_results_bit_for_bit():
+    from pipeline.sections import PinSection
+
+    cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    nominal = np.array([[3.0, 8.0], [-3.0, 8.0], [0.0, -6.0]])
+    true_xz = Correction(0.05, -0.03, 0.01).apply(nominal)
+    angles = np.deg2rad([0.0, 40.0, 130.0, 180.0, 220.0, 310.0])
+    rng = np.random.default_rng(2)
+    edges = []
+    for a in angles:
+        e = _edges_of_squares(cal, true_xz, 0.6, 0.01, 0.0, a)  # any edges: squares seen as round pins
+        noise = rng.normal(0.0, 0.05, e.points_uv.shape[1])
+        edges.append(LineEdges(e.points_uv + np.stack((noise, np.zeros_like(noise))), e.polarity))
+    default = estimate_envelope(cal, edges, angles, Layout(nominal, np.full(3, 0.6)))
+    told = estimate_envelope(cal, edges, angles, Layout(nominal, np.full(3, 0.6), (), (PinSection.round(0.6),) * 3))
+    assert np.isfinite(default.fit_centres_xz).all()
+    assert np.array_equal(default.fit_centres_xz, told.fit_centres_xz, equal_nan=True)
+    assert np.array_equal(default.fit_radii, told.fit_radii, equal_nan=True)

@@ -250,3 +250,59 @@ def test_a_neighbour_with_its_own_silhouette_is_not_merged_by_an_off_prediction(
     f = extract_view(image, CAL, model, ANGLE, ORIGIN)
     assert not f.merged.any() and not f.hidden.any() and f.valid.all()
     np.testing.assert_allclose(f.tips_uv, true, atol=0.005)
+
+
+def test_the_height_correction_uses_the_end_faces_rim_when_told_it():
+    # chamfered tips: the lowest silhouette point is the end face's rim, 0.2 mm from the axis of a
+    # 0.6 mm pin (a 0.1 mm leg); the images' bottoms lie where that rim images
+    from pipeline.sections import PinSection
+
+    at_view = rotate_about_axis(MODEL.nominal_tips_mm(), ANGLE)
+    z = to_camera(CAL, at_view)[:, 2]
+    fx = CAL.focal_length_px
+    centre = project(CAL, at_view) + SHIFT
+    half, bottom = fx * 0.3 / z, centre[:, 1] + fx * 5.0 * 0.2 / (z * (z - 0.2))
+    image = _image([(c - h, c + h, b) for c, h, b in zip(centre[:, 0], half, bottom)])
+    told = PartModel(MODEL.layout_xz_mm, MODEL.diameters_mm, MODEL.tip_y_mm, MODEL.names, (PinSection.round(0.4),) * 4)
+    f_told, f_round = extract_view(image, CAL, told, ANGLE, ORIGIN), extract_view(image, CAL, MODEL, ANGLE, ORIGIN)
+    assert f_told.valid.all() and f_round.valid.all()
+    assert np.abs(f_told.tips_uv - centre).max() < 0.003
+    # the round model moves the rim up by the full radius: f |y| 0.1 / z^2 ~ 0.1 px too far
+    assert np.all(f_round.tips_uv[:, 1] - centre[:, 1] < -0.08)
+    assert np.array_equal(f_told.tips_uv[:, 0], f_round.tips_uv[:, 0])  # u does not use the rim
+
+
+def test_round_end_faces_of_the_pins_diameters_give_the_default_tips_bit_for_bit():
+    from pipeline.sections import PinSection
+
+    _, sil = _expected(ANGLE, range(4))
+    told = PartModel(MODEL.layout_xz_mm, MODEL.diameters_mm, MODEL.tip_y_mm, MODEL.names, (PinSection.round(0.6),) * 4)
+    image = _image(sil)
+    assert np.array_equal(
+        extract_view(image, CAL, told, ANGLE, ORIGIN).tips_uv, extract_view(image, CAL, MODEL, ANGLE, ORIGIN).tips_uv
+    )
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 25.0, 45.0, 130.0, 251.0])
+def test_a_square_end_faces_rim_is_where_the_line_of_sight_leaves_it(angle_deg):
+    from pipeline.sections import PinSection
+
+    layout, side, t = np.array([[3.0, 8.0], [-5.0, -2.0]]), 0.44, 0.3
+    model = PartModel(layout, np.full(2, 0.64), -5.0, ("A", "B"), (PinSection.rect(side, side, t),) * 2)
+    angle = np.deg2rad(angle_deg)
+    e1, e2 = np.array([np.cos(t), np.sin(t)]) * side / 2, np.array([-np.sin(t), np.cos(t)]) * side / 2
+    corners = np.array([e1 + e2, -e1 + e2, -e1 - e2, e1 - e2])
+    camera = np.array([0.0, -CAL.axis_distance_mm])
+    expected = []
+    for centre in layout:  # in the view's frame: the ray from the optical centre through the face's centre
+        c = rotate_about_axis(np.array([centre[0], 0.0, centre[1]]), angle)[[0, 2]]
+        rim = np.column_stack((corners[:, 0] + centre[0], np.zeros(4), corners[:, 1] + centre[1]))
+        face = rotate_about_axis(rim, angle)[:, [0, 2]]
+        d = (c - camera) / np.linalg.norm(c - camera)
+        hits = []
+        for p, q in zip(face, np.roll(face, -1, axis=0)):  # camera + s d = p + w (q - p)
+            s, w = np.linalg.solve(np.column_stack((d, p - q)), p - camera)
+            if 0 <= w <= 1:
+                hits.append(s)
+        expected.append(np.linalg.norm(c - camera) - min(hits))  # the near crossing's distance from the centre
+    assert np.allclose(model.rim_distances_mm(CAL, angle), expected, rtol=0, atol=1e-12)

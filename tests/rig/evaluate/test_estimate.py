@@ -102,3 +102,25 @@ def test_features_from_the_rows_of_interest_equal_the_whole_frames(dataset):
         assert np.array_equal(a.valid, b.valid)
         assert np.allclose(a.tips_uv, b.tips_uv, atol=1e-9, equal_nan=True)
         assert np.allclose(a.edges_L_uv, b.edges_L_uv, atol=1e-9)
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("method", ["joint", "envelope"])
+def test_spec_sections_of_flat_round_pins_change_nothing_and_are_recorded(dataset, tmp_path, method):
+    # the 2-pin part's pins are round with flat tips: the spec's sections are the round model's
+    runs = {}
+    for source in ("round", "spec"):
+        out = tmp_path / f"{source}.json"
+        assert main(["estimate", str(dataset), "--method", method, "--pin-sections", source, "--json", str(out)]) == 0
+        runs[source] = json.loads(out.read_text())
+    recorded = [r["settings"]["pin_sections"] if method == "envelope" else r["pin_sections"] for r in runs.values()]
+    assert recorded == ["round", "spec"]
+    key = "centres_xz_mm" if method == "envelope" else "tips_mm"
+    for a, b in zip(runs["round"]["trials"], runs["spec"]["trials"]):
+        assert a[key] == b[key] and a.get("fit_centres_xz_mm") == b.get("fit_centres_xz_mm")
+
+
+def test_an_unknown_pin_sections_flag_is_refused(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["estimate", "somewhere", "--pin-sections", "square"])
+    assert exit_.value.code == 2 and "invalid choice: 'square'" in capsys.readouterr().err
