@@ -28,7 +28,9 @@ Two envelopes are built:
 Beside the inscribed circle, a robust least-squares circle of the pin's known (nominal) radius
 tangent to the rays of its wedges (:func:`circle_fit_to_rays`) uses every ray of the pin, not
 only the binding ones: the inscribed circle follows any one ray that cuts into the pin (a faulty
-edge), the fit rejects it as an outlier, and likewise the outer rays of merged silhouettes.
+edge), the fit rejects it as an outlier, and likewise the outer rays of merged silhouettes.  A
+pin that is not round (:class:`pipeline.sections.PinSection` in :attr:`Layout.sections`) is
+fitted with each ray at the section's support distance along it (:func:`ray_supports_mm`).
 
 The correction of the part's pose is given by eq. 18 from the two pins farthest apart in the
 nominal layout, and by a least-squares rigid fit (2-D Procrustes) of all pin centres to the

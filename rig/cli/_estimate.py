@@ -187,9 +187,9 @@ def cmd_validate(args) -> int:
     )
     print(
         f"{payload['component']} on {payload['rig']}: {payload['trials']} rendered trials, seed {payload['seed']}, "
-        f"commanded {', '.join(f'{a:g}' for a in payload['commanded_deg'])} deg, pin sections "
-        f"{payload['pin_sections']}, "
-        f"angle error {payload['angle_error_deg']:g} deg; feature noise u {payload['feature_noise_px'][0]:.4f} px, "
+        f"commanded {', '.join(f'{a:g}' for a in payload['commanded_deg'])} deg, "
+        + ("pin sections from the spec, " if payload["pin_sections"] == "spec" else "")
+        + f"angle error {payload['angle_error_deg']:g} deg; feature noise u {payload['feature_noise_px'][0]:.4f} px, "
         f"v {payload['feature_noise_px'][1]:.4f} px (analytic matched: {payload['matched_noise_um']:.3f} um)"
     )
     print(format_scores(payload["methods"], payload["analytic"]))
