@@ -1,9 +1,11 @@
 """rig sweep at scale on this machine: completion, kill-and-resume, Dask overhead, local vs scheduler.
 
 Run: .venv/bin/python benchmarks/sweep.py [--json PATH] [--workers 2] [--sweeps analytic-200 rendered-16]
-     [--compare REV [--repeats N]]
+     [--runs local resume scheduler] [--compare REV [--repeats N]]
 
-For each sweep in scenes/sweeps/ (default: the 200-trial analytic and the 16-trial rendered one):
+For each sweep (a name in scenes/sweeps/ or the path of a sweep file, such as
+benchmarks/sweeps/analytic-8pin-800.toml; default: the 200-trial analytic and the 16-trial
+rendered one), the runs ``--runs`` names (default all three):
 
 1. ``rig sweep`` on a LocalCluster of ``--workers`` processes, uninterrupted: trials/s and the Dask
    overhead per task, (wall x worker slots - sum of task_s measured inside the workers) / tasks, as
@@ -40,6 +42,7 @@ from rig.sweep import TIMING_COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
+RUNS = ("local", "resume", "scheduler")
 
 
 def _rig_sweep(sweep: Path, out: Path, *extra: str) -> dict:
@@ -164,6 +167,9 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--sweeps", nargs="+", default=["analytic-200", "rendered-16"])
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--runs", nargs="+", choices=RUNS, default=list(RUNS), help="which runs of each sweep (default all)"
+    )
     parser.add_argument("--json", type=Path, default=None)
     add_compare_args(parser, repeats=3)
     args = parser.parse_args()
@@ -172,39 +178,45 @@ def main() -> None:
         return
     tmp = Path(tempfile.mkdtemp(prefix="rig-bench-sweep-"))
     os.environ.setdefault("HOME", str(tmp))
-    sched = Scheduler(tmp)
+    sched = Scheduler(tmp) if "scheduler" in args.runs else None
     report = {"workers": args.workers, "sweeps": {}}
     timings = {}
     try:
         for name in args.sweeps:
-            sweep = ROOT / "scenes" / "sweeps" / f"{name}.toml"
+            sweep = Path(name).resolve() if name.endswith(".toml") else ROOT / "scenes" / "sweeps" / f"{name}.toml"
+            name = sweep.stem
             local = _rig_sweep(sweep, tmp / f"{name}-local", "--workers", str(args.workers))
             tasks = local["tasks"]
-            resume = _kill_and_resume(sweep, tmp / f"{name}-killed", tasks, args.workers)
-            resume["tables_identical"] = _same_numbers(tmp / f"{name}-local", tmp / f"{name}-killed")
-            remote = _rig_sweep(sweep, tmp / f"{name}-scheduler", "--scheduler", sched.address)
-            entry = {
-                "tasks": tasks,
-                "local": _figures(local),
-                "scheduler_2_workers": _figures(remote),
-                "scheduler_identical": _same_numbers(tmp / f"{name}-local", tmp / f"{name}-scheduler"),
-                "kill_and_resume": resume,
-            }
-            report["sweeps"][name] = entry
-            timings[f"{name} LocalCluster({args.workers}) wall"] = entry["local"]["wall_s"]
-            timings[f"{name} two-worker scheduler wall"] = entry["scheduler_2_workers"]["wall_s"]
-            lo, re_ = entry["local"], entry["scheduler_2_workers"]
-            print(
-                f"{name}: {tasks} trials; LocalCluster({args.workers}) {lo['trials_per_s']:.2f} trials/s, "
-                f"two-worker scheduler {re_['trials_per_s']:.2f} trials/s (identical: {entry['scheduler_identical']}); "
-                f"median task {lo['median_task_s']:.3f} s, Dask overhead {lo['overhead_per_task_s'] * 1e3:.1f} ms "
-                f"per task = {lo['overhead_fraction']:.1%} of it; killed after {resume['killed_after']}, resumed "
-                f"{resume['resumed_computed']} (only the missing: {resume['only_missing_computed']}, "
-                f"tables identical: {resume['tables_identical']})",
-                flush=True,
+            entry = {"tasks": tasks, "local": _figures(local)}
+            timings[f"{name} LocalCluster({args.workers}) wall"] = local["wall_s"]
+            lo = entry["local"]
+            line = (
+                f"{name}: {tasks} trials in {local.get('dask_tasks', tasks)} Dask tasks; LocalCluster({args.workers}) "
+                f"{lo['trials_per_s']:.2f} trials/s, median task {lo['median_task_s']:.4f} s, Dask overhead "
+                f"{lo['overhead_per_task_s'] * 1e3:.2f} ms per trial = {lo['overhead_fraction']:.1%} of it"
             )
+            if "scheduler" in args.runs:
+                remote = _rig_sweep(sweep, tmp / f"{name}-scheduler", "--scheduler", sched.address)
+                entry["scheduler_2_workers"] = _figures(remote)
+                entry["scheduler_identical"] = _same_numbers(tmp / f"{name}-local", tmp / f"{name}-scheduler")
+                timings[f"{name} two-worker scheduler wall"] = remote["wall_s"]
+                line += (
+                    f"; two-worker scheduler {entry['scheduler_2_workers']['trials_per_s']:.2f} trials/s "
+                    f"(identical: {entry['scheduler_identical']})"
+                )
+            if "resume" in args.runs:
+                resume = _kill_and_resume(sweep, tmp / f"{name}-killed", tasks, args.workers)
+                resume["tables_identical"] = _same_numbers(tmp / f"{name}-local", tmp / f"{name}-killed")
+                entry["kill_and_resume"] = resume
+                line += (
+                    f"; killed after {resume['killed_after']}, resumed {resume['resumed_computed']} (only the "
+                    f"missing: {resume['only_missing_computed']}, tables identical: {resume['tables_identical']})"
+                )
+            report["sweeps"][name] = entry
+            print(line, flush=True)
     finally:
-        sched.close()
+        if sched is not None:
+            sched.close()
         shutil.rmtree(tmp, ignore_errors=True)
     write_timings(args.timings_out, timings)
     if args.json:

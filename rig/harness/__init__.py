@@ -2,7 +2,7 @@
 edge checks, analytic cells, occlusion jobs and the envelope study.
 """
 
-from ._analytic import run_cell, simulate_payload
+from ._analytic import BATCH_TRIALS, run_cell, simulate_payload, solve_trials
 from ._check_edges import check_edges
 from ._check_render import SHINY_ROUGHNESS, area_sum_edge, check_render, check_shiny, measure
 from ._envelope_study import line_edges_from_truth, run_study
@@ -19,7 +19,9 @@ from ._regress import (
 from ._validate import format_tables, validate_payload
 
 __all__ = [
+    "BATCH_TRIALS",
     "run_cell",
+    "solve_trials",
     "simulate_payload",
     "check_edges",
     "area_sum_edge",

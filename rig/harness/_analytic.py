@@ -1,4 +1,5 @@
-"""Analytic Monte-Carlo cells: many simulated trials, one estimator run on batches of them and timed."""
+"""Analytic Monte-Carlo cells: many simulated trials, one estimator run on batches of them and timed
+(:func:`solve_trials`, also a ``rig sweep`` analytic task's solve)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from rig.core import UsageError, load_component, load_rig, progress_bar, softwar
 from rig.evaluate import ESTIMATORS, max_error_statistic, run_estimator
 from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
 
-__all__ = ["CellResult", "run_cell", "simulate_payload"]
+__all__ = ["BATCH_TRIALS", "CellResult", "run_cell", "solve_trials", "simulate_payload"]
 
 BATCH_TRIALS = 250  # trials solved together: large enough to amortise numpy's per-call overhead
 
@@ -102,16 +103,8 @@ def run_cell(
     for start in range(0, trials, BATCH_TRIALS):
         batch = range(start, min(start + BATCH_TRIALS, trials))
         sims = [simulate_trial(scenario, trial_rng(seed, t)) for t in batch]
-        tic = time.perf_counter()
-        fits = run_estimator(
-            estimator,
-            scenario,
-            np.stack([sim.observations_uv for sim in sims]),
-            np.stack([sim.commanded_rad for sim in sims]),
-            calibration,
-            outer_iterations,
-        )
-        solve_ms[batch] = (time.perf_counter() - tic) * 1e3 / len(batch)
+        fits, solve_s = solve_trials(scenario, estimator, sims, calibration, outer_iterations)
+        solve_ms[batch] = solve_s * 1e3 / len(batch)
         if not fits.ok.all():
             fits[int(np.argmin(fits.ok))]  # raises that trial's ValueError
         errors[batch] = fits.tips_mm - np.stack([sim.tips_mm for sim in sims])
@@ -119,6 +112,63 @@ def run_cell(
         if progress is not None:
             progress(len(batch))
     return CellResult(errors, solve_ms, converged)
+
+
+def solve_trials(scenario: Scenario, estimator: str, sims, calibration, outer_iterations: int = 10):
+    """Fit simulated trials of one cell together: one batched solve of the estimator, timed.
+
+    The one way analytic trials are fitted: :func:`run_cell` (``rig simulate``, ``rig validate``'s
+    analytic cells) calls it on each batch of :data:`BATCH_TRIALS` trials, a ``rig sweep`` task on
+    its trials.  Each trial gets the answer it gets alone (to round-off, :class:`pipeline.pose.PoseFits`).
+
+    Parameters
+    ----------
+    scenario : rig.sim.Scenario
+        The cell's component on its rig.
+    estimator : str
+        One of :data:`rig.evaluate.ESTIMATORS`.
+    sims : sequence of rig.sim.AnalyticTrial
+        At least one trial of the scenario (:func:`rig.sim.simulate_trial`), all of one shape.
+    calibration : pipeline.camera.Calibration
+        What the machine knows of its camera and axis (:func:`rig.sim.rig_calibration`).
+    outer_iterations : int, optional
+        Outer iterations M of the ``iterative`` fit (default 10).
+
+    Returns
+    -------
+    fits : pipeline.pose.PoseFits
+        One fit per trial (``tips_mm`` (T, N, 3), mm, NaN where ``failures`` names why it failed).
+    solve_s : float
+        Wall time of the batched solve, s.
+
+    Raises
+    ------
+    rig.core.UsageError
+        An unknown estimator.
+    ValueError
+        Trials of different shapes (a single trial's failure is recorded in ``fits.failures``).
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.harness import solve_trials
+    >>> from rig.sim import Scenario, rig_calibration, simulate_trial, trial_rng
+    >>> scenario = Scenario.from_specs(load_component("table1-2pin"), load_rig("default"))
+    >>> sims = [simulate_trial(scenario, trial_rng(0, t)) for t in range(3)]
+    >>> fits, solve_s = solve_trials(scenario, "joint", sims, rig_calibration(scenario.rig))
+    >>> fits.tips_mm.shape, fits.ok.tolist()
+    ((3, 2, 3), [True, True, True])
+    """
+    tic = time.perf_counter()
+    fits = run_estimator(
+        estimator,
+        scenario,
+        np.stack([sim.observations_uv for sim in sims]),
+        np.stack([sim.commanded_rad for sim in sims]),
+        calibration,
+        outer_iterations,
+    )
+    return fits, time.perf_counter() - tic
 
 
 def simulate_payload(

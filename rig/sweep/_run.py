@@ -1,11 +1,13 @@
 """``rig sweep``: a sweep's trials as Dask tasks, their results written as they arrive, resumable.
 
 :func:`run_sweep` writes the resolved definition to ``DIR/sweep.json`` (or checks that the one
-there is the same), submits one task per (cell, trial) that has no results file yet
-(:func:`rig.sweep._task.run_trial`) to a Dask cluster (a LocalCluster of worker processes, or the
-scheduler at an address), and writes each task's rows to ``DIR/results/cell_CCCC/trial_TTTT.json``
-as its result comes back: only the client writes results, once per (cell, trial), so a task that
-Dask recomputes after losing a worker is not counted twice.  When every task is back it rebuilds
+there is the same), submits the (cell, trial)s that have no results file yet to a Dask cluster (a
+LocalCluster of worker processes, or the scheduler at an address) as tasks of
+:func:`rig.sweep._task.run_trials`: a rendered trial is a task of its own, an analytic task holds
+a run of one cell's trials solved together (:func:`trials_per_task`), and writes each trial's rows
+to ``DIR/results/cell_CCCC/trial_TTTT.json`` as its task's result comes back: only the client
+writes results, once per (cell, trial), so a task that Dask recomputes after losing a worker is
+not counted twice.  When every task is back it rebuilds
 the tables from all results files (:mod:`rig.sweep._tables`) and writes ``run.json``.  Progress is
 a bar on stderr (:func:`rig.core.progress_bar`): trials done, their rate, the time left and the cells done.
 """
@@ -38,13 +40,16 @@ from rig.core import (
     write_bytes_atomic,
     write_json_atomic,
 )
+from rig.harness import BATCH_TRIALS
 
 from ._spec import Cell, Sweep, definition
 from ._tables import cell_summaries, cells_frame, trial_table
-from ._task import error_message, run_trial
+from ._task import error_message, run_trials
 
 __all__ = [
     "WORKER_WAIT_S",
+    "TASKS_PER_SLOT",
+    "trials_per_task",
     "results_path",
     "cell_payload",
     "prepare_out",
@@ -58,6 +63,27 @@ _log = logging.getLogger(__name__)
 WORKER_WAIT_S = 120  # how long a run waits for the first worker of a remote scheduler
 
 STOP_CLOSE_S = 0.5  # how long a stopped run waits for its cluster, then its client, to close
+
+TASKS_PER_SLOT = 4  # analytic tasks per worker thread at least (while they hold BATCH_TRIALS or fewer)
+
+
+def trials_per_task(mode: str, trials: int, slots: int) -> int:
+    """How many of a cell's trials one Dask task runs.
+
+    Rendered: 1 (a trial takes seconds).  Analytic: enough to amortise the solves' fixed cost
+    (:func:`rig.harness.solve_trials` on all of them at once), at most
+    :data:`rig.harness.BATCH_TRIALS`, and few enough that the ``trials`` still to run make at least
+    :data:`TASKS_PER_SLOT` tasks per worker thread, so every worker stays busy to the end and an
+    interrupted run loses little.
+
+    Examples
+    --------
+    >>> trials_per_task("rendered", 64, 2), trials_per_task("analytic", 120, 2), trials_per_task("analytic", 8000, 2)
+    (1, 15, 250)
+    """
+    if mode == "rendered":
+        return 1
+    return max(1, min(BATCH_TRIALS, -(-trials // (TASKS_PER_SLOT * max(slots, 1)))))
 
 
 def results_path(out: Path, cell: int, trial: int) -> Path:
@@ -351,6 +377,12 @@ def _compute(sweep: Sweep, out: Path, client, todo, images_dir, results: dict, r
     digest = json_digest(definition(sweep))[:12]
     payloads = {c.index: cell_payload(sweep, c, images_dir) for c in sweep.cells}
     left = Counter(c.index for c, _ in todo)  # trials still to come per cell
+    size = trials_per_task(sweep.spec.mode, len(todo), run["worker_threads"])
+    missing: dict[int, list[int]] = {}
+    for c, t in todo:
+        missing.setdefault(c.index, []).append(t)
+    tasks = [(cell, ts[i : i + size]) for cell, ts in missing.items() for i in range(0, len(ts), size)]
+    run.update(dask_tasks=len(tasks), trials_per_task=size)
     cells = len(sweep.cells)
     task_s = []
     start = time.perf_counter()
@@ -358,32 +390,31 @@ def _compute(sweep: Sweep, out: Path, client, todo, images_dir, results: dict, r
         sweep.tasks, f"sweep {sweep.spec.name}", initial=sweep.tasks - len(todo), enabled=progress
     ) as bar:
         bar.set_postfix_str(f"cells {cells - len(left)}/{cells}")
-        futures = [
-            client.submit(run_trial, payloads[c.index], t, key=f"rig-sweep-{digest}-{c.index}-{t}", pure=False)
-            for c, t in todo
-        ]
+        keys = {f"rig-sweep-{digest}-{cell}-{ts[0]}": (cell, ts) for cell, ts in tasks}
+        futures = [client.submit(run_trials, payloads[c], ts, key=key, pure=False) for key, (c, ts) in keys.items()]
         for future in as_completed(futures):
             try:
                 # a result lost with its worker after it was done is computed again: result() waits for it
-                result = future.result()
+                task_results = future.result()
             except (Exception, CancelledError) as exc:  # lost for good (e.g. its worker died every time it ran it)
-                cell, trial = (int(x) for x in str(future.key).rsplit("-", 2)[1:])
-                run["tasks_lost"] += 1
-                if len(run["lost"]) < 10:
+                cell, ts = keys[future.key]
+                run["tasks_lost"] += len(ts)
+                for trial in ts[: max(0, 10 - len(run["lost"]))]:
                     run["lost"].append({"cell": cell, "trial": trial, "error": error_message(exc)})
                 continue
-            key = (result["cell"], result["trial"])
-            if key in results:  # cannot happen with one future per key; a guard against writing twice
-                continue
-            write_bytes_atomic(results_path(out, *key), json_text(result, indent=1).encode())
-            results[key] = result
-            task_s.append(result["task_s"])
-            run["tasks_computed"] += 1
-            bar.update()
-            left[result["cell"]] -= 1
-            if not left[result["cell"]]:
-                del left[result["cell"]]
-                bar.set_postfix_str(f"cells {cells - len(left)}/{cells}")
+            for result in task_results:
+                key = (result["cell"], result["trial"])
+                if key in results:  # cannot happen with one future per trial; a guard against writing twice
+                    continue
+                write_bytes_atomic(results_path(out, *key), json_text(result, indent=1).encode())
+                results[key] = result
+                task_s.append(result["task_s"])
+                run["tasks_computed"] += 1
+                bar.update()
+                left[result["cell"]] -= 1
+                if not left[result["cell"]]:
+                    del left[result["cell"]]
+                    bar.set_postfix_str(f"cells {cells - len(left)}/{cells}")
             future.release()
     wall = time.perf_counter() - start
     slots = max(run["worker_threads"], 1)

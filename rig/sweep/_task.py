@@ -1,19 +1,22 @@
-"""One task of a sweep, as a Dask worker runs it: one trial of one cell, every method of the cell.
+"""One task of a sweep, as a Dask worker runs it: trials of one cell, every method of the cell.
 
-:func:`run_trial` takes the cell's payload (its specs as JSON-able dicts, seed, methods, mode) and
-the trial number, and returns the trial's rows (one per method) as plain Python values, so nothing
-but the installed package is needed on the worker and the result travels back through Dask.
+:func:`run_trials` takes the cell's payload (its specs as JSON-able dicts, seed, methods, mode) and
+the trial numbers, and returns each trial's rows (one per method) as plain Python values, so nothing
+but the installed package is needed on the worker and the results travel back through Dask.
 
-* analytic: :func:`rig.sim.simulate_trial` with ``trial_rng(cell seed, trial)`` (the draws of
-  :func:`rig.harness.run_cell`), then each estimator on the projected tips.
-* rendered: the trial's draws (:func:`rig.sim.draw_trial`), its views rendered by
-  :func:`rig.render.render_view` with one renderer per worker process and scene, then
-  :func:`rig.evaluate.estimate_trial` per pose method and
-  :func:`rig.evaluate.envelope_trial` (exact polygons, the joint fit's angles) for the envelope.
+* analytic: :func:`rig.sim.simulate_trial` with ``trial_rng(cell seed, trial)`` for each trial
+  (the draws of :func:`rig.harness.run_cell`), then each estimator on all the task's trials at once
+  (:func:`rig.harness.solve_trials`, the batched solve of ``rig validate``'s and ``rig simulate``'s
+  analytic cells).  The task's time and each method's solve time are shared evenly among its trials.
+* rendered: one trial after another, each timed alone: the trial's draws
+  (:func:`rig.sim.draw_trial`), its views rendered by :func:`rig.render.render_view` with one
+  renderer per worker process and scene, then :func:`rig.evaluate.estimate_trial` per pose method
+  and :func:`rig.evaluate.envelope_trial` (exact polygons, the joint fit's angles) for the envelope.
   The images are written by the worker when the payload names a folder.
 
 An exception inside a trial is caught and returned as failed rows carrying the message; a method
-that fails alone fails its row only.
+that fails alone fails its row only (in analytic mode a fit that fails on one trial fails that
+trial's row only, with the message the trial's fit raises alone).
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ from rig.evaluate import (
     part_model,
     pitch_errors,
     row_pitch_mm,
-    run_estimator,
 )
+from rig.harness import solve_trials
 from rig.render import MitsubaRenderer, RenderSettings, render_view
 from rig.sim import (
     Camera,
@@ -53,7 +56,7 @@ from rig.sim import (
     trial_rng,
 )
 
-__all__ = ["worker_name", "error_message", "run_trial", "image_path"]
+__all__ = ["worker_name", "error_message", "run_trials", "image_path"]
 
 _RENDER_LOCK = threading.Lock()  # one Mitsuba render at a time in a process (a worker may run threads)
 
@@ -116,51 +119,67 @@ def error_message(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def run_trial(payload: dict, trial: int) -> dict:
-    """Run trial ``trial`` of the cell described by ``payload`` (built by :func:`rig.sweep._run.cell_payload`).
+def run_trials(payload: dict, trials: list[int]) -> list[dict]:
+    """Run trials ``trials`` of the cell described by ``payload`` (built by :func:`rig.sweep._run.cell_payload`).
 
     Returns
     -------
-    dict with ``cell``, ``trial``, ``rows`` (one per method: ``method``, ``status`` "ok"/"failed",
-    ``error``, ``max_abs_error_xz_mm``, ``max_abs_error_y_mm``, ``errors_mm`` (N, 3) or None,
-    ``pitch_errors_mm`` (envelope) or None, ``render_s`` and the stage times in ms), ``task_s`` (the
-    whole task, s) and ``worker``.
+    list of dict, one per trial in the order given: ``cell``, ``trial``, ``rows`` (one per method:
+    ``method``, ``status`` "ok"/"failed", ``error``, ``max_abs_error_xz_mm``, ``max_abs_error_y_mm``,
+    ``errors_mm`` (N, 3) or None, ``pitch_errors_mm`` (envelope) or None, ``render_s`` and the stage
+    times in ms), ``task_s`` (the trial's time in the worker, s: in analytic mode its share of the
+    task's) and ``worker``.
     """
+    if payload["mode"] == "rendered":  # seconds per trial: each timed alone
+        return [r for t in trials for r in _timed(payload, [t], lambda ts: {ts[0]: _rendered_rows(payload, ts[0])})]
+    return _timed(payload, list(trials), lambda ts: _analytic_rows(payload, ts))
+
+
+def _timed(payload: dict, trials: list[int], run) -> list[dict]:
+    """``run(trials)`` (trial -> rows), timed, its failure recorded on every row, as the trials' results."""
     start = time.perf_counter()
     try:
-        run = _rendered_rows if payload["mode"] == "rendered" else _analytic_rows
-        rows = run(payload, trial)
+        rows = run(trials)
     except Exception as exc:  # noqa: BLE001 - a failed trial is recorded and the sweep goes on
-        rows = [_row(m, error=error_message(exc)) for m in payload["methods"]]
-    for row in rows:
-        row.setdefault("render_s", 0.0)
-    return {
-        "cell": payload["cell"],
-        "trial": trial,
-        "rows": rows,
-        "task_s": time.perf_counter() - start,
-        "worker": worker_name(),
-    }
+        rows = {t: [_row(m, error=error_message(exc)) for m in payload["methods"]] for t in trials}
+    task_s = (time.perf_counter() - start) / len(trials)
+    worker = worker_name()
+    results = []
+    for t in trials:
+        for row in rows[t]:
+            row.setdefault("render_s", 0.0)
+        results.append({"cell": payload["cell"], "trial": t, "rows": rows[t], "task_s": task_s, "worker": worker})
+    return results
 
 
-def _analytic_rows(payload: dict, trial: int) -> list[dict]:
+def _analytic_rows(payload: dict, trials: list[int]) -> dict[int, list[dict]]:
     component, rig = _specs(payload["component_json"], payload["rig_json"])
     scenario = Scenario.from_specs(component, rig)
     calibration = rig_calibration(rig)
-    sim = simulate_trial(scenario, trial_rng(payload["seed"], trial))
-    rows = []
-    for method in payload["methods"]:
-        t0 = time.perf_counter()
+    rows: dict[int, list[dict]] = {}
+    sims = {}
+    for t in trials:
         try:
-            fit = run_estimator(method, scenario, sim.observations_uv, sim.commanded_rad, calibration)
-        except Exception as exc:  # noqa: BLE001 - this method fails on this trial, the others go on
-            rows.append(_row(method, error=error_message(exc), fit_ms=(time.perf_counter() - t0) * 1e3))
+            sims[t] = simulate_trial(scenario, trial_rng(payload["seed"], t))
+            rows[t] = []
+        except Exception as exc:  # noqa: BLE001 - this trial fails, the others go on
+            rows[t] = [_row(m, error=error_message(exc)) for m in payload["methods"]]
+    simulated = list(sims)
+    for method in payload["methods"] if simulated else []:
+        try:
+            fits, solve_s = solve_trials(scenario, method, [sims[t] for t in simulated], calibration)
+        except Exception as exc:  # noqa: BLE001 - this method fails on these trials, the others go on
+            for t in simulated:
+                rows[t].append(_row(method, error=error_message(exc)))
             continue
-        fit_ms = (time.perf_counter() - t0) * 1e3
-        if not np.all(np.isfinite(fit.tips_mm)):
-            rows.append(_row(method, error="non-finite estimate", fit_ms=fit_ms))
-        else:
-            rows.append(_row(method, fit.tips_mm - sim.tips_mm, fit_ms=fit_ms))
+        fit_ms = solve_s * 1e3 / len(simulated)
+        for j, t in enumerate(simulated):
+            if fits.failures[j]:  # the message this trial's fit raises alone
+                rows[t].append(_row(method, error=error_message(ValueError(fits.failures[j])), fit_ms=fit_ms))
+            elif not np.all(np.isfinite(fits.tips_mm[j])):
+                rows[t].append(_row(method, error="non-finite estimate", fit_ms=fit_ms))
+            else:
+                rows[t].append(_row(method, fits.tips_mm[j] - sims[t].tips_mm, fit_ms=fit_ms))
     return rows
 
 

@@ -1,5 +1,6 @@
 """rig sweep: the sweep file, Dask runs on a LocalCluster and on a real scheduler with two workers,
-resume after a SIGKILL, a worker killed mid-sweep, failed trials, rendered mode."""
+analytic trials solved in batches with the one-at-a-time answers, resume after a SIGKILL, a worker
+killed mid-sweep, failed trials, rendered mode."""
 
 import io
 import json
@@ -18,6 +19,7 @@ from rig.cli import main
 from rig.harness import run_cell
 from rig.sim import Scenario
 from rig.sweep import TIMING_COLUMNS, load_sweep
+from rig.sweep._run import TASKS_PER_SLOT, trials_per_task
 
 SWEEPS = Path(__file__).resolve().parents[3] / "scenes" / "sweeps"
 TINY = SWEEPS / "tiny.toml"
@@ -197,6 +199,70 @@ def test_analytic_sweep_gives_run_cell_numbers(reference):
     assert run["tasks_computed"] == sweep.tasks and run["tasks_skipped"] == 0
     assert run["scheduler"] == "LocalCluster(2)" and run["workers"] == 2
     assert table["worker"].nunique() == 2
+
+
+def test_analytic_tasks_batch_trials_with_the_one_at_a_time_answers(reference):
+    """An analytic task solves a run of a cell's trials together; each trial's errors are those of
+    its own fit, one trial at a time (run_estimator on the trial alone), to 1e-9 mm."""
+    from rig.evaluate import run_estimator
+    from rig.sim import rig_calibration, simulate_trial, trial_rng
+
+    sweep = load_sweep(TINY)
+    run = json.loads((reference / "run.json").read_text())
+    assert run["trials_per_task"] == trials_per_task("analytic", sweep.tasks, 2) > 1
+    assert run["dask_tasks"] == sweep.tasks // run["trials_per_task"] >= TASKS_PER_SLOT * 2
+    table = _table(reference)
+    worst = 0.0
+    for c in sweep.cells:
+        scenario = Scenario.from_specs(c.component, c.rig)
+        calibration = rig_calibration(c.rig)
+        for t in range(sweep.spec.trials):
+            sim = simulate_trial(scenario, trial_rng(c.seed, t))
+            for m in c.methods:
+                alone = run_estimator(m, scenario, sim.observations_uv, sim.commanded_rad, calibration)
+                row = table[(table["cell"] == c.index) & (table["trial"] == t) & (table["method"] == m)]
+                got = np.array(json.loads(row["errors_mm"].item()))
+                worst = max(worst, float(np.abs(got - (alone.tips_mm - sim.tips_mm)).max()))
+    assert worst <= 1e-9, worst
+
+
+def test_a_fit_that_fails_on_one_trial_fails_that_trials_rows_only(reference, tmp_path, monkeypatch):
+    """In a batch, a trial its fits refuse (a NaN observation) gets the message each fit raises on
+    it alone; the other trials of its task keep their numbers."""
+    from distributed import Client
+
+    import rig.sweep._task as task
+    from rig.evaluate import run_estimator
+    from rig.sim import rig_calibration
+    from rig.sweep import run_sweep
+
+    real = task.simulate_trial
+    spoiled = {}
+
+    def with_a_nan(scenario, rng):
+        trial = real(scenario, rng)
+        if len(scenario.component.pins) == 8 and (not spoiled or np.array_equal(trial.tips_mm, spoiled["tips"])):
+            spoiled["tips"] = trial.tips_mm
+            trial.observations_uv[3, 5, 0] = np.nan
+            spoiled["trial"] = trial
+        return trial
+
+    monkeypatch.setattr(task, "simulate_trial", with_a_nan)
+    sweep = load_sweep(TINY)
+    with Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=":0") as client:
+        run = run_sweep(sweep, tmp_path / "nan", client=client, progress=False)
+    assert run["trials_per_task"] > 1
+    table = _table(tmp_path / "nan")
+    failed = table[table["status"] == "failed"]
+    assert len(failed) == 4 and failed["trial"].nunique() == 1 and failed["cell"].nunique() == 1
+    c = sweep.cells[int(failed["cell"].iloc[0])]
+    scenario, sim = Scenario.from_specs(c.component, c.rig), spoiled["trial"]
+    for _, row in failed.iterrows():
+        with pytest.raises(ValueError) as alone:
+            run_estimator(row["method"], scenario, sim.observations_uv, sim.commanded_rad, rig_calibration(c.rig))
+        assert row["error"] == f"ValueError: {alone.value}"
+    ok = table[table["status"] == "ok"]
+    _assert_same_numbers(ok, _table(reference).merge(ok[["cell", "trial", "method"]]))
 
 
 def test_grid_growth_keeps_a_cells_draws(tmp_path):
