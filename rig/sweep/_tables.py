@@ -40,7 +40,7 @@ def trial_table(sweep: Sweep, results: dict):
 
     Parameters
     ----------
-    results : (cell, trial) -> the task's result (:func:`rig.sweep._task.run_trial`)
+    results : (cell, trial) -> the trial's result (one of :func:`rig.sweep._task.run_trials`)
 
     Returns
     -------
