@@ -19,7 +19,7 @@ def format_summary(sweep, run: dict, out: Path) -> str:
     where = run.get("scheduler") or "nothing to compute"
     lines = [
         f"sweep {sweep.spec.name}: {len(sweep.cells)} cells x {sweep.spec.trials} trials ({sweep.spec.mode}), "
-        f"{run['tasks']} tasks: {run['tasks_computed']} computed, {run['tasks_skipped']} already done"
+        f"{run['tasks']} trials: {run['tasks_computed']} computed, {run['tasks_skipped']} already done"
         + (f", {run['tasks_lost']} lost (rerun to retry)" if run["tasks_lost"] else "")
         + f"; {where}"
         + (f", {rate:.2f} trials/s" if rate else "")
