@@ -30,6 +30,7 @@ import signal
 import socket
 import sys
 import threading
+import time
 from collections.abc import Callable
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -77,6 +78,8 @@ class Interrupted(KeyboardInterrupt):
 
 class _State:
     signum: int | None = None  # the first stop signal received
+    armed = False  # the handlers are in place: a signal raises Interrupted (before, it is only noted)
+    raised = False  # Interrupted was raised: later signals change nothing
     describe: Callable[[int], str] | None = None  # signal number -> the stop line
     announced = False
     lock = threading.Lock()
@@ -185,10 +188,13 @@ def _resource_tracker_pid() -> int | None:
 
 
 def _on_signal(signum, frame) -> None:
-    if _State.signum is not None:
-        return  # already stopping
-    _State.signum = signum
-    raise Interrupted(signum)
+    if _State.signum is None:
+        _State.signum = signum
+    # while stop_handlers puts them in place an exception would escape its ``with`` line, outside
+    # the command's handling of it: the signal is noted and the watchdog delivers it again
+    if _State.armed and not _State.raised:
+        _State.raised = True
+        raise Interrupted(_State.signum)
 
 
 def _watchdog(sock: socket.socket, released: threading.Event) -> None:
@@ -203,10 +209,16 @@ def _watchdog(sock: socket.socket, released: threading.Event) -> None:
         if signals:
             break
     # the kernel may have handed the signal to another thread, leaving the main thread asleep in a
-    # wait that only ends when its result comes; the same signal to it ends the wait (EINTR)
-    with suppress(OSError, ValueError):
-        signal.pthread_kill(threading.main_thread().ident, signals[0])
-    if released.wait(STOP_GRACE_S):
+    # wait that only ends when its result comes; the same signal to it ends the wait (EINTR).  It is
+    # sent again until the main thread has raised it (a signal that came while the handlers were
+    # being put in place was only noted)
+    deadline = time.monotonic() + STOP_GRACE_S
+    while not _State.raised and time.monotonic() < deadline:
+        with suppress(OSError, ValueError):
+            signal.pthread_kill(threading.main_thread().ident, _State.signum or signals[0])
+        if released.wait(0.05):
+            return
+    if released.wait(max(deadline - time.monotonic(), 0.0)):
         return  # the run ended in time (a call of the library within a longer process)
     # still here: the main thread is stuck (native code, a hung shutdown); end it from here
     signum = _State.signum or signals[0]
@@ -264,6 +276,7 @@ def stop_handlers(describe: Callable[[int], str]):
         yield
         return
     _State.signum, _State.describe, _State.announced = None, describe, False
+    _State.armed = _State.raised = False
     _State.bars.clear()
     previous = {s: signal.getsignal(s) for s in _SIGNALS}
     reader, writer = socket.socketpair()
@@ -275,8 +288,13 @@ def stop_handlers(describe: Callable[[int], str]):
     watchdog = threading.Thread(target=_watchdog, args=(reader, released), name="rig-stop-watchdog", daemon=True)
     watchdog.start()
     try:
+        _State.armed = True
+        if _State.signum is not None and not _State.raised:  # came while setting up: wake the watchdog
+            with suppress(OSError):
+                writer.send(bytes([_State.signum]))
         yield
     finally:
+        _State.armed = False
         released.set()
         signal.set_wakeup_fd(previous_fd)
         for s, handler in previous.items():

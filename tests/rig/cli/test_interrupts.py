@@ -55,26 +55,50 @@ def handlers_in_place(pid: int) -> bool:
     """Whether the command runs under its stop handlers: SIGTERM in its caught-signals mask and the
     handlers' socket pair (the watchdog's wakeup) open; before, only the start-up handler is there."""
     try:
-        status = Path(f"/proc/{pid}/status").read_text()
         sockets = sum(os.readlink(f).startswith("socket:") for f in Path(f"/proc/{pid}/fd").iterdir())
     except OSError:
         return False
+    return catches(pid, signal.SIGTERM) and sockets >= 2
+
+
+def catches(pid: int, signum: int) -> bool:
+    """Whether process ``pid`` has a handler for ``signum`` (its caught-signals mask)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
     mask = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
-    return bool(mask & (1 << (signal.SIGTERM - 1))) and sockets >= 2
+    return bool(mask & (1 << (signum - 1)))
 
 
-def stop(cmd, ready, delay_s: float, signum=signal.SIGINT, group=False, timeout_s=180.0) -> str:
-    """Run ``cmd``; once its handlers are in place and ``ready(pid)`` holds, wait ``delay_s`` and send
-    ``signum`` (to the process, or its process group).  Checks the exit code, the time to stop,
-    the one line and that no process it started is left; returns its stderr."""
+def stop(
+    cmd, ready, delay_s: float, signum=signal.SIGINT, group=False, timeout_s=180.0, ignored=(), starting=False
+) -> str:
+    """Run ``cmd`` (started with the signals ``ignored`` ignored, as a script's background job is);
+    once its handlers are in place and ``ready(pid)`` holds, wait ``delay_s`` and send ``signum`` (to
+    the process, or its process group); ``starting``: as soon as the start-up handler catches it,
+    before the command's handlers.  Checks the exit code, the time to stop, the one line and that
+    no process it started is left; returns its stderr."""
+
+    def ignore():
+        for s in ignored:
+            signal.signal(s, signal.SIG_IGN)
+
+    def in_place(pid: int) -> bool:
+        if starting:
+            return catches(pid, signum) and not handlers_in_place(pid)
+        return handlers_in_place(pid) and ready(pid)
+
     with (
         open(os.devnull, "w") as null,
-        subprocess.Popen(cmd, stdout=null, stderr=subprocess.PIPE, text=True, start_new_session=True) as proc,
+        subprocess.Popen(
+            cmd, stdout=null, stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=ignore
+        ) as proc,
     ):
         seen: dict[int, psutil.Process] = {}
         try:
             end = time.monotonic() + timeout_s
-            while not (handlers_in_place(proc.pid) and ready(proc.pid)):
+            while not in_place(proc.pid):
                 assert proc.poll() is None, f"finished (rc {proc.returncode}) before the stop: {proc.stderr.read()}"
                 assert time.monotonic() < end, "never got ready"
                 seen.update((c.pid, c) for c in _children(proc.pid))
@@ -321,3 +345,16 @@ def test_experiment_stops_ends_its_processes_and_reruns_to_the_same_figures(tmp_
     assert main([*args, "--out", str(out)]) == 0
     for name in [f"fig{k}.csv" for k in range(4, 9)]:
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("starting", [True, False])
+def test_python_m_rig_cli_stops_as_the_rig_command_does_when_started_ignoring_sigint(starting):
+    """``python -m rig.cli`` takes over the stop signals as the ``rig`` script does: from its first
+    line (a SIGINT during the imports ends it with the start-up line) and in the command, also
+    when it was started with SIGINT ignored."""
+    cmd = [sys.executable, "-m", "rig.cli", "simulate", "--trials", "200000"]
+    line = stop(cmd, lambda pid: True, 0.0, ignored=(signal.SIGINT,), starting=starting, timeout_s=60.0)
+    if starting:
+        assert line == "rig: stopped by SIGINT while starting; nothing was done"
+    else:
+        assert "start over" in line
