@@ -1100,6 +1100,18 @@ class BacklightSpec(_Model):
         return self.falloff_at_corner == 0 and self.texture_amplitude == 0 and self.veiling_glare_fraction == 0
 
 
+def _radial_fold(k1: float, k2: float, k3: float) -> float | None:
+    """Where OpenCV's radial model r_d = r (1 + k1 r^2 + k2 r^4 + k3 r^6) (normalised radii) stops
+    increasing: r_d at the first r > 0 where dr_d/dr = 1 + 3 k1 r^2 + 5 k2 r^4 + 7 k3 r^6 = 0, or
+    None where it increases for every r.  Inside that distorted radius the model is one-to-one."""
+    roots = np.roots([7.0 * k3, 5.0 * k2, 3.0 * k1, 1.0])  # in s = r^2; leading zeros dropped
+    real = roots.real[(np.abs(roots.imag) <= 1e-12 * np.abs(roots)) & (roots.real > 0)]
+    if not real.size:
+        return None
+    r = float(np.sqrt(real.min()))
+    return r * (1.0 + k1 * r**2 + k2 * r**4 + k3 * r**6)
+
+
 class RigSpec(_Model):
     """A whole rig: camera, axis, shooting angles, shaft, runout, grip, image errors, sensor and render.
 
@@ -1133,8 +1145,9 @@ class RigSpec(_Model):
     Raises
     ------
     pydantic.ValidationError
-        A missing table or field, an unknown field, or a value out of its range
-        (:func:`load_rig` reports it as a :class:`SpecError`).
+        A missing table or field, an unknown field, a value out of its range, or a lens
+        (``sensor.distortion``, ``sensor.calibration_distortion``) whose radial model folds inside
+        the sensor (:func:`load_rig` reports it as a :class:`SpecError`).
 
     Examples
     --------
@@ -1166,6 +1179,25 @@ class RigSpec(_Model):
             raise ValueError(
                 "optics.diffraction: needs camera.f_number > 0 (the aperture sets the Airy pattern; 0 is a pinhole)"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _lens_inverts_over_the_sensor(self) -> RigSpec:
+        cam = self.camera
+        f_px = cam.focal_length_mm / (cam.pixel_pitch_um * 1e-3)
+        (cx, cy), (width, height) = cam.principal_point, cam.resolution_px
+        corner_px = max(np.hypot(u - cx, v - cy) for u in (0, width) for v in (0, height))
+        lenses = {"sensor.distortion": self.sensor.distortion}
+        if self.sensor.calibration_distortion is not None:
+            lenses["sensor.calibration_distortion"] = self.sensor.calibration_distortion
+        for field, (k1, k2, _, _, k3) in lenses.items():
+            fold = _radial_fold(k1, k2, k3)
+            if fold is not None and fold * f_px <= corner_px:
+                raise ValueError(
+                    f"{field}: the radial lens model folds {fold * f_px:.1f} px from the principal point "
+                    f"(r_d(r) stops increasing there), inside the sensor, whose farthest corner is "
+                    f"{corner_px:.1f} px away: the image cannot be undistorted there"
+                )
         return self
 
 

@@ -20,7 +20,8 @@ model is the rig's first one: mu_e.sat = ``full_well_e``, sigma_d = ``read_noise
 full well to the top code, no fixed patterns (bit for bit the images it always gave).
 
 :func:`distort_image` applies an OpenCV lens model (k1, k2, p1, p2, k3) by remapping the ideal
-pinhole render.  Pixel coordinates are continuous with pixel centres at i + 0.5
+pinhole render; the model and its inverse are :mod:`pipeline.camera`'s (one implementation for
+the rig and the pipeline).  Pixel coordinates are continuous with pixel centres at i + 0.5
 (:mod:`pipeline.camera`); the normalised coordinates of OpenCV's model are ((u - cx) / f,
 (v - cy) / f), the same in both conventions because the principal point shifts with the pixel
 origin.
@@ -30,10 +31,14 @@ from __future__ import annotations
 
 import functools
 import hashlib
+from dataclasses import replace
 
 import cv2
 import numpy as np
 
+from pipeline.camera import Calibration
+from pipeline.camera import distort_points as pipeline_distort_points
+from pipeline.camera import undistort_points as pipeline_undistort_points
 from rig.core import EmvaSpec, SensorSpec
 
 from ._camera import Camera
@@ -249,8 +254,14 @@ def has_distortion(sensor: SensorSpec) -> bool:
     return any(c != 0.0 for c in sensor.distortion)
 
 
+def _lens(camera: Camera, coefficients) -> Calibration:
+    """The camera's calibration with the lens ``coefficients`` (only f and the principal point matter)."""
+    return replace(camera.calibration(), distortion=tuple(float(c) for c in coefficients))
+
+
 def distort_points(camera: Camera, coefficients, uv_px: np.ndarray) -> np.ndarray:
-    """Ideal pinhole image points (..., 2) px -> where the distorted lens images them (OpenCV model).
+    """Ideal pinhole image points (..., 2) px -> where the distorted lens images them (OpenCV model):
+    :func:`pipeline.camera.distort_points` with this camera's focal length and principal point.
 
     Parameters
     ----------
@@ -276,21 +287,12 @@ def distort_points(camera: Camera, coefficients, uv_px: np.ndarray) -> np.ndarra
     array([[640.   , 480.   ],
            [740.009, 480.   ]])
     """
-    k1, k2, p1, p2, k3 = coefficients
-    f = camera.focal_length_mm / camera.pixel_pitch_mm
-    cx, cy = camera.principal_point_px
-    uv = np.asarray(uv_px, np.float64)
-    x, y = (uv[..., 0] - cx) / f, (uv[..., 1] - cy) / f
-    r2 = x * x + y * y
-    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    return np.stack((cx + f * xd, cy + f * yd), axis=-1)
+    return pipeline_distort_points(_lens(camera, coefficients), uv_px)
 
 
-def undistort_points(camera: Camera, coefficients, uv_px: np.ndarray, iterations: int = 20) -> np.ndarray:
-    """Inverse of :func:`distort_points` by fixed-point iteration (converged far below 1e-6 px for
-    the mild distortions of a machine-vision lens).
+def undistort_points(camera: Camera, coefficients, uv_px: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`distort_points`: :func:`pipeline.camera.undistort_points` (Newton's method,
+    to 1e-9 px) with this camera's focal length and principal point.
 
     Parameters
     ----------
@@ -299,13 +301,17 @@ def undistort_points(camera: Camera, coefficients, uv_px: np.ndarray, iterations
         OpenCV (k1, k2, p1, p2, k3).
     uv_px : (..., 2) array_like
         Distorted image points, px.
-    iterations : int, optional
-        Fixed-point steps (default 20).
 
     Returns
     -------
     (..., 2) ndarray
         The ideal (pinhole) points, px.
+
+    Raises
+    ------
+    ValueError
+        Where the lens model does not invert (beyond its fold; a rig spec's lens is checked to
+        invert over the whole sensor).
 
     Examples
     --------
@@ -317,11 +323,7 @@ def undistort_points(camera: Camera, coefficients, uv_px: np.ndarray, iterations
     >>> bool(np.abs(undistort_points(cam, k, distort_points(cam, k, ideal)) - ideal).max() < 1e-6)
     True
     """
-    target = np.asarray(uv_px, np.float64)
-    ideal = target.copy()
-    for _ in range(iterations):
-        ideal = ideal + (target - distort_points(camera, coefficients, ideal))
-    return ideal
+    return pipeline_undistort_points(_lens(camera, coefficients), uv_px)
 
 
 def distort_image(ideal: np.ndarray, camera: Camera, coefficients, window=None) -> np.ndarray:

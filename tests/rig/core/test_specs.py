@@ -1,5 +1,6 @@
 """Shipped specs load; every kind of bad spec stops the command with one line and exit 2."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -276,3 +277,64 @@ def test_an_emva_figure_beyond_its_physical_bound_is_refused_with_the_reason(fie
         EmvaSpec(**{**sheet, field: value})
     message = str(info.value)
     assert bound in message and reason in message, message
+
+
+def _lens_rig(tmp_path, distortion, calibration=None):
+    """The default rig with the true lens ``distortion`` (and a calibrated one), as a TOML file."""
+    text = (Path(__file__).parents[3] / "scenes/rigs/default.toml").read_text()
+    line = "distortion = [0.0, 0.0, 0.0, 0.0, 0.0]"
+    assert line in text
+    lens = f"distortion = {list(distortion)}"
+    if calibration:
+        lens += f"\ncalibration_distortion = {list(calibration)}"
+    return _bad(tmp_path, text.replace(line, lens))
+
+
+def _corner_inverts(rig, distortion) -> bool:
+    """Whether the pipeline's Newton inverse finds an ideal point for the sensor's corner pixel."""
+    from dataclasses import replace
+
+    from pipeline.camera import undistort_points
+    from rig.sim import rig_calibration
+
+    try:
+        undistort_points(replace(rig_calibration(rig), distortion=tuple(distortion)), [[0.5, 0.5]])
+    except ValueError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("field", ["distortion", "calibration_distortion"])
+def test_a_lens_that_folds_inside_the_sensor_is_refused_with_the_radius(tmp_path, default_rig, field):
+    """Barrel k1 = -2.7 on the default rig (f = 3333.3 px, corner 800 px from the principal point):
+    r_d(r) = r (1 + k1 r^2) stops increasing at 781 px, inside the sensor, where the pipeline's
+    inverse cannot find the corner's ideal point; k1 = -2.5 folds at 811 px, beyond the corner,
+    and is accepted (and inverts there)."""
+    folding, inside = (-2.7, 0.0, 0.0, 0.0, 0.0), (-2.5, 0.0, 0.0, 0.0, 0.0)
+    # the fold, independently: scan r_d(r) on a fine grid for its first maximum
+    r = np.linspace(0.0, 1.0, 1_000_001)
+    r_d = r * (1 + folding[0] * r**2)
+    fold_px = r_d[np.argmax(np.diff(r_d) < 0)] * default_rig.camera.focal_length_mm / 4.8e-3
+    assert 780.0 < fold_px < 800.0
+    args = (folding, None) if field == "distortion" else ((-0.1, 0.0, 0.0, 0.0, 0.0), folding)
+    with pytest.raises(SpecError, match=rf"sensor\.{field}: the radial lens model folds [\d.]+ px") as exc:
+        load_rig(_lens_rig(tmp_path, *args))
+    said = float(re.search(r"folds ([\d.]+) px", str(exc.value)).group(1))
+    assert said == pytest.approx(fold_px, abs=0.1) and "\n" not in str(exc.value)
+    assert "800.0 px away" in str(exc.value)
+    assert not _corner_inverts(default_rig, folding)
+    accepted = load_rig(_lens_rig(tmp_path, *((inside, None) if field == "distortion" else (LENS, inside))))
+    assert _corner_inverts(accepted, inside)
+
+
+LENS = (-0.1, 0.05, 0.0002, -0.0001, 0.0)  # scenes/rigs/realistic.toml's lens
+
+
+@pytest.mark.parametrize(
+    "distortion",
+    [LENS, (10.0, 0.0, 0.0, 0.0, 0.0), (0.0, -10.0, 0.0, 0.0, 0.0), (-0.3, 0.1, 0.0, 0.0, 0.05)],
+    ids=["realistic", "pincushion-10", "k2-10-folds-beyond", "strong-barrel"],
+)
+def test_a_lens_that_inverts_over_the_sensor_is_accepted(tmp_path, default_rig, distortion):
+    rig = load_rig(_lens_rig(tmp_path, distortion))
+    assert rig.sensor.distortion == distortion and _corner_inverts(rig, distortion)
