@@ -656,6 +656,18 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
         pin_diag = np.arange(n_pins) * (n_par + 1)
         view_diag = np.arange(n_pins, n_par) * (n_par + 1)
         step_last = np.full((len(work), n_views), np.nan)  # the last two outer moves of each view angle
+        # which side of its tangent each pin is in each view at the start (the sign of du/dtheta), and
+        # whether the loop has moved it to the other: a view of one pin is trusted only on its own side
+        side = None
+        crossed = np.zeros((n_trials, n_views, n_pins), bool)
+        crossed_w = crossed[work]
+
+        def u_slope_sign(theta0, theta_k, radii, x_fixed, z_fixed):
+            s = theta0[:, None, :] + theta_k[:, :, None]  # (T, K, N), as in the inner loop
+            rs, rc = radii[:, None, :] * np.sin(s), radii[:, None, :] * np.cos(s)
+            xc = x_fixed[:, None, :] + r00 * rs + r02 * rc
+            zc = z_fixed[:, None, :] + r20 * rs + r22 * rc
+            return np.sign((r00 * rc - r02 * rs) * zc - xc * (r20 * rc - r22 * rs))
 
         for outer in range(2, options.outer_iterations + 1):
             if not work.size:
@@ -670,6 +682,8 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
             z_fixed = r21 * tips_w[:, :, 1] + r22 * (centre[:, 1:] + lz) + r20 * centre[:, :1]
             theta0 = np.arctan2(tips_w[:, :, 0] - centre[:, :1], tips_w[:, :, 2] - centre[:, 1:])
             theta_k = angles_w.copy()
+            if outer == 2:
+                side = u_slope_sign(theta0, theta_k, radii, x_fixed, z_fixed)
             residual = np.zeros(u_obs.shape)
             # the inner loop's working set: positions in the outer one and compact copies
             inner = np.flatnonzero(~failed)
@@ -713,6 +727,7 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
                     circle_failures[t] or "angle fit is degenerate: the views do not constrain the angles"
                 )
             step_prev, step_last = step_last, theta_k - angles_w
+            crossed_w |= u_slope_sign(theta0, theta_k, radii, x_fixed, z_fixed) != side
             moved = np.abs(step_last).max(axis=1)
             angles_w = theta_k
             tips_w, singular = triangulator(angles_w, work if len(work) < n_trials else slice(None))
@@ -726,11 +741,13 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
             finished = done | failed
             if finished.any():
                 tips[work[finished]], angles[work[finished]] = tips_w[finished], angles_w[finished]
+                crossed[work[finished]] = crossed_w[finished]
                 keep = ~finished
                 work, tips_w, angles_w, rays = work[keep], tips_w[keep], angles_w[keep], rays[keep]
                 step_prev, step_last = step_prev[keep], step_last[keep]
+                side, crossed_w = side[keep], crossed_w[keep]
                 weights, row_weight, u_obs = weights[keep], row_weight[keep], u_obs[keep]
-        tips[work], angles[work] = tips_w, angles_w
+        tips[work], angles[work], crossed[work] = tips_w, angles_w, crossed_w
         lone = np.argwhere(mask[:, 1:].sum(axis=2, keepdims=True) * mask[:, 1:] == 1)
         if not lone.size:
             return tips, angles, converged, iterations, failures
@@ -747,7 +764,19 @@ def _iterative(calibration: Calibration, options: IterativeOptions):
             margin_px2, mirror = _mirror_margin(calibration, obs[t, k + 1, i], tips[t, i], angles[t, k + 1])
             one = slice(t, t + 1)
             noise_px2 = np.nanmean(_residuals(calibration, obs[one], tips[one], angles[one], mask[one]) ** 2)
-            if margin_px2 < 0 and restart:
+            if crossed[t, k + 1, i]:
+                failures[t] = (
+                    f"view {k + 1} has one valid pin, and the fit moved its angle across where the pin's ray "
+                    "grazes its circle (from the pin's near side to its far side or back), so it did not keep to "
+                    "one of the two angles its x-coordinate fits: the angle is ambiguous"
+                )
+            elif margin_px2 == np.inf:  # u at or past the pin's extreme: the two roots meet at the tangent
+                failures[t] = (
+                    f"view {k + 1} has one valid pin, and its x-coordinate is at or beyond the pin's extreme (its "
+                    "ray misses the pin's circle, where the angles on the near and the far side meet): the angle "
+                    "is ambiguous"
+                )
+            elif margin_px2 < 0 and restart:
                 mirrors.setdefault(t, {})[k + 1] = mirror
             elif margin_px2 < 0:
                 failures[t] = (
@@ -839,10 +868,13 @@ def fit_iterative(
     loop keeps to the side of the tangent it starts on, so at the end each such view's other root
     (its mirror) is found in closed form and compared in (u, v), where v tells the two apart
     through the depth.  If the mirror reprojects the pin better, the fit runs once more from the
-    mirror angles; if the mirror is not worse by 25 times the fit's mean squared residual, or the
-    loop stopped short of its rule with the view's angle not settled (see
+    mirror angles.  The fit is refused if the mirror is not worse by 25 times the fit's mean
+    squared residual; if the loop did not keep to one side (the sign of du/dtheta of the pin
+    changed on the way: near the tangent a Gauss-Newton step on u can overshoot it); if the pin's
+    ray misses its circle at the end (the observed u at or beyond the pin's extreme, where the two
+    roots meet); or if the loop stopped short of its rule with the view's angle not settled (see
     ``IterativeOptions.lone_view_tol_rad``: near the tangent u hardly moves with the angle and the
-    loop slows), the fit is refused.
+    loop slows).
 
     Parameters
     ----------
@@ -870,8 +902,9 @@ def fit_iterative(
         needs a valid observation), ``options.outer_iterations`` is below 1, the circle or angle
         fit is degenerate, the fit diverges, or a view of one valid pin is ambiguous (the mirror
         angle its x-coordinate also fits reprojects the pin about as well in (u, v), or better
-        even after the fit ran again from it) or unsettled (the loop stopped short of its rule with
-        that view's angle still moving by more than ``options.lone_view_tol_rad``).
+        even after the fit ran again from it; the loop moved the angle across the tangent; the
+        pin's ray misses its circle) or unsettled (the loop stopped short of its rule with that
+        view's angle still moving by more than ``options.lone_view_tol_rad``).
 
     Examples
     --------

@@ -230,3 +230,57 @@ def test_a_slipped_one_pin_view_gets_the_right_sign_or_a_reason(slip_deg, noise_
         assert np.sign(fitted_deg) == np.sign(slip_deg) and abs(fitted_deg - slip_deg) < tolerance_deg
     if noise_px == 0.0:
         assert fits.ok[0] == (outer_iterations == 80 and slip_deg != 3.5)
+
+
+def _least_squares_view_3(cal, obs, valid, start_deg):
+    """Independent of the fits: scipy's least squares of every (u, v) over the tips and the view
+    angles k >= 1, started 0.3 mm off the tips, at the commanded angles and view 3 at ``start_deg``
+    from its commanded angle.  Returns the tips (2, 3), view 3's angle, rad, and the sum of squares."""
+    from scipy.optimize import least_squares
+
+    from pipeline.camera import project, rotate_about_axis
+
+    def residuals(x):
+        angles = np.concatenate(([0.0], x[6:]))
+        return (project(cal, rotate_about_axis(x[:6].reshape(2, 3)[None], angles[:, None])) - obs)[valid].ravel()
+
+    x0 = np.concatenate((MIRROR_TIPS.ravel() + 0.3, MIRROR_COMMANDED[1:] + np.deg2rad([0.0, 0.0, start_deg, 0.0])))
+    got = least_squares(residuals, x0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    return got.x[:6].reshape(2, 3), got.x[8], 2 * got.cost
+
+
+@pytest.mark.parametrize("slip_deg, seed", [(5.0, 21), (3.0, 43), (3.0, 24), (2.0, 7), (-0.5, 0)])
+def test_a_noisy_near_tangent_view_is_refused_or_on_the_side_least_squares_finds(slip_deg, seed):
+    """Issue 17's slipped one-pin view with 0.05 px noise, where the loop's angle fit on u alone
+    meets the tangent.  Least squares on (u, v), started at the commanded angle and at the mirror,
+    ends at one minimum: v decides the side of the tangent, and the mirror exists only for u.
+    The iterative fit must refuse naming the view or answer on that minimum's side of the tangent
+    (near it).  Before the crossing and no-root checks it answered the first three on the far side:
+    +2.93 deg for the 5 deg slip, 3.94 and 4.30 deg for the 3 deg slips (least squares: 5.29, 3.07,
+    3.32).  The -0.5 deg slip answers +0.05 deg: on the right side, off by 0.55 deg, twice the fit's
+    own spread there (0.26 deg over 300 draws; least squares says -0.23 deg): noise, not the mirror,
+    which reprojects the pin worse by over 2000 times the fit's mean squared residual."""
+    from pipeline.camera import project, rotate_about_axis
+
+    cal, obs, valid, true = _slipped_view(slip_deg, 0.05, (seed,))
+    obs = obs[0]
+    scan = MIRROR_COMMANDED[3] + np.deg2rad(np.linspace(-10.0, 10.0, 200001))
+    tangent_deg = np.rad2deg(scan[np.argmin(project(cal, rotate_about_axis(MIRROR_TIPS[0], scan))[:, 0])]) - 225.0
+    assert tangent_deg == pytest.approx(3.39, abs=0.01)
+    (tips, angle, ssr), (_, from_mirror, ssr_mirror) = (
+        _least_squares_view_3(cal, obs, valid, start) for start in (0.0, 2 * tangent_deg - slip_deg)
+    )
+    assert abs(from_mirror - angle) < 1e-7 and ssr_mirror == pytest.approx(ssr, rel=1e-6)  # one minimum
+
+    def side(view_angle_rad):  # the sign of du/dtheta of pin 0 in view 3: which side of its tangent
+        u = project(cal, rotate_about_axis(tips[0], view_angle_rad + np.array([-1e-6, 1e-6])))[:, 0]
+        return np.sign(u[1] - u[0])
+
+    try:
+        fit = fit_iterative(cal, obs, MIRROR_COMMANDED, valid, IterativeOptions(outer_iterations=80))
+    except ValueError as exc:
+        assert str(exc).startswith("view 3 has one valid pin") and "ambiguous" in str(exc)
+        assert slip_deg >= 3.0  # the slips within a fit's noise of the tangent, or beyond it
+        return
+    assert side(fit.view_angles_rad[3]) == side(angle)
+    assert abs(np.rad2deg(fit.view_angles_rad[3] - angle)) < 0.5
