@@ -282,11 +282,16 @@ def axis_lean(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
     >>> np.round(axis_lean(tilted, [[640.0, 480.0], [100.0, 900.0]]), 6)
     array([-0.005236, -0.006362])
     """
+    uv = np.asarray(uv_px, float)
+    return _lean(calibration, uv[..., 0], uv[..., 1])
+
+
+def _lean(calibration: Calibration, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`axis_lean` of the points (u, v), px, given as two arrays."""
     d = calibration.rotation[:, 1]
     f = calibration.focal_length_px
     cx, cy = calibration.principal_point_px
-    uv = np.asarray(uv_px, float)
-    return (f * d[0] - (uv[..., 0] - cx) * d[2]) / (-f * d[1] - (uv[..., 1] - cy) * d[2])
+    return (f * d[0] - (u - cx) * d[2]) / (-f * d[1] - (v - cy) * d[2])
 
 
 def edges_on_line_L(
@@ -388,7 +393,7 @@ def edges_on_line_L(
         found = profile_edges(normalised[rows], options)
         u = found.position_px + x0
         v = rows[found.profile] + 0.5 + y0
-        lean = axis_lean(calibration, np.stack((u, v), axis=-1))
+        lean = _lean(calibration, u, v)
         off_l = v - (v0 + slope * (u - cx))  # rows below L at the crossing
         u_carried = u - lean * off_l / (1.0 - slope * lean)  # along the axis's image to L
         member = (
@@ -455,7 +460,9 @@ def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float
     dy = v[k] - np.repeat(v, count)
     # the smallest squared distance per (candidate, found tip); the root is monotonic
     key = c * n_found + k // n_pred
-    by_key = np.argsort(key, kind="stable")
+    # in the smallest unsigned type that holds the keys: a stable sort of 16-bit keys is a radix
+    # sort, several times faster, and any stable sort gives the same order
+    by_key = np.argsort(key.astype(np.min_scalar_type(n_cand * n_found)), kind="stable")
     key, squared = key[by_key], (dx * dx + dy * dy)[by_key]
     first = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1])))
     nearest2 = np.full(n_cand * n_found, np.inf)
@@ -465,7 +472,8 @@ def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float
     n_within = within.sum(axis=1)
     score = n_within - np.where(within, nearest, 0).sum(axis=1) / (gate_px * (n_within + 1))
     best = cand[int(np.argmax(score))]
-    d_best = np.linalg.norm(diff - best, axis=-1)
+    e = diff - best
+    d_best = np.sqrt(e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1])  # the norm over the last axis, bitwise
     rows, cols = linear_sum_assignment(d_best)
     ok = d_best[rows, cols] < gate_px
     if ok.any():  # the median of the matched pairs' shifts (the mean of the middle two for an even count)
@@ -682,11 +690,13 @@ def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tupl
     """
     u_lo, u_hi, bottom = span.T
     big = _NO_BOUND
-    reaches = bottom[None, None, :] + 1 >= rows[:, :, None]  # (P, B, M)
-    on_left = (u_hi[None, :] <= u_lo[comp][:, None])[:, None, :] & reaches
-    on_right = (u_lo[None, :] >= u_hi[comp][:, None])[:, None, :] & reaches
-    c0 = np.max(np.where(on_left, u_hi + 1, 0), axis=2, initial=0)
-    c1 = np.min(np.where(on_right, u_lo - 1, big), axis=2, initial=big)
+    # (M, P, B), reduced over the components' leading axis: one vector operation per component
+    # (a reduction over a short last axis pays numpy's per-output cost; integers, any order is exact)
+    reaches = bottom[:, None, None] + 1 >= rows[None]
+    on_left = (u_hi[:, None] <= u_lo[comp][None, :])[:, :, None] & reaches
+    on_right = (u_lo[:, None] >= u_hi[comp][None, :])[:, :, None] & reaches
+    c0 = np.where(on_left, (u_hi + 1)[:, None, None], 0).max(axis=0, initial=0)
+    c1 = np.where(on_right, (u_lo - 1)[:, None, None], big).min(axis=0, initial=big)
     return c0, c1
 
 
