@@ -521,18 +521,21 @@ def _clip(polygons: np.ndarray, counts: np.ndarray, a: np.ndarray, b: np.ndarray
     if p_count == 0:
         return polygons, counts
     g = polygons[..., 0] * a[:, None, 0] + polygons[..., 1] * a[:, None, 1] - b[:, None]
-    real = np.arange(m)[None] < counts[:, None]
-    following = np.r_[1:m, 0]  # vertex i + 1 (the padding repeats vertex 0)
-    nxt = polygons[:, following]
-    g_nxt = g[:, following]
+    real = np.arange(m) < counts[:, None]
+    # vertex i + 1 (the padding repeats vertex 0), by slices: a fancy index is slower
+    nxt = np.concatenate((polygons[:, 1:], polygons[:, :1]), axis=1)
+    g_nxt = np.concatenate((g[:, 1:], g[:, :1]), axis=1)
     cross = real & (((g < 0) & (g_nxt > 0)) | ((g_nxt < 0) & (g > 0)))
     inside = real & (g <= 0)
     # slot 2i: vertex i if inside; slot 2i + 1: the crossing on edge i -> i + 1; the kept slots
     # move to the front in order, the rest are copies of the first kept one
-    keep = np.stack((inside, cross), axis=2).reshape(p_count, 2 * m)
-    new_counts = keep.sum(axis=1)
+    keep = np.empty((p_count, m, 2), bool)
+    keep[..., 0], keep[..., 1] = inside, cross
+    keep = keep.reshape(p_count, 2 * m)
+    slot = np.cumsum(keep, axis=1)
+    new_counts = slot[:, -1]
     width = max(int(new_counts.max()), 1)
-    slot = (np.cumsum(keep, axis=1) - 1).reshape(p_count, m, 2)
+    slot = (slot - 1).reshape(p_count, m, 2)
     out = np.zeros((p_count, width, 2))
     rows, cols = np.nonzero(inside)
     out[rows, slot[rows, cols, 0]] = polygons[rows, cols]
@@ -540,7 +543,7 @@ def _clip(polygons: np.ndarray, counts: np.ndarray, a: np.ndarray, b: np.ndarray
     g_r, g_n = g[rows, cols], g_nxt[rows, cols]
     p, q = polygons[rows, cols], nxt[rows, cols]
     out[rows, slot[rows, cols, 1]] = p + (g_r / (g_r - g_n))[:, None] * (q - p)
-    out = np.where((np.arange(width)[None] < new_counts[:, None])[..., None], out, out[:, :1])
+    out = np.where((np.arange(width) < new_counts[:, None])[..., None], out, out[:, :1])
     return out, new_counts
 
 
