@@ -532,16 +532,39 @@ def rows_of_interest(
     """
     options = FeatureOptions() if options is None else options
     x0, y0, w, h = window_px
-    nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
-    depth = to_camera(calibration, nominal_at_view)[:, 2]
-    width_px = calibration.focal_length_px * np.asarray(model.diameters_mm, float) / depth
-    tips_v = project(calibration, nominal_at_view)[:, 1]
+    _, width_px, tips_uv = _view_geometry(calibration, model, commanded_rad)
     v_l, slope = line_L(calibration)
     cx = calibration.principal_point_px[0]
     v_l_lo = v_l + min(slope * (x0 - cx), slope * (x0 + w - cx))
     v0 = int(np.floor(v_l_lo)) - options.line_band_rows - 2
-    v1 = int(np.ceil(np.max(tips_v) + 2 * np.max(width_px))) + 2
-    return int(np.clip(v0, y0, y0 + h)), int(np.clip(v1, y0, y0 + h))
+    v1 = int(np.ceil(tips_uv[:, 1].max() + 2 * width_px.max())) + 2
+    return min(max(v0, y0), y0 + h), min(max(v1, y0), y0 + h)  # scalars: np.clip's overhead is 7x
+
+
+# the nominal part's geometry at the last views asked for, by the identity of their calibration and
+# part (both held, so neither identity is reused while in here): rows_of_interest and extract_view
+# ask for the same view in turn
+_GEOMETRY: dict = {}
+_GEOMETRY_VIEWS = 64
+
+
+def _view_geometry(calibration: Calibration, model: PartModel, commanded_rad: float):
+    """The nominal tips at a view (arrays read-only): depth (N,), mm, image width (N,), px, and
+    sensor image (N, 2), px.  Calibration and part are frozen; their arrays are taken as unchanging."""
+    key = (id(calibration), id(model), float(commanded_rad))
+    held = _GEOMETRY.get(key)
+    if held is not None and held[0] is calibration and held[1] is model:
+        return held[2]
+    nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
+    depth = to_camera(calibration, nominal_at_view)[:, 2]
+    width_px = calibration.focal_length_px * np.asarray(model.diameters_mm, float) / depth
+    tips_uv = project(calibration, nominal_at_view)
+    for a in (depth, width_px, tips_uv):
+        a.flags.writeable = False
+    if len(_GEOMETRY) >= _GEOMETRY_VIEWS:
+        del _GEOMETRY[next(iter(_GEOMETRY))]  # the oldest
+    _GEOMETRY[key] = (calibration, model, (depth, width_px, tips_uv))
+    return depth, width_px, tips_uv
 
 
 def extract_view(
@@ -613,12 +636,9 @@ def extract_view(
     img = np.ascontiguousarray(normalised, np.float32)  # the tip features index it flat
     x0, y0 = origin_px
     n = model.n_pins
-    fx = calibration.focal_length_px
     cx = calibration.principal_point_px[0]
-    nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
-    depth = to_camera(calibration, nominal_at_view)[:, 2]
-    width_px = fx * np.asarray(model.diameters_mm, float) / depth
-    predicted = project(calibration, nominal_at_view) - np.array([x0, y0], float)  # image coordinates
+    depth, width_px, tips_uv = _view_geometry(calibration, model, commanded_rad)
+    predicted = tips_uv - np.array([x0, y0], float)  # image coordinates
     # du/dv of an axis-parallel pin's image (non-zero with a tilted axis): carries the band's
     # mid-line down to the tip
     lean = axis_lean(calibration, predicted + np.array([x0, y0], float))
