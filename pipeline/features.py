@@ -56,7 +56,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .camera import Calibration, project, rotate_about_axis, to_camera, undistort_line_L, undistort_points
-from .edges import EdgeOptions, profile_edges, sample_line
+from .edges import EdgeOptions, ProfileEdges, profile_edges, sample_line
 
 __all__ = [
     "PartModel",
@@ -380,17 +380,23 @@ def edges_on_line_L(
     if not (0 <= start[1] <= h and 0 <= end[1] <= h):
         raise ValueError(f"line L (v = {v0:.1f} px at u = cx) is not inside the image rows {y0}..{y0 + h}")
     profile, _ = sample_line(normalised, start, end, step_px=(w / max(int(w), 2)))
-    on_l = profile_edges(profile[None, :], options)
+    v_top, v_bottom = sorted((start[1], end[1]))
+    rows = np.arange(max(int(np.floor(v_top - band_rows - 0.5)), 0), min(int(np.ceil(v_bottom + band_rows + 0.5)), h))
+    if band_rows > 0 and profile.size == w:
+        # L's samples and the band's rows as one stack (each profile's edges are its own): one
+        # call's fixed cost instead of two
+        both = profile_edges(np.vstack((profile, normalised[rows])), options)
+        k = int(np.searchsorted(both.profile, 1))  # the edges on L come first
+        on_l = ProfileEdges(both.profile[:k], both.position_px[:k], both.polarity[:k], both.contrast[:k])
+        found = ProfileEdges(both.profile[k:] - 1, both.position_px[k:], both.polarity[k:], both.contrast[k:])
+    else:
+        on_l = profile_edges(profile[None, :], options)
+        found = profile_edges(normalised[rows], options) if band_rows > 0 else None
     length = float(np.hypot(*(end - start)))
     t = on_l.position_px * (length / profile.size)
     direction = (end - start) / length
     u_l = start[0] + direction[0] * t + x0
     if band_rows > 0 and u_l.size:
-        v_top, v_bottom = sorted((start[1], end[1]))
-        rows = np.arange(
-            max(int(np.floor(v_top - band_rows - 0.5)), 0), min(int(np.ceil(v_bottom + band_rows + 0.5)), h)
-        )
-        found = profile_edges(normalised[rows], options)
         u = found.position_px + x0
         v = rows[found.profile] + 0.5 + y0
         lean = _lean(calibration, u, v)
