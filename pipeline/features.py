@@ -661,10 +661,12 @@ def extract_view(
     shift = np.full(2, np.nan)
     if len(span):
         found_uv = np.stack(((span[:, 0] + span[:, 1]) / 2.0, span[:, 2] + 1.0), axis=1)
-        gate = float(np.max(width_px))
+        gate = float(width_px.max())
         shift = _common_shift(found_uv, predicted, gate)
         shifted = predicted + shift
-        d = np.linalg.norm(found_uv[:, None, :] - shifted[None, :, :], axis=-1)
+        du = found_uv[:, None, 0] - shifted[None, :, 0]
+        dv = found_uv[:, None, 1] - shifted[None, :, 1]
+        d = np.sqrt(du * du + dv * dv)  # the norm over (du, dv), bitwise
         rows_a, cols_a = linear_sum_assignment(d)
         ok = d[rows_a, cols_a] < gate
         comp_of_pin = np.full(n, -1)
