@@ -550,8 +550,10 @@ def _clip(polygons: np.ndarray, counts: np.ndarray, a: np.ndarray, b: np.ndarray
 def _area(polygons: np.ndarray) -> np.ndarray:
     """Areas (P,) of padded polygons (P, M, 2), mm^2."""
     x, z = polygons[..., 0], polygons[..., 1]
-    following = np.r_[1 : polygons.shape[1], 0]
-    return 0.5 * np.abs(np.sum(x * z[:, following] - z * x[:, following], axis=1))
+    # vertex i + 1 (the padding repeats vertex 0), by slices: a fancy index is slower
+    x_next = np.concatenate((x[:, 1:], x[:, :1]), axis=1)
+    z_next = np.concatenate((z[:, 1:], z[:, :1]), axis=1)
+    return 0.5 * np.abs(np.sum(x * z_next - z * x_next, axis=1))
 
 
 def exact_regions(
@@ -617,7 +619,7 @@ def exact_regions(
             polys, counts = _clip(polys, counts, -n, -(n @ view.origin_xz))
         keep = (counts >= 3) & (_area(polys) > min_area_mm2)
         polys, counts = polys[keep], counts[keep]
-        chosen = np.column_stack((chosen[pi[keep]], wi[keep]))
+        chosen = np.concatenate((chosen[pi[keep]], wi[keep, None]), axis=1)
     # vertex means: the real vertices summed in order (the padding masked out) over their count
     real = (np.arange(polys.shape[1])[None] < counts[:, None])[..., None]
     means = np.where(real, polys, 0.0).sum(axis=1) / counts[:, None]
