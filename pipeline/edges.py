@@ -271,7 +271,7 @@ def identify(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()):
     prof = np.atleast_2d(np.asarray(profiles, dtype=np.float64))
     above = prof >= options.level
     change = above[:, 1:] != above[:, :-1]
-    rows, left = np.divmod(np.flatnonzero(change), change.shape[1])  # np.nonzero's order, 2-D nonzero is slow
+    rows, left = np.divmod(change.reshape(-1).nonzero()[0], change.shape[1])  # np.nonzero's order, 2-D is slow
     polarity = np.where(above.reshape(-1)[rows * prof.shape[1] + left + 1], 1, -1)
     w = options.half_window_px
     keep = (left >= w) & (left + w + 1 < prof.shape[1])  # the window inside the profile

@@ -409,7 +409,9 @@ def edges_on_line_L(
         )
         count = member.sum(axis=1)
         u_l = np.where(count > 0, (member * u_carried[None, :]).sum(axis=1) / np.maximum(count, 1), u_l)
-    return undistort_line_L(calibration, np.stack((u_l, v0 + slope * (u_l - cx)), axis=-1)).T, on_l.polarity
+    uv = np.empty((u_l.size, 2))  # as np.stack lays it out, without its overhead
+    uv[:, 0], uv[:, 1] = u_l, v0 + slope * (u_l - cx)
+    return undistort_line_L(calibration, uv).T, on_l.polarity
 
 
 def _components(normalised: np.ndarray, r_lo: int, r_hi: int, step: int, level: float, min_area_px: int):
@@ -438,8 +440,9 @@ def _components(normalised: np.ndarray, r_lo: int, r_hi: int, step: int, level: 
     still_dark = normalised[below, ((u_lo + u_hi) // 2)[:, None]] < level
     still_dark[:, 0] = True
     extra = np.cumprod(still_dark, axis=1).sum(axis=1) - 1  # the dark run's length, less one
-    order = np.argsort(u_lo, kind="stable")  # components left to right
-    return np.stack((u_lo, u_hi, below[np.arange(len(s)), extra]), axis=1)[order]
+    out = np.empty((len(s), 3), np.int64)  # as np.stack lays it out, without its overhead
+    out[:, 0], out[:, 1], out[:, 2] = u_lo, u_hi, below[np.arange(len(s)), extra]
+    return out[u_lo.argsort(kind="stable")]  # components left to right
 
 
 def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float) -> np.ndarray:
@@ -470,7 +473,10 @@ def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float
     # sort, several times faster, and any stable sort gives the same order
     by_key = np.argsort(key.astype(np.min_scalar_type(n_cand * n_found)), kind="stable")
     key, squared = key[by_key], (dx * dx + dy * dy)[by_key]
-    first = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1])))
+    starts = np.empty(key.size, bool)
+    starts[0] = True
+    np.not_equal(key[1:], key[:-1], out=starts[1:])
+    first = starts.nonzero()[0]
     nearest2 = np.full(n_cand * n_found, np.inf)
     nearest2[key[first]] = np.minimum.reduceat(squared, first)
     nearest = np.sqrt(nearest2.reshape(n_cand, n_found))
@@ -653,14 +659,15 @@ def extract_view(
     v_l, slope = line_L(calibration)
     v_l_lo = v_l + min(slope * (x0 - cx), slope * (x0 + img.shape[1] - cx)) - y0
     r_lo = int(min(max(np.floor(v_l_lo) - 1, 0), img.shape[0]))  # scalars: np.clip's overhead is 7x
-    r_hi = int(min(max(np.ceil(np.max(predicted[:, 1]) + 2 * np.max(width_px)), r_lo), img.shape[0]))
+    r_hi = int(min(max(np.ceil(predicted[:, 1].max() + 2 * width_px.max()), r_lo), img.shape[0]))
     span = _components(img, r_lo, r_hi, options.search_step_rows, options.edge.level, options.min_area_px)
     tips = np.full((n, 2), np.nan)
     hidden = np.ones(n, bool)
     merged = np.zeros(n, bool)
     shift = np.full(2, np.nan)
     if len(span):
-        found_uv = np.stack(((span[:, 0] + span[:, 1]) / 2.0, span[:, 2] + 1.0), axis=1)
+        found_uv = np.empty((len(span), 2))  # as np.stack lays it out, without its overhead
+        found_uv[:, 0], found_uv[:, 1] = (span[:, 0] + span[:, 1]) / 2.0, span[:, 2] + 1.0
         gate = float(width_px.max())
         shift = _common_shift(found_uv, predicted, gate)
         shifted = predicted + shift
@@ -679,7 +686,8 @@ def extract_view(
             shifted[None, :, 0] - width_px / 2 < span[:, None, 1] + 1
         )
         inside = overlaps & (comp_of_pin < 0)[None, :]
-        inside[comp_of_pin[comp_of_pin >= 0], np.flatnonzero(comp_of_pin >= 0)] = True
+        own = (comp_of_pin >= 0).nonzero()[0]
+        inside[comp_of_pin[own], own] = True
         crowded = inside.sum(axis=1) >= 2
         merged = inside[crowded].any(axis=0)
         hidden = (comp_of_pin < 0) & ~merged
@@ -706,15 +714,18 @@ def extract_view(
 _NO_BOUND = np.iinfo(np.int64).max  # no component on the right
 
 
-def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _clear_columns(
+    span: np.ndarray, comp: np.ndarray, rows: np.ndarray, width: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Per pin and band row the columns [c0, c1) that no silhouette beside the pin's reaches there.
 
     ``span`` (M, 3) all components, ``comp`` (P,) the pins' components, ``rows`` (P, B) their band
     rows.  A component reaches every row from line L down to one below its lowest (its tip's
     partly covered row); c0 is one past the partly covered column next to the nearest such
     component wholly on the left, c1 one before that next to the nearest on the right (the image's
-    border where there is none).  A component sharing columns with the pin's lies above or below
-    it (else they would be one), not beside it, and does not bound it.  Returns c0, c1 (P, B).
+    border where there is none), both clipped to [0, ``width``] (the image's columns).  A component
+    sharing columns with the pin's lies above or below it (else they would be one), not beside it,
+    and does not bound it.  Returns c0, c1 (P, B).
     """
     u_lo, u_hi, bottom = span.T
     big = _NO_BOUND
@@ -725,7 +736,8 @@ def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tupl
     on_right = (u_lo[:, None] >= u_hi[comp][None, :])[:, :, None] & reaches
     c0 = np.where(on_left, (u_hi + 1)[:, None, None], 0).max(axis=0, initial=0)
     c1 = np.where(on_right, (u_lo - 1)[:, None, None], big).min(axis=0, initial=big)
-    return c0, c1
+    # clipped by np.minimum and np.maximum: np.clip's overhead is several times theirs
+    return np.minimum(np.maximum(c0, 0), width), np.minimum(np.maximum(c1, 0), width)
 
 
 def _nanmean_rows(values: np.ndarray) -> np.ndarray:
@@ -758,7 +770,7 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, radi
     in_image = rows >= 0
     # a falling edge's window starts half px before its last bright column u_lo - 1, a rising
     # edge's ends half + 1 px after its last dark column u_hi - 1: both inside the clear columns
-    clear_lo, clear_hi = (np.clip(c, 0, w_img) for c in _clear_columns(span_all, comp, rows))
+    clear_lo, clear_hi = _clear_columns(span_all, comp, rows, w_img)
     half_row = np.minimum(half, np.minimum(u_lo[:, None] - 1 - clear_lo, clear_hi - 1 - u_hi[:, None])).ravel()
     lo = np.maximum(u_lo[:, None] - w, clear_lo).ravel()
     hi = np.minimum(u_hi[:, None] + w, clear_hi).ravel()
