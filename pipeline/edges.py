@@ -25,6 +25,7 @@ x (u) first, then y (v).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -438,17 +439,17 @@ def sample_line(normalised: np.ndarray, start_uv, end_uv, step_px: float = 1.0):
     """
     start = np.asarray(start_uv, float)
     end = np.asarray(end_uv, float)
-    length = float(np.hypot(*(end - start)))
-    if not (np.isfinite(length) and length > 0):  # a point or non-finite ends: no direction to sample along
+    delta = end - start
+    length = float(np.hypot(delta[0], delta[1]))
+    if not (math.isfinite(length) and length > 0):  # a point or non-finite ends: no direction to sample along
         raise ValueError(f"sample_line needs two distinct finite ends, got {start.tolist()} and {end.tolist()}")
     n = max(int(length / step_px), 2)
     t = (np.arange(n) + 0.5) * (length / n)
-    direction = (end - start) / length
+    direction = delta / length
     pts = start[:, None] + direction[:, None] * t[None, :]
     # cv2.remap indexes pixel centres at integers: shift continuous coordinates by 0.5
-    map_x = (pts[0] - 0.5).astype(np.float32)[None, :]
-    map_y = (pts[1] - 0.5).astype(np.float32)[None, :]
+    maps = (pts - 0.5).astype(np.float32)
     profile = cv2.remap(
-        np.asarray(normalised, np.float32), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        np.asarray(normalised, np.float32), maps[:1], maps[1:], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
     )[0]
     return profile.astype(np.float64), pts

@@ -682,9 +682,8 @@ def extract_view(
         # whose shifted tip image overlaps its columns; one that holds several is merged.  A pin
         # with its own component is not counted in its neighbour's: separate components do not
         # touch, however close the nominal prediction (off by the grip's rotation) puts them
-        overlaps = (shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1) & (
-            shifted[None, :, 0] - width_px / 2 < span[:, None, 1] + 1
-        )
+        u_shifted, half_width = shifted[:, 0], width_px / 2
+        overlaps = (u_shifted + half_width > span[:, None, 0] - 1) & (u_shifted - half_width < span[:, None, 1] + 1)
         inside = overlaps & (comp_of_pin < 0)[None, :]
         own = (comp_of_pin >= 0).nonzero()[0]
         inside[comp_of_pin[own], own] = True
