@@ -82,8 +82,10 @@ def pipeline_timings(folder: Path, passes: int = 3) -> dict[str, float]:
     return {name: float(np.median(v)) * 1e-3 for name, v in sorted(times.items())}
 
 
-# the stages --profile times, by module: the pipeline functions one DP15 part runs through
+# the stages --profile times, by module: the pipeline functions one DP15 part runs through (a
+# name a module lacks, as at an older revision, is left out)
 PROFILED = {
+    "rig.evaluate._envelope": ("view_features", "fit_trial", "estimate_envelope"),
     "pipeline.features": (
         "_components",
         "_common_shift",
@@ -93,15 +95,24 @@ PROFILED = {
         "sample_line",
         "linear_sum_assignment",
     ),
-    "rig.evaluate._estimate": ("normalise", "extract_view"),
-    "pipeline.envelope": ("view_wedges", "exact_regions", "coarse_pose", "assign_regions", "chebyshev_centres"),
+    "rig.evaluate._estimate": ("normalise", "rows_of_interest", "extract_view"),
+    "pipeline.envelope": (
+        "view_wedges",
+        "exact_regions",
+        "_clip",
+        "coarse_pose",
+        "assign_regions",
+        "chebyshev_centres",
+        "circle_fit_to_rays",
+    ),
 }
 
 
 def stage_profile(folder: Path, passes: int = 3) -> dict[str, float]:
     """CPU ms per part of each stage of the envelope with fitted angles, by wrapping the functions
     of :data:`PROFILED` where they are called from (nested stages overlap: ``profile_edges`` runs
-    inside ``_tip_features`` and ``edges_on_line_L``); ``whole part`` is the call itself."""
+    inside ``_tip_features`` and ``edges_on_line_L``, everything inside ``view_features``,
+    ``fit_trial`` or ``estimate_envelope``); ``whole part`` is the call itself."""
     import importlib  # deferred: only --profile patches modules
 
     manifest, calibration, component, rig, model = open_dataset(folder)
@@ -122,7 +133,8 @@ def stage_profile(folder: Path, passes: int = 3) -> dict[str, float]:
     for module_name, names in PROFILED.items():
         module = importlib.import_module(module_name)
         for name in names:
-            setattr(module, name, timed(name, getattr(module, name)))
+            if hasattr(module, name):
+                setattr(module, name, timed(name, getattr(module, name)))
     run = timed("whole part", envelope_trial)
     run(parts[0], manifest, calibration, model, scenario, layout, "exact", "fitted")  # warm-up
     total.clear()
