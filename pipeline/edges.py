@@ -124,6 +124,35 @@ class ProfileEdges:
     polarity: np.ndarray
     contrast: np.ndarray
 
+    def of_profiles(self, start: int, stop: int) -> ProfileEdges:
+        """The edges of profiles ``start`` to ``stop - 1`` of the stack, numbered from 0: what
+        :func:`profile_edges` finds on that slice of the stack alone (each profile's edges are its own).
+
+        Parameters
+        ----------
+        start, stop : int
+            The profiles [start, stop) of the stack.
+
+        Returns
+        -------
+        ProfileEdges
+            Their edges, ``profile`` less ``start``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from pipeline.edges import profile_edges
+        >>> x = np.arange(40)
+        >>> profile = 1.0 - (np.clip(x + 1 - 12.3, 0, 1) - np.clip(x + 1 - 27.6, 0, 1))
+        >>> edges = profile_edges(np.stack((profile, profile[::-1], profile)))
+        >>> edges.of_profiles(1, 3).profile, np.round(edges.of_profiles(1, 3).position_px, 9)
+        (array([0, 0, 1, 1]), array([12.4, 27.7, 12.3, 27.6]))
+        """
+        lo, hi = np.searchsorted(self.profile, (start, stop))  # edges come in profile order
+        return ProfileEdges(
+            self.profile[lo:hi] - start, self.position_px[lo:hi], self.polarity[lo:hi], self.contrast[lo:hi]
+        )
+
 
 def estimate_background(image: np.ndarray, kernel_px: int = 31, degree: int = 2, step_px: int = 4) -> np.ndarray:
     """Smooth estimate of the backlight behind dark silhouettes, same shape as the image.

@@ -56,7 +56,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .camera import Calibration, project, rotate_about_axis, to_camera, undistort_line_L, undistort_points
-from .edges import EdgeOptions, ProfileEdges, profile_edges, sample_line
+from .edges import EdgeOptions, profile_edges, sample_line
 
 __all__ = [
     "PartModel",
@@ -386,9 +386,7 @@ def edges_on_line_L(
         # L's samples and the band's rows as one stack (each profile's edges are its own): one
         # call's fixed cost instead of two
         both = profile_edges(np.vstack((profile, normalised[rows])), options)
-        k = int(np.searchsorted(both.profile, 1))  # the edges on L come first
-        on_l = ProfileEdges(both.profile[:k], both.position_px[:k], both.polarity[:k], both.contrast[:k])
-        found = ProfileEdges(both.profile[k:] - 1, both.position_px[k:], both.polarity[k:], both.contrast[k:])
+        on_l, found = both.of_profiles(0, 1), both.of_profiles(1, len(rows) + 1)
     else:
         on_l = profile_edges(profile[None, :], options)
         found = profile_edges(normalised[rows], options) if band_rows > 0 else None
