@@ -711,9 +711,7 @@ def extract_view(
 _NO_BOUND = np.iinfo(np.int64).max  # no component on the right
 
 
-def _clear_columns(
-    span: np.ndarray, comp: np.ndarray, rows: np.ndarray, width: int
-) -> tuple[np.ndarray, np.ndarray]:
+def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Per pin and band row the columns [c0, c1) that no silhouette beside the pin's reaches there.
 
     ``span`` (M, 3) all components, ``comp`` (P,) the pins' components, ``rows`` (P, B) their band
