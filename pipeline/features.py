@@ -572,7 +572,7 @@ def _view_geometry(calibration: Calibration, model: PartModel, commanded_rad: fl
     for a in (depth, width_px, tips_uv):
         a.flags.writeable = False
     if len(_GEOMETRY) >= _GEOMETRY_VIEWS:
-        del _GEOMETRY[next(iter(_GEOMETRY))]  # the oldest
+        _GEOMETRY.clear()  # one call, safe beside other threads
     _GEOMETRY[key] = (calibration, model, (depth, width_px, tips_uv))
     return depth, width_px, tips_uv
 
