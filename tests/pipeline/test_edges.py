@@ -184,3 +184,16 @@ def test_background_fit_needs_36_grid_pixels_for_degree_2():
     # a 24 x 24 image has 6 x 6 = 36 grid pixels: just enough for the fit, exact on a quadratic
     backlight = _vignetted(24, 24)
     assert np.abs(estimate_background(backlight) - backlight).max() < 0.01
+
+
+def test_the_edges_of_a_slice_of_the_stack_are_those_found_on_the_slice_alone():
+    rng = np.random.default_rng(3)
+    x = np.arange(60)
+    stack = np.stack([1.0 - np.clip(x + 1 - rng.uniform(8, 50), 0, 1) for _ in range(7)])
+    stack += rng.normal(0, 0.02, stack.shape)
+    stack[3] = 1.0  # a profile without an edge
+    whole = profile_edges(stack)
+    for start, stop in ((0, 1), (1, 7), (2, 5), (3, 4), (7, 7)):
+        alone, part = profile_edges(stack[start:stop]), whole.of_profiles(start, stop)
+        for name in ("profile", "position_px", "polarity", "contrast"):
+            assert np.array_equal(getattr(part, name), getattr(alone, name))
