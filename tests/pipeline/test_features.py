@@ -122,6 +122,42 @@ def test_line_L_outside_the_image_is_refused():
         extract_view(_image(sil), CAL, MODEL, ANGLE, (300, 500))
 
 
+def test_line_L_edges_are_those_of_single_profiles(monkeypatch):
+    """L's samples and the band's rows go through profile_edges as one stack: the edges are those
+    found on each profile alone."""
+    import pipeline.features as features
+    from pipeline.edges import ProfileEdges, profile_edges
+
+    _, silhouettes = _expected(0.0, range(4))
+    image = _image(silhouettes)
+    stacked = edges_on_line_L(image, CAL, ORIGIN)
+    stacks = []
+
+    def one_by_one(profiles, options):
+        stacks.append(len(profiles))
+        found = [profile_edges(p[None], options) for p in np.atleast_2d(profiles)]
+        rest = (np.concatenate([getattr(f, n) for f in found]) for n in ("position_px", "polarity", "contrast"))
+        return ProfileEdges(np.concatenate([f.profile + i for i, f in enumerate(found)]), *rest)
+
+    monkeypatch.setattr(features, "profile_edges", one_by_one)
+    single = edges_on_line_L(image, CAL, ORIGIN)
+    assert len(stacks) == 1 and stacks[0] > 1  # one call: L's samples and the band's rows
+    assert single[0].shape == (2, 8)
+    assert np.array_equal(stacked[0], single[0]) and np.array_equal(stacked[1], single[1])
+
+
+def test_rows_of_interest_follow_the_part_asked_for():
+    """The nominal geometry of a view is kept for the next call with the same calibration and part
+    only: another part (even an equal one) or another angle gets its own."""
+    window = (0, 0, 1280, 960)
+    longer = PartModel(MODEL.layout_xz_mm, MODEL.diameters_mm, -9.0, MODEL.names)
+    for model, angle in ((MODEL, 0.0), (longer, 0.0), (MODEL, 0.0), (MODEL, 0.7), (longer, 0.7)):
+        at_view = rotate_about_axis(model.nominal_tips_mm(), angle)
+        width = CAL.focal_length_px * 0.6 / to_camera(CAL, at_view)[:, 2]
+        v1 = int(np.ceil(project(CAL, at_view)[:, 1].max() + 2 * width.max())) + 2
+        assert rows_of_interest(CAL, model, angle, window)[1] == v1
+
+
 @pytest.mark.parametrize("dv", [0.0, 2.3, 5.6])
 def test_sparse_component_search_finds_the_same_tips(dv):
     """The search on every 8th row refines each lowest row to the pixel: same tips as every row."""
@@ -251,39 +287,3 @@ def test_a_neighbour_with_its_own_silhouette_is_not_merged_by_an_off_prediction(
     f = extract_view(image, CAL, model, ANGLE, ORIGIN)
     assert not f.merged.any() and not f.hidden.any() and f.valid.all()
     np.testing.assert_allclose(f.tips_uv, true, atol=0.005)
-
-
-def test_line_L_edges_are_those_of_single_profiles(monkeypatch):
-    """L's samples and the band's rows go through profile_edges as one stack: the edges are those
-    found on each profile alone."""
-    import pipeline.features as features
-    from pipeline.edges import ProfileEdges, profile_edges
-
-    _, silhouettes = _expected(0.0, range(4))
-    image = _image(silhouettes)
-    stacked = edges_on_line_L(image, CAL, ORIGIN)
-    stacks = []
-
-    def one_by_one(profiles, options):
-        stacks.append(len(profiles))
-        found = [profile_edges(p[None], options) for p in np.atleast_2d(profiles)]
-        rest = (np.concatenate([getattr(f, n) for f in found]) for n in ("position_px", "polarity", "contrast"))
-        return ProfileEdges(np.concatenate([f.profile + i for i, f in enumerate(found)]), *rest)
-
-    monkeypatch.setattr(features, "profile_edges", one_by_one)
-    single = edges_on_line_L(image, CAL, ORIGIN)
-    assert len(stacks) == 1 and stacks[0] > 1  # one call: L's samples and the band's rows
-    assert single[0].shape == (2, 8)
-    assert np.array_equal(stacked[0], single[0]) and np.array_equal(stacked[1], single[1])
-
-
-def test_rows_of_interest_follow_the_part_asked_for():
-    """The nominal geometry of a view is kept for the next call with the same calibration and part
-    only: another part (even an equal one) or another angle gets its own."""
-    window = (0, 0, 1280, 960)
-    longer = PartModel(MODEL.layout_xz_mm, MODEL.diameters_mm, -9.0, MODEL.names)
-    for model, angle in ((MODEL, 0.0), (longer, 0.0), (MODEL, 0.0), (MODEL, 0.7), (longer, 0.7)):
-        at_view = rotate_about_axis(model.nominal_tips_mm(), angle)
-        width = CAL.focal_length_px * 0.6 / to_camera(CAL, at_view)[:, 2]
-        v1 = int(np.ceil(project(CAL, at_view)[:, 1].max() + 2 * width.max())) + 2
-        assert rows_of_interest(CAL, model, angle, window)[1] == v1
