@@ -62,6 +62,7 @@ __all__ = [
     "PartModel",
     "FeatureOptions",
     "ViewFeatures",
+    "NominalView",
     "line_L",
     "axis_lean",
     "edges_on_line_L",
@@ -504,7 +505,12 @@ def _outermost(found, n_profiles, offset):
 
 
 def rows_of_interest(
-    calibration: Calibration, model: PartModel, commanded_rad: float, window_px, options: FeatureOptions | None = None
+    calibration: Calibration,
+    model: PartModel,
+    commanded_rad: float,
+    window_px,
+    options: FeatureOptions | None = None,
+    nominal: NominalView | None = None,
 ) -> tuple[int, int]:
     """Sensor rows [v0, v1) that :func:`extract_view` reads for one view: the line-L band down to
     below the nominal tips (widened by the pins' image width), inside the image window.
@@ -524,6 +530,8 @@ def rows_of_interest(
         (x0, y0, w, h) of the image on the sensor, px.
     options : FeatureOptions, optional
         ``line_band_rows`` widens the band around L.  Default: ``FeatureOptions()``.
+    nominal : NominalView, optional
+        The nominal tips at this view, if already computed for :func:`extract_view`.
 
     Returns
     -------
@@ -542,7 +550,8 @@ def rows_of_interest(
     """
     options = FeatureOptions() if options is None else options
     x0, y0, w, h = window_px
-    _, width_px, tips_uv = _view_geometry(calibration, model, commanded_rad)
+    nominal = NominalView.at(calibration, model, commanded_rad) if nominal is None else nominal
+    width_px, tips_uv = nominal.width_px, nominal.tips_uv
     v_l, slope = line_L(calibration)
     cx = calibration.principal_point_px[0]
     v_l_lo = v_l + min(slope * (x0 - cx), slope * (x0 + w - cx))
@@ -551,30 +560,42 @@ def rows_of_interest(
     return min(max(v0, y0), y0 + h), min(max(v1, y0), y0 + h)  # scalars: np.clip's overhead is 7x
 
 
-# the nominal part's geometry at the last views asked for, by the identity of their calibration and
-# part (both held, so neither identity is reused while in here): rows_of_interest and extract_view
-# ask for the same view in turn
-_GEOMETRY: dict = {}
-_GEOMETRY_VIEWS = 64
+@dataclass(frozen=True)
+class NominalView:
+    """The nominal part's tips at one view, as :func:`rows_of_interest` and :func:`extract_view`
+    both need them; compute it once per view with :meth:`at` and hand it to both.
 
+    Parameters
+    ----------
+    depth_mm : ndarray (N,)
+        Depth of each nominal tip in the camera frame, mm.
+    width_px : ndarray (N,)
+        Image width of each pin at its tip's depth, px.
+    tips_uv : ndarray (N, 2)
+        Sensor image of each nominal tip, px.
 
-def _view_geometry(calibration: Calibration, model: PartModel, commanded_rad: float):
-    """The nominal tips at a view (arrays read-only): depth (N,), mm, image width (N,), px, and
-    sensor image (N, 2), px.  Calibration and part are frozen; their arrays are taken as unchanging."""
-    key = (id(calibration), id(model), float(commanded_rad))
-    held = _GEOMETRY.get(key)
-    if held is not None and held[0] is calibration and held[1] is model:
-        return held[2]
-    nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
-    depth = to_camera(calibration, nominal_at_view)[:, 2]
-    width_px = calibration.focal_length_px * np.asarray(model.diameters_mm, float) / depth
-    tips_uv = project(calibration, nominal_at_view)
-    for a in (depth, width_px, tips_uv):
-        a.flags.writeable = False
-    if len(_GEOMETRY) >= _GEOMETRY_VIEWS:
-        _GEOMETRY.clear()  # one call, safe beside other threads
-    _GEOMETRY[key] = (calibration, model, (depth, width_px, tips_uv))
-    return depth, width_px, tips_uv
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.features import NominalView, PartModel
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> model = PartModel(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
+    >>> NominalView.at(cal, model, 0.0).width_px.round(2)
+    array([15.5, 15.5])
+    """
+
+    depth_mm: np.ndarray
+    width_px: np.ndarray
+    tips_uv: np.ndarray
+
+    @classmethod
+    def at(cls, calibration: Calibration, model: PartModel, commanded_rad: float) -> NominalView:
+        """The nominal tips of ``model`` at the commanded shaft angle ``commanded_rad``, rad."""
+        nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
+        depth = to_camera(calibration, nominal_at_view)[:, 2]
+        width_px = calibration.focal_length_px * np.asarray(model.diameters_mm, float) / depth
+        return cls(depth, width_px, project(calibration, nominal_at_view))
 
 
 def extract_view(
@@ -584,6 +605,7 @@ def extract_view(
     commanded_rad: float,
     origin_px=(0, 0),
     options: FeatureOptions = FeatureOptions(),
+    nominal: NominalView | None = None,
 ) -> ViewFeatures:
     """Tip features, the withheld-pin flags and the line-L edges of one view (see the module notes).
 
@@ -602,6 +624,8 @@ def extract_view(
         (x0, y0), sensor pixel of the image's pixel (0, 0).  Default (0, 0).
     options : FeatureOptions, optional
         Options of the search, the edges and the tip features.
+    nominal : NominalView, optional
+        The nominal tips at this view, if already computed for :func:`rows_of_interest`.
 
     Returns
     -------
@@ -647,7 +671,8 @@ def extract_view(
     x0, y0 = origin_px
     n = model.n_pins
     cx = calibration.principal_point_px[0]
-    depth, width_px, tips_uv = _view_geometry(calibration, model, commanded_rad)
+    nominal = NominalView.at(calibration, model, commanded_rad) if nominal is None else nominal
+    depth, width_px, tips_uv = nominal.depth_mm, nominal.width_px, nominal.tips_uv
     predicted = tips_uv - np.array([x0, y0], float)  # image coordinates
     # du/dv of an axis-parallel pin's image (non-zero with a tilted axis): carries the band's
     # mid-line down to the tip

@@ -20,7 +20,7 @@ import numpy as np
 
 from pipeline.camera import Calibration
 from pipeline.edges import normalise
-from pipeline.features import FeatureOptions, PartModel, extract_view, rows_of_interest
+from pipeline.features import FeatureOptions, NominalView, PartModel, extract_view, rows_of_interest
 from rig.core import ComponentSpec, EstimateError, RigSpec, write_json_atomic
 from rig.data import Checkpoint, check_dataset, check_manifest
 from rig.sim import Scenario
@@ -261,9 +261,10 @@ def view_features(
     commanded = np.deg2rad(np.asarray(manifest["commanded_deg"], float))
     out = []
     for k, img in enumerate(images):
-        v0, v1 = rows_of_interest(calibration, model, commanded[k], (x0, y0, w, h), options)
+        nominal = NominalView.at(calibration, model, commanded[k])
+        v0, v1 = rows_of_interest(calibration, model, commanded[k], (x0, y0, w, h), options, nominal)
         band = normalise(img[v0 - y0 : v1 - y0], black, background)  # only the rows the features read
-        out.append(extract_view(band, calibration, model, commanded[k], (x0, v0), options))
+        out.append(extract_view(band, calibration, model, commanded[k], (x0, v0), options, nominal))
     return out
 
 

@@ -6,6 +6,7 @@ import pytest
 from pipeline.camera import Calibration, project, ray_directions, rotate_about_axis, to_camera
 from pipeline.features import (
     FeatureOptions,
+    NominalView,
     PartModel,
     axis_lean,
     edges_on_line_L,
@@ -146,16 +147,22 @@ def test_line_L_edges_are_those_of_single_profiles(monkeypatch):
     assert np.array_equal(stacked[0], single[0]) and np.array_equal(stacked[1], single[1])
 
 
-def test_rows_of_interest_follow_the_part_asked_for():
-    """The nominal geometry of a view is kept for the next call with the same calibration and part
-    only: another part (even an equal one) or another angle gets its own."""
+def test_rows_of_interest_follow_the_part_and_the_nominal_view_given():
+    """The band ends two pin widths below the lowest nominal tip, computed here from the camera
+    model, for each part and angle; a NominalView computed once gives the same rows and features."""
     window = (0, 0, 1280, 960)
     longer = PartModel(MODEL.layout_xz_mm, MODEL.diameters_mm, -9.0, MODEL.names)
-    for model, angle in ((MODEL, 0.0), (longer, 0.0), (MODEL, 0.0), (MODEL, 0.7), (longer, 0.7)):
+    for model, angle in ((MODEL, 0.0), (longer, 0.0), (MODEL, 0.7), (longer, 0.7)):
         at_view = rotate_about_axis(model.nominal_tips_mm(), angle)
         width = CAL.focal_length_px * 0.6 / to_camera(CAL, at_view)[:, 2]
         v1 = int(np.ceil(project(CAL, at_view)[:, 1].max() + 2 * width.max())) + 2
+        nominal = NominalView.at(CAL, model, angle)
         assert rows_of_interest(CAL, model, angle, window)[1] == v1
+        assert rows_of_interest(CAL, model, angle, window, nominal=nominal)[1] == v1
+    _, sil = _expected(ANGLE, range(4))
+    image = _image(sil)
+    given = extract_view(image, CAL, MODEL, ANGLE, ORIGIN, nominal=NominalView.at(CAL, MODEL, ANGLE))
+    np.testing.assert_array_equal(given.tips_uv, extract_view(image, CAL, MODEL, ANGLE, ORIGIN).tips_uv)
 
 
 @pytest.mark.parametrize("dv", [0.0, 2.3, 5.6])
