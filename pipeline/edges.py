@@ -25,6 +25,7 @@ x (u) first, then y (v).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -122,6 +123,35 @@ class ProfileEdges:
     position_px: np.ndarray
     polarity: np.ndarray
     contrast: np.ndarray
+
+    def of_profiles(self, start: int, stop: int) -> ProfileEdges:
+        """The edges of profiles ``start`` to ``stop - 1`` of the stack, numbered from 0: what
+        :func:`profile_edges` finds on that slice of the stack alone (each profile's edges are its own).
+
+        Parameters
+        ----------
+        start, stop : int
+            The profiles [start, stop) of the stack.
+
+        Returns
+        -------
+        ProfileEdges
+            Their edges, ``profile`` less ``start``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from pipeline.edges import profile_edges
+        >>> x = np.arange(40)
+        >>> profile = 1.0 - (np.clip(x + 1 - 12.3, 0, 1) - np.clip(x + 1 - 27.6, 0, 1))
+        >>> edges = profile_edges(np.stack((profile, profile[::-1], profile)))
+        >>> edges.of_profiles(1, 3).profile, np.round(edges.of_profiles(1, 3).position_px, 9)
+        (array([0, 0, 1, 1]), array([12.4, 27.7, 12.3, 27.6]))
+        """
+        lo, hi = np.searchsorted(self.profile, (start, stop))  # edges come in profile order
+        return ProfileEdges(
+            self.profile[lo:hi] - start, self.position_px[lo:hi], self.polarity[lo:hi], self.contrast[lo:hi]
+        )
 
 
 def estimate_background(image: np.ndarray, kernel_px: int = 31, degree: int = 2, step_px: int = 4) -> np.ndarray:
@@ -271,7 +301,7 @@ def identify(profiles: np.ndarray, options: EdgeOptions = EdgeOptions()):
     prof = np.atleast_2d(np.asarray(profiles, dtype=np.float64))
     above = prof >= options.level
     change = above[:, 1:] != above[:, :-1]
-    rows, left = np.divmod(np.flatnonzero(change), change.shape[1])  # np.nonzero's order, 2-D nonzero is slow
+    rows, left = np.divmod(change.reshape(-1).nonzero()[0], change.shape[1])  # np.nonzero's order, 2-D is slow
     polarity = np.where(above.reshape(-1)[rows * prof.shape[1] + left + 1], 1, -1)
     w = options.half_window_px
     keep = (left >= w) & (left + w + 1 < prof.shape[1])  # the window inside the profile
@@ -438,17 +468,17 @@ def sample_line(normalised: np.ndarray, start_uv, end_uv, step_px: float = 1.0):
     """
     start = np.asarray(start_uv, float)
     end = np.asarray(end_uv, float)
-    length = float(np.hypot(*(end - start)))
-    if not (np.isfinite(length) and length > 0):  # a point or non-finite ends: no direction to sample along
+    delta = end - start
+    length = float(np.hypot(delta[0], delta[1]))
+    if not (math.isfinite(length) and length > 0):  # a point or non-finite ends: no direction to sample along
         raise ValueError(f"sample_line needs two distinct finite ends, got {start.tolist()} and {end.tolist()}")
     n = max(int(length / step_px), 2)
     t = (np.arange(n) + 0.5) * (length / n)
-    direction = (end - start) / length
+    direction = delta / length
     pts = start[:, None] + direction[:, None] * t[None, :]
     # cv2.remap indexes pixel centres at integers: shift continuous coordinates by 0.5
-    map_x = (pts[0] - 0.5).astype(np.float32)[None, :]
-    map_y = (pts[1] - 0.5).astype(np.float32)[None, :]
+    maps = (pts - 0.5).astype(np.float32)
     profile = cv2.remap(
-        np.asarray(normalised, np.float32), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        np.asarray(normalised, np.float32), maps[:1], maps[1:], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
     )[0]
     return profile.astype(np.float64), pts

@@ -534,18 +534,21 @@ def _clip(polygons: np.ndarray, counts: np.ndarray, a: np.ndarray, b: np.ndarray
     if p_count == 0:
         return polygons, counts
     g = polygons[..., 0] * a[:, None, 0] + polygons[..., 1] * a[:, None, 1] - b[:, None]
-    real = np.arange(m)[None] < counts[:, None]
-    following = np.r_[1:m, 0]  # vertex i + 1 (the padding repeats vertex 0)
-    nxt = polygons[:, following]
-    g_nxt = g[:, following]
+    real = np.arange(m) < counts[:, None]
+    # vertex i + 1 (the padding repeats vertex 0), by slices: a fancy index is slower
+    nxt = np.concatenate((polygons[:, 1:], polygons[:, :1]), axis=1)
+    g_nxt = np.concatenate((g[:, 1:], g[:, :1]), axis=1)
     cross = real & (((g < 0) & (g_nxt > 0)) | ((g_nxt < 0) & (g > 0)))
     inside = real & (g <= 0)
     # slot 2i: vertex i if inside; slot 2i + 1: the crossing on edge i -> i + 1; the kept slots
     # move to the front in order, the rest are copies of the first kept one
-    keep = np.stack((inside, cross), axis=2).reshape(p_count, 2 * m)
-    new_counts = keep.sum(axis=1)
+    keep = np.empty((p_count, m, 2), bool)
+    keep[..., 0], keep[..., 1] = inside, cross
+    keep = keep.reshape(p_count, 2 * m)
+    slot = np.cumsum(keep, axis=1)
+    new_counts = slot[:, -1]
     width = max(int(new_counts.max()), 1)
-    slot = (np.cumsum(keep, axis=1) - 1).reshape(p_count, m, 2)
+    slot = (slot - 1).reshape(p_count, m, 2)
     out = np.zeros((p_count, width, 2))
     rows, cols = np.nonzero(inside)
     out[rows, slot[rows, cols, 0]] = polygons[rows, cols]
@@ -553,15 +556,17 @@ def _clip(polygons: np.ndarray, counts: np.ndarray, a: np.ndarray, b: np.ndarray
     g_r, g_n = g[rows, cols], g_nxt[rows, cols]
     p, q = polygons[rows, cols], nxt[rows, cols]
     out[rows, slot[rows, cols, 1]] = p + (g_r / (g_r - g_n))[:, None] * (q - p)
-    out = np.where((np.arange(width)[None] < new_counts[:, None])[..., None], out, out[:, :1])
+    out = np.where((np.arange(width) < new_counts[:, None])[..., None], out, out[:, :1])
     return out, new_counts
 
 
 def _area(polygons: np.ndarray) -> np.ndarray:
     """Areas (P,) of padded polygons (P, M, 2), mm^2."""
     x, z = polygons[..., 0], polygons[..., 1]
-    following = np.r_[1 : polygons.shape[1], 0]
-    return 0.5 * np.abs(np.sum(x * z[:, following] - z * x[:, following], axis=1))
+    # vertex i + 1 (the padding repeats vertex 0), by slices: a fancy index is slower
+    x_next = np.concatenate((x[:, 1:], x[:, :1]), axis=1)
+    z_next = np.concatenate((z[:, 1:], z[:, :1]), axis=1)
+    return 0.5 * np.abs(np.sum(x * z_next - z * x_next, axis=1))
 
 
 def exact_regions(
@@ -627,7 +632,7 @@ def exact_regions(
             polys, counts = _clip(polys, counts, -n, -(n @ view.origin_xz))
         keep = (counts >= 3) & (_area(polys) > min_area_mm2)
         polys, counts = polys[keep], counts[keep]
-        chosen = np.column_stack((chosen[pi[keep]], wi[keep]))
+        chosen = np.concatenate((chosen[pi[keep]], wi[keep, None]), axis=1)
     # vertex means: the real vertices summed in order (the padding masked out) over their count
     real = (np.arange(polys.shape[1])[None] < counts[:, None])[..., None]
     means = np.where(real, polys, 0.0).sum(axis=1) / counts[:, None]

@@ -74,6 +74,7 @@ __all__ = [
     "PartModel",
     "FeatureOptions",
     "ViewFeatures",
+    "NominalView",
     "line_L",
     "axis_lean",
     "edges_on_line_L",
@@ -345,11 +346,16 @@ def axis_lean(calibration: Calibration, uv_px: np.ndarray) -> np.ndarray:
     >>> np.round(axis_lean(tilted, [[640.0, 480.0], [100.0, 900.0]]), 6)
     array([-0.005236, -0.006362])
     """
+    uv = np.asarray(uv_px, float)
+    return _lean(calibration, uv[..., 0], uv[..., 1])
+
+
+def _lean(calibration: Calibration, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`axis_lean` of the points (u, v), px, given as two arrays."""
     d = calibration.rotation[:, 1]
     f = calibration.focal_length_px
     cx, cy = calibration.principal_point_px
-    uv = np.asarray(uv_px, float)
-    return (f * d[0] - (uv[..., 0] - cx) * d[2]) / (-f * d[1] - (uv[..., 1] - cy) * d[2])
+    return (f * d[0] - (u - cx) * d[2]) / (-f * d[1] - (v - cy) * d[2])
 
 
 def edges_on_line_L(
@@ -438,20 +444,24 @@ def edges_on_line_L(
     if not (0 <= start[1] <= h and 0 <= end[1] <= h):
         raise ValueError(f"line L (v = {v0:.1f} px at u = cx) is not inside the image rows {y0}..{y0 + h}")
     profile, _ = sample_line(normalised, start, end, step_px=(w / max(int(w), 2)))
-    on_l = profile_edges(profile[None, :], options)
+    v_top, v_bottom = sorted((start[1], end[1]))
+    rows = np.arange(max(int(np.floor(v_top - band_rows - 0.5)), 0), min(int(np.ceil(v_bottom + band_rows + 0.5)), h))
+    if band_rows > 0 and profile.size == w:
+        # L's samples and the band's rows as one stack (each profile's edges are its own): one
+        # call's fixed cost instead of two
+        both = profile_edges(np.vstack((profile, normalised[rows])), options)
+        on_l, found = both.of_profiles(0, 1), both.of_profiles(1, len(rows) + 1)
+    else:
+        on_l = profile_edges(profile[None, :], options)
+        found = profile_edges(normalised[rows], options) if band_rows > 0 else None
     length = float(np.hypot(*(end - start)))
     t = on_l.position_px * (length / profile.size)
     direction = (end - start) / length
     u_l = start[0] + direction[0] * t + x0
     if band_rows > 0 and u_l.size:
-        v_top, v_bottom = sorted((start[1], end[1]))
-        rows = np.arange(
-            max(int(np.floor(v_top - band_rows - 0.5)), 0), min(int(np.ceil(v_bottom + band_rows + 0.5)), h)
-        )
-        found = profile_edges(normalised[rows], options)
         u = found.position_px + x0
         v = rows[found.profile] + 0.5 + y0
-        lean = axis_lean(calibration, np.stack((u, v), axis=-1))
+        lean = _lean(calibration, u, v)
         off_l = v - (v0 + slope * (u - cx))  # rows below L at the crossing
         u_carried = u - lean * off_l / (1.0 - slope * lean)  # along the axis's image to L
         member = (
@@ -461,7 +471,9 @@ def edges_on_line_L(
         )
         count = member.sum(axis=1)
         u_l = np.where(count > 0, (member * u_carried[None, :]).sum(axis=1) / np.maximum(count, 1), u_l)
-    return undistort_line_L(calibration, np.stack((u_l, v0 + slope * (u_l - cx)), axis=-1)).T, on_l.polarity
+    uv = np.empty((u_l.size, 2))  # as np.stack lays it out, without its overhead
+    uv[:, 0], uv[:, 1] = u_l, v0 + slope * (u_l - cx)
+    return undistort_line_L(calibration, uv).T, on_l.polarity
 
 
 def _components(normalised: np.ndarray, r_lo: int, r_hi: int, step: int, level: float, min_area_px: int):
@@ -490,8 +502,9 @@ def _components(normalised: np.ndarray, r_lo: int, r_hi: int, step: int, level: 
     still_dark = normalised[below, ((u_lo + u_hi) // 2)[:, None]] < level
     still_dark[:, 0] = True
     extra = np.cumprod(still_dark, axis=1).sum(axis=1) - 1  # the dark run's length, less one
-    order = np.argsort(u_lo, kind="stable")  # components left to right
-    return np.stack((u_lo, u_hi, below[np.arange(len(s)), extra]), axis=1)[order]
+    out = np.empty((len(s), 3), np.int64)  # as np.stack lays it out, without its overhead
+    out[:, 0], out[:, 1], out[:, 2] = u_lo, u_hi, below[np.arange(len(s)), extra]
+    return out[u_lo.argsort(kind="stable")]  # components left to right
 
 
 def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float) -> np.ndarray:
@@ -518,9 +531,14 @@ def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float
     dy = v[k] - np.repeat(v, count)
     # the smallest squared distance per (candidate, found tip); the root is monotonic
     key = c * n_found + k // n_pred
-    by_key = np.argsort(key, kind="stable")
+    # in the smallest unsigned type that holds the keys: a stable sort of 16-bit keys is a radix
+    # sort, several times faster, and any stable sort gives the same order
+    by_key = np.argsort(key.astype(np.min_scalar_type(n_cand * n_found)), kind="stable")
     key, squared = key[by_key], (dx * dx + dy * dy)[by_key]
-    first = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1])))
+    starts = np.empty(key.size, bool)
+    starts[0] = True
+    np.not_equal(key[1:], key[:-1], out=starts[1:])
+    first = starts.nonzero()[0]
     nearest2 = np.full(n_cand * n_found, np.inf)
     nearest2[key[first]] = np.minimum.reduceat(squared, first)
     nearest = np.sqrt(nearest2.reshape(n_cand, n_found))
@@ -528,7 +546,8 @@ def _common_shift(found_uv: np.ndarray, predicted_uv: np.ndarray, gate_px: float
     n_within = within.sum(axis=1)
     score = n_within - np.where(within, nearest, 0).sum(axis=1) / (gate_px * (n_within + 1))
     best = cand[int(np.argmax(score))]
-    d_best = np.linalg.norm(diff - best, axis=-1)
+    e = diff - best
+    d_best = np.sqrt(e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1])  # the norm over the last axis, bitwise
     rows, cols = linear_sum_assignment(d_best)
     ok = d_best[rows, cols] < gate_px
     if ok.any():  # the median of the matched pairs' shifts (the mean of the middle two for an even count)
@@ -549,7 +568,12 @@ def _outermost(found, n_profiles, offset):
 
 
 def rows_of_interest(
-    calibration: Calibration, model: PartModel, commanded_rad: float, window_px, options: FeatureOptions | None = None
+    calibration: Calibration,
+    model: PartModel,
+    commanded_rad: float,
+    window_px,
+    options: FeatureOptions | None = None,
+    nominal: NominalView | None = None,
 ) -> tuple[int, int]:
     """Sensor rows [v0, v1) that :func:`extract_view` reads for one view: the line-L band down to
     below the nominal tips (widened by the pins' image width), inside the image window.
@@ -569,6 +593,8 @@ def rows_of_interest(
         (x0, y0, w, h) of the image on the sensor, px.
     options : FeatureOptions, optional
         ``line_band_rows`` widens the band around L.  Default: ``FeatureOptions()``.
+    nominal : NominalView, optional
+        The nominal tips at this view, if already computed for :func:`extract_view`.
 
     Returns
     -------
@@ -587,16 +613,52 @@ def rows_of_interest(
     """
     options = FeatureOptions() if options is None else options
     x0, y0, w, h = window_px
-    nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
-    depth = to_camera(calibration, nominal_at_view)[:, 2]
-    width_px = calibration.focal_length_px * np.asarray(model.diameters_mm, float) / depth
-    tips_v = project(calibration, nominal_at_view)[:, 1]
+    nominal = NominalView.at(calibration, model, commanded_rad) if nominal is None else nominal
+    width_px, tips_uv = nominal.width_px, nominal.tips_uv
     v_l, slope = line_L(calibration)
     cx = calibration.principal_point_px[0]
     v_l_lo = v_l + min(slope * (x0 - cx), slope * (x0 + w - cx))
     v0 = int(np.floor(v_l_lo)) - options.line_band_rows - 2
-    v1 = int(np.ceil(np.max(tips_v) + 2 * np.max(width_px))) + 2
-    return int(np.clip(v0, y0, y0 + h)), int(np.clip(v1, y0, y0 + h))
+    v1 = int(np.ceil(tips_uv[:, 1].max() + 2 * width_px.max())) + 2
+    return min(max(v0, y0), y0 + h), min(max(v1, y0), y0 + h)  # scalars: np.clip's overhead is 7x
+
+
+@dataclass(frozen=True)
+class NominalView:
+    """The nominal part's tips at one view, as :func:`rows_of_interest` and :func:`extract_view`
+    both need them; compute it once per view with :meth:`at` and hand it to both.
+
+    Parameters
+    ----------
+    depth_mm : ndarray (N,)
+        Depth of each nominal tip in the camera frame, mm.
+    width_px : ndarray (N,)
+        Image width of each pin at its tip's depth, px.
+    tips_uv : ndarray (N, 2)
+        Sensor image of each nominal tip, px.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.camera import Calibration
+    >>> from pipeline.features import NominalView, PartModel
+    >>> cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
+    >>> model = PartModel(np.array([[3.0, 8.0], [-3.0, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
+    >>> NominalView.at(cal, model, 0.0).width_px.round(2)
+    array([15.5, 15.5])
+    """
+
+    depth_mm: np.ndarray
+    width_px: np.ndarray
+    tips_uv: np.ndarray
+
+    @classmethod
+    def at(cls, calibration: Calibration, model: PartModel, commanded_rad: float) -> NominalView:
+        """The nominal tips of ``model`` at the commanded shaft angle ``commanded_rad``, rad."""
+        nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
+        depth = to_camera(calibration, nominal_at_view)[:, 2]
+        width_px = calibration.focal_length_px * np.asarray(model.diameters_mm, float) / depth
+        return cls(depth, width_px, project(calibration, nominal_at_view))
 
 
 def extract_view(
@@ -606,6 +668,7 @@ def extract_view(
     commanded_rad: float,
     origin_px=(0, 0),
     options: FeatureOptions = FeatureOptions(),
+    nominal: NominalView | None = None,
 ) -> ViewFeatures:
     """Tip features, the withheld-pin flags and the line-L edges of one view (see the module notes).
 
@@ -624,6 +687,8 @@ def extract_view(
         (x0, y0), sensor pixel of the image's pixel (0, 0).  Default (0, 0).
     options : FeatureOptions, optional
         Options of the search, the edges and the tip features.
+    nominal : NominalView, optional
+        The nominal tips at this view, if already computed for :func:`rows_of_interest`.
 
     Returns
     -------
@@ -668,12 +733,10 @@ def extract_view(
     img = np.ascontiguousarray(normalised, np.float32)  # the tip features index it flat
     x0, y0 = origin_px
     n = model.n_pins
-    fx = calibration.focal_length_px
     cx = calibration.principal_point_px[0]
-    nominal_at_view = rotate_about_axis(model.nominal_tips_mm(), commanded_rad)
-    depth = to_camera(calibration, nominal_at_view)[:, 2]
-    width_px = fx * np.asarray(model.diameters_mm, float) / depth
-    predicted = project(calibration, nominal_at_view) - np.array([x0, y0], float)  # image coordinates
+    nominal = NominalView.at(calibration, model, commanded_rad) if nominal is None else nominal
+    depth, width_px, tips_uv = nominal.depth_mm, nominal.width_px, nominal.tips_uv
+    predicted = tips_uv - np.array([x0, y0], float)  # image coordinates
     # du/dv of an axis-parallel pin's image (non-zero with a tilted axis): carries the band's
     # mid-line down to the tip
     lean = axis_lean(calibration, predicted + np.array([x0, y0], float))
@@ -682,18 +745,21 @@ def extract_view(
     v_l, slope = line_L(calibration)
     v_l_lo = v_l + min(slope * (x0 - cx), slope * (x0 + img.shape[1] - cx)) - y0
     r_lo = int(min(max(np.floor(v_l_lo) - 1, 0), img.shape[0]))  # scalars: np.clip's overhead is 7x
-    r_hi = int(min(max(np.ceil(np.max(predicted[:, 1]) + 2 * np.max(width_px)), r_lo), img.shape[0]))
+    r_hi = int(min(max(np.ceil(predicted[:, 1].max() + 2 * width_px.max()), r_lo), img.shape[0]))
     span = _components(img, r_lo, r_hi, options.search_step_rows, options.edge.level, options.min_area_px)
     tips = np.full((n, 2), np.nan)
     hidden = np.ones(n, bool)
     merged = np.zeros(n, bool)
     shift = np.full(2, np.nan)
     if len(span):
-        found_uv = np.stack(((span[:, 0] + span[:, 1]) / 2.0, span[:, 2] + 1.0), axis=1)
-        gate = float(np.max(width_px))
+        found_uv = np.empty((len(span), 2))  # as np.stack lays it out, without its overhead
+        found_uv[:, 0], found_uv[:, 1] = (span[:, 0] + span[:, 1]) / 2.0, span[:, 2] + 1.0
+        gate = float(width_px.max())
         shift = _common_shift(found_uv, predicted, gate)
         shifted = predicted + shift
-        d = np.linalg.norm(found_uv[:, None, :] - shifted[None, :, :], axis=-1)
+        du = found_uv[:, None, 0] - shifted[None, :, 0]
+        dv = found_uv[:, None, 1] - shifted[None, :, 1]
+        d = np.sqrt(du * du + dv * dv)  # the norm over (du, dv), bitwise
         rows_a, cols_a = linear_sum_assignment(d)
         ok = d[rows_a, cols_a] < gate
         comp_of_pin = np.full(n, -1)
@@ -702,11 +768,11 @@ def extract_view(
         # whose shifted tip image overlaps its columns; one that holds several is merged.  A pin
         # with its own component is not counted in its neighbour's: separate components do not
         # touch, however close the nominal prediction (off by the grip's rotation) puts them
-        overlaps = (shifted[None, :, 0] + width_px / 2 > span[:, None, 0] - 1) & (
-            shifted[None, :, 0] - width_px / 2 < span[:, None, 1] + 1
-        )
+        u_shifted, half_width = shifted[:, 0], width_px / 2
+        overlaps = (u_shifted + half_width > span[:, None, 0] - 1) & (u_shifted - half_width < span[:, None, 1] + 1)
         inside = overlaps & (comp_of_pin < 0)[None, :]
-        inside[comp_of_pin[comp_of_pin >= 0], np.flatnonzero(comp_of_pin >= 0)] = True
+        own = (comp_of_pin >= 0).nonzero()[0]
+        inside[comp_of_pin[own], own] = True
         crowded = inside.sum(axis=1) >= 2
         merged = inside[crowded].any(axis=0)
         hidden = (comp_of_pin < 0) & ~merged
@@ -733,24 +799,28 @@ def extract_view(
 _NO_BOUND = np.iinfo(np.int64).max  # no component on the right
 
 
-def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _clear_columns(span: np.ndarray, comp: np.ndarray, rows: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Per pin and band row the columns [c0, c1) that no silhouette beside the pin's reaches there.
 
     ``span`` (M, 3) all components, ``comp`` (P,) the pins' components, ``rows`` (P, B) their band
     rows.  A component reaches every row from line L down to one below its lowest (its tip's
     partly covered row); c0 is one past the partly covered column next to the nearest such
     component wholly on the left, c1 one before that next to the nearest on the right (the image's
-    border where there is none).  A component sharing columns with the pin's lies above or below
-    it (else they would be one), not beside it, and does not bound it.  Returns c0, c1 (P, B).
+    border where there is none), both clipped to [0, ``width``] (the image's columns).  A component
+    sharing columns with the pin's lies above or below it (else they would be one), not beside it,
+    and does not bound it.  Returns c0, c1 (P, B).
     """
     u_lo, u_hi, bottom = span.T
     big = _NO_BOUND
-    reaches = bottom[None, None, :] + 1 >= rows[:, :, None]  # (P, B, M)
-    on_left = (u_hi[None, :] <= u_lo[comp][:, None])[:, None, :] & reaches
-    on_right = (u_lo[None, :] >= u_hi[comp][:, None])[:, None, :] & reaches
-    c0 = np.max(np.where(on_left, u_hi + 1, 0), axis=2, initial=0)
-    c1 = np.min(np.where(on_right, u_lo - 1, big), axis=2, initial=big)
-    return c0, c1
+    # (M, P, B), reduced over the components' leading axis: one vector operation per component
+    # (a reduction over a short last axis pays numpy's per-output cost; integers, any order is exact)
+    reaches = bottom[:, None, None] + 1 >= rows[None]
+    on_left = (u_hi[:, None] <= u_lo[comp][None, :])[:, :, None] & reaches
+    on_right = (u_lo[:, None] >= u_hi[comp][None, :])[:, :, None] & reaches
+    c0 = np.where(on_left, (u_hi + 1)[:, None, None], 0).max(axis=0, initial=0)
+    c1 = np.where(on_right, (u_lo - 1)[:, None, None], big).min(axis=0, initial=big)
+    # clipped by np.minimum and np.maximum: np.clip's overhead is several times theirs
+    return np.minimum(np.maximum(c0, 0), width), np.minimum(np.maximum(c1, 0), width)
 
 
 def _nanmean_rows(values: np.ndarray) -> np.ndarray:
@@ -783,7 +853,7 @@ def _tip_features(img, span_all, comp, calibration, origin, depth_mm, lean, rim_
     in_image = rows >= 0
     # a falling edge's window starts half px before its last bright column u_lo - 1, a rising
     # edge's ends half + 1 px after its last dark column u_hi - 1: both inside the clear columns
-    clear_lo, clear_hi = (np.clip(c, 0, w_img) for c in _clear_columns(span_all, comp, rows))
+    clear_lo, clear_hi = _clear_columns(span_all, comp, rows, w_img)
     half_row = np.minimum(half, np.minimum(u_lo[:, None] - 1 - clear_lo, clear_hi - 1 - u_hi[:, None])).ravel()
     lo = np.maximum(u_lo[:, None] - w, clear_lo).ravel()
     hi = np.minimum(u_hi[:, None] + w, clear_hi).ravel()

@@ -6,11 +6,13 @@ import pytest
 from pipeline.camera import Calibration, project, ray_directions, rotate_about_axis, to_camera
 from pipeline.features import (
     FeatureOptions,
+    NominalView,
     PartModel,
     axis_lean,
     edges_on_line_L,
     extract_view,
     line_L,
+    rows_of_interest,
 )
 
 CAL = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0)
@@ -119,6 +121,48 @@ def test_line_L_outside_the_image_is_refused():
     _, sil = _expected(ANGLE, range(4))
     with pytest.raises(ValueError, match="line L"):
         extract_view(_image(sil), CAL, MODEL, ANGLE, (300, 500))
+
+
+def test_line_L_edges_are_those_of_single_profiles(monkeypatch):
+    """L's samples and the band's rows go through profile_edges as one stack: the edges are those
+    found on each profile alone."""
+    import pipeline.features as features
+    from pipeline.edges import ProfileEdges, profile_edges
+
+    _, silhouettes = _expected(0.0, range(4))
+    image = _image(silhouettes)
+    stacked = edges_on_line_L(image, CAL, ORIGIN)
+    stacks = []
+
+    def one_by_one(profiles, options):
+        stacks.append(len(profiles))
+        found = [profile_edges(p[None], options) for p in np.atleast_2d(profiles)]
+        rest = (np.concatenate([getattr(f, n) for f in found]) for n in ("position_px", "polarity", "contrast"))
+        return ProfileEdges(np.concatenate([f.profile + i for i, f in enumerate(found)]), *rest)
+
+    monkeypatch.setattr(features, "profile_edges", one_by_one)
+    single = edges_on_line_L(image, CAL, ORIGIN)
+    assert len(stacks) == 1 and stacks[0] > 1  # one call: L's samples and the band's rows
+    assert single[0].shape == (2, 8)
+    assert np.array_equal(stacked[0], single[0]) and np.array_equal(stacked[1], single[1])
+
+
+def test_rows_of_interest_follow_the_part_and_the_nominal_view_given():
+    """The band ends two pin widths below the lowest nominal tip, computed here from the camera
+    model, for each part and angle; a NominalView computed once gives the same rows and features."""
+    window = (0, 0, 1280, 960)
+    longer = PartModel(MODEL.layout_xz_mm, MODEL.diameters_mm, -9.0, MODEL.names)
+    for model, angle in ((MODEL, 0.0), (longer, 0.0), (MODEL, 0.7), (longer, 0.7)):
+        at_view = rotate_about_axis(model.nominal_tips_mm(), angle)
+        width = CAL.focal_length_px * 0.6 / to_camera(CAL, at_view)[:, 2]
+        v1 = int(np.ceil(project(CAL, at_view)[:, 1].max() + 2 * width.max())) + 2
+        nominal = NominalView.at(CAL, model, angle)
+        assert rows_of_interest(CAL, model, angle, window)[1] == v1
+        assert rows_of_interest(CAL, model, angle, window, nominal=nominal)[1] == v1
+    _, sil = _expected(ANGLE, range(4))
+    image = _image(sil)
+    given = extract_view(image, CAL, MODEL, ANGLE, ORIGIN, nominal=NominalView.at(CAL, MODEL, ANGLE))
+    np.testing.assert_array_equal(given.tips_uv, extract_view(image, CAL, MODEL, ANGLE, ORIGIN).tips_uv)
 
 
 @pytest.mark.parametrize("dv", [0.0, 2.3, 5.6])
