@@ -15,7 +15,10 @@ adaptive full frame; and ``rig check-render``'s bias and spread of each on the c
 
 compares renders with and without diffraction (issue 14) side by side, alternating: the default
 rig's lens at f/8 (a thin lens focused at Lz) with and without ``[optics] diffraction`` (550 nm),
-per 8-view DP15 trial (crop windows), with full and with adaptive sampling: wall time and rays.
+or with ``--rig NAME`` that rig with and without its ``[optics] diffraction`` (e.g.
+``scenes/rigs/realistic.toml``), per 8-view DP15 trial (crop windows, poses included), with full
+and with adaptive sampling (``--sampling`` one of them): wall time (median, and the spread of the
+per-trial ratios psf / no psf) and rays.
 
     .venv/bin/python benchmarks/render.py --backlight
 
@@ -41,7 +44,7 @@ import sys
 import time
 
 import numpy as np
-from compare import add_compare_args, child_argv, compare, write_timings
+from compare import add_compare_args, child_argv, compare, pair_stats, write_timings
 
 from rig.core import load_component, load_rig
 from rig.data import truth_payload
@@ -58,6 +61,8 @@ def main() -> None:
     parser.add_argument("--compare-sampling", action="store_true", help="adaptive vs full sampling (issue 16)")
     parser.add_argument("--truth-only", action="store_true", help="time the truth of one DP15 trial only")
     parser.add_argument("--psf", action="store_true", help="renders with vs without diffraction (issue 14)")
+    parser.add_argument("--rig", default=None, help="--psf: this rig with and without its diffraction")
+    parser.add_argument("--sampling", choices=("full", "adaptive"), default=None, help="--psf: only this sampling")
     parser.add_argument("--backlight", action="store_true", help="edge bias of backlight non-uniformity (issue 14)")
     parser.add_argument("--repeats", type=int, default=3, help="alternating repeats of --compare-sampling/--truth-only")
     args = parser.parse_args()
@@ -198,15 +203,23 @@ def compare_psf(args) -> None:
     """Renders of an 8-view DP15 trial at f/8 with and without diffraction, side by side, alternating."""
     from rig.core import OpticsSpec
 
-    component, base = load_component("dp15"), load_rig("default")
-    lens = base.camera.model_copy(update={"f_number": 8.0})
-    rigs = {
-        "no psf": base.model_copy(update={"camera": lens}),
-        "psf": base.model_copy(update={"camera": lens, "optics": OpticsSpec(diffraction=True)}),
-    }
+    component = load_component("dp15")
+    if args.rig is None:
+        base = load_rig("default")
+        lens = base.camera.model_copy(update={"f_number": 8.0})
+        rigs = {
+            "no psf": base.model_copy(update={"camera": lens}),
+            "psf": base.model_copy(update={"camera": lens, "optics": OpticsSpec(diffraction=True)}),
+        }
+    else:
+        base = load_rig(args.rig)
+        rigs = {
+            name: base.model_copy(update={"optics": base.optics.model_copy(update={"diffraction": on})})
+            for name, on in (("no psf", False), ("psf", True))
+        }
     commanded = np.deg2rad(base.shooting.angles_deg)
     window = crop_window(component, base)
-    for sampling in ("full", "adaptive"):
+    for sampling in [args.sampling] if args.sampling else ("full", "adaptive"):
         renderers = {}
         for name, rig in rigs.items():
             start = time.perf_counter()
@@ -236,11 +249,12 @@ def compare_psf(args) -> None:
                 f"{sampling:>8} {name:>6}: 8-view DP15 trial (crop {window}) median {np.median(seconds[name]):.3f} s "
                 f"(best {min(seconds[name]):.3f} s, {len(seconds[name])} runs), {rays[name]:,} rays per trial"
             )
-        ratio = np.median(seconds["psf"]) / np.median(seconds["no psf"])
-        per_ray = ratio * rays["no psf"] / rays["psf"]
+        ratio = pair_stats(seconds["psf"], seconds["no psf"])
+        per_ray = ratio["ratio"] * rays["no psf"] / rays["psf"]
         print(
-            f"{sampling:>8} psf / no psf: wall {ratio:.3f} (median), rays {rays['psf'] / rays['no psf']:.3f}, "
-            f"time per ray {per_ray:.3f}"
+            f"{sampling:>8} psf / no psf: wall {ratio['ratio']:.3f} (ratio of the medians; per-trial ratios "
+            f"{ratio['ratio_min']:.3f}-{ratio['ratio_max']:.3f}, IQR {ratio['ratio_q1']:.3f}-{ratio['ratio_q3']:.3f}), "
+            f"rays {rays['psf'] / rays['no psf']:.3f}, time per ray {per_ray:.3f}"
         )
 
 

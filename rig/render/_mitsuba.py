@@ -39,13 +39,22 @@ Two ways to integrate a pixel:
   its neighbours and the pose, so the image stays crop-invariant and deterministic.
   :attr:`MitsubaRenderer.rays_traced` counts the rays.
   Diffraction (a scene with :attr:`rig.sim.SceneDescription.diffraction`): the pixel's value
-  is the radiance convolved with the Airy PSF and integrated over the pixel, so each sample's
-  image-plane position is drawn from the pixel's kernel box * PSF instead of the box alone:
-  the sample's own stratified point (du, dv) is warped by inverting the tabulated kernel
-  (:meth:`rig.sim.Diffraction.sampling_tables`: x from the x-marginal's quantiles at du, then y
-  from the quantiles at x at dv, each monotonic, so the strata of the pattern stay strata of the
-  kernel; four gathers from tables of about 1.4 MB).  Adaptive sampling widens its edge marks by
-  the PSF's truncation radius, as it does by the thin lens's blur.
+  is the radiance convolved with the Airy PSF and integrated over the pixel, the PSF split at its
+  first dark ring (:attr:`rig.sim.Diffraction.core_radius_px`).  The core is sampled by the
+  rays: each sample's image-plane position is drawn from the pixel's kernel box * core instead
+  of the box alone: the sample's own stratified point (du, dv) is warped by inverting the
+  tabulated kernel (:meth:`rig.sim.Diffraction.sampling_tables`: x from the x-marginal's
+  quantiles at du, then y from the quantiles at x at dv, each monotonic, so the strata of the
+  pattern stay strata of the kernel; four gathers from tables of about 70 kB).  Adaptive
+  sampling widens its edge marks by the core's radius, as it does by the thin lens's blur.  The
+  tail (the rings beyond, to the truncation radius) is added deterministically
+  (:meth:`rig.sim.Diffraction.apply_tail`): the window widened by the tail's reach is imaged by
+  the first pass's samples (a marked pixel's mean over them, any other pixel's first sample,
+  which is its value: no silhouette touches it) and that image, convolved with the tail
+  integrated over a pixel, is added to the window's core image in exact integer arithmetic.
+  Every pixel of it has one definition whatever the window (the outermost pixels repeat beyond
+  the sensor), so a crop is still the full frame's pixels; the tail brings no Monte Carlo noise
+  of its own.
 * ``native``: ``mi.render`` with Mitsuba's own film, reconstruction filter and sampler (kept for
   the scalar variant, which has no vectorised ray API, and for comparisons in
   ``rig check-render``).  Its sample streams depend on the film's crop, so a crop is only
@@ -510,6 +519,8 @@ class MitsubaRenderer:
         )
         self._sensors: dict = {}
         self._psf = self._psf_warp(scene)
+        # how far the PSF's tail reaches, whole px
+        self._tail_reach = 0 if self._psf is None else (scene.diffraction.tail_weights()[0].shape[0] - 1) // 2
 
     def _psf_warp(self, scene: SceneDescription):
         """The sampling tables of the pixel's kernel box * PSF (:meth:`rig.sim.Diffraction.sampling_tables`)
@@ -594,40 +605,96 @@ class MitsubaRenderer:
             self.rays_traced += w * h * self.settings.spp
             return self._render_native((x0, y0, w, h), seed)
         first = first_pass_samples(self.settings)
-        if self.settings.sampling == "full" or len(first) >= self.settings.spp:
+        window = (x0, y0, w, h)
+        adaptive = self.settings.sampling == "adaptive" and len(first) < self.settings.spp
+        # with diffraction the tail needs the marks of the window widened by its reach
+        around = window if self._psf is None else self._widened(window, self._tail_reach)
+        marks = self._marks(self._widened(around, 1)) if adaptive or self._psf is not None else None
+        if adaptive:
+            image, first_pass = self._render_adaptive(window, seed, first, marks)
+        else:
             rows = max(1, SAMPLES_PER_BAND // (w * self.settings.spp))
             bands = [self._render_band(x0, y0 + r, w, min(rows, h - r), seed) for r in range(0, h, rows)]
-            return np.concatenate(bands, axis=0)
-        return self._render_adaptive((x0, y0, w, h), seed, first)
+            image, first_pass = np.concatenate(bands, axis=0), None
+        if self._psf is None:
+            return image
+        return self._add_tail(window, around, seed, image, first, first_pass, marks)
 
-    def _render_adaptive(self, window, seed: int, first: np.ndarray) -> np.ndarray:
-        """The window: first-pass values where it is uniform, the full count where a silhouette may be."""
+    def _widened(self, window, by: int) -> tuple[int, int, int, int]:
+        """The window widened by ``by`` px on every side, clipped to the sensor."""
         width, height = self.description.resolution_px
         x0, y0, w, h = window
-        # the first pass covers one pixel more on every side: a pixel's decision needs its 3 x 3 neighbours
-        gx0, gy0 = max(x0 - 1, 0), max(y0 - 1, 0)
-        gx1, gy1 = min(x0 + w + 1, width), min(y0 + h + 1, height)
-        v_grid, u_grid = np.mgrid[gy0:gy1, gx0:gx1]
-        low, high = self._trace_pixels(u_grid.ravel(), v_grid.ravel(), first, seed, reduce="range")
-        low, high = low.reshape(gy1 - gy0, gx1 - gx0), high.reshape(gy1 - gy0, gx1 - gx0)
-        mixed = low != high
-        edges = self._silhouette_pixels((gx0, gy0, gx1 - gx0, gy1 - gy0))
+        gx0, gy0 = max(x0 - by, 0), max(y0 - by, 0)
+        return gx0, gy0, min(x0 + w + by, width) - gx0, min(y0 + h + by, height) - gy0
+
+    def _marks(self, window) -> tuple[tuple[int, int, int, int], np.ndarray]:
+        """(the window, its (h, w) bool pixels that a silhouette or a tin reflection may touch)."""
+        marks = self._silhouette_pixels(window)
         if self._shiny_keys:
-            edges |= self._shiny_pixels((gx0, gy0, gx1 - gx0, gy1 - gy0))
+            marks |= self._shiny_pixels(window)
+        return window, marks
+
+    def _render_adaptive(self, window, seed: int, first: np.ndarray, marks) -> tuple[np.ndarray, tuple]:
+        """The window: first-pass values where it is uniform, the full count where a silhouette may be.
+
+        ``marks`` covers the window widened by one pixel at least.  Returns (the image, (the
+        first pass's grid (x0, y0, w, h), its pixels' mean, smallest and largest sample))."""
+        x0, y0, w, h = window
+        # the first pass covers one pixel more on every side: a pixel's decision needs its 3 x 3 neighbours
+        grid = gx0, gy0, gw, gh = self._widened(window, 1)
+        v_grid, u_grid = np.mgrid[gy0 : gy0 + gh, gx0 : gx0 + gw]
+        reduce = ("min", "max") if self._psf is None else ("min", "max", "mean")
+        traced = [a.reshape(gh, gw) for a in self._trace_pixels(u_grid.ravel(), v_grid.ravel(), first, seed, reduce)]
+        low, high = traced[:2]
+        mixed = low != high
+        (mx0, my0, _, _), marked = marks
+        edges = marked[gy0 - my0 : gy0 - my0 + gh, gx0 - mx0 : gx0 - mx0 + gw]
         # mixed pixels that no projected edge explains (a feature the geometry missed) take their
         # 3 x 3 neighbours with them
         unexplained = np.pad(mixed & ~edges, 1)
         near = edges | mixed
         for dy in range(3):
             for dx in range(3):
-                near |= unexplained[dy : dy + mixed.shape[0], dx : dx + mixed.shape[1]]
-        full = near[y0 - gy0 : y0 - gy0 + h, x0 - gx0 : x0 - gx0 + w]
-        image = low[y0 - gy0 : y0 - gy0 + h, x0 - gx0 : x0 - gx0 + w].copy()
+                near |= unexplained[dy : dy + gh, dx : dx + gw]
+        inside = (slice(y0 - gy0, y0 - gy0 + h), slice(x0 - gx0, x0 - gx0 + w))
+        full = near[inside]
+        image = low[inside].copy()
         v_full, u_full = np.nonzero(full)
         if len(v_full):
             spp = self.settings.spp
-            image[v_full, u_full] = self._trace_pixels(u_full + x0, v_full + y0, np.arange(spp), seed, reduce="mean")[0]
-        return image
+            image[v_full, u_full] = self._trace_pixels(u_full + x0, v_full + y0, np.arange(spp), seed)[0]
+        return image, (grid, traced[2] if self._psf is not None else None, low, high)
+
+    def _add_tail(self, window, around, seed: int, image, first, first_pass, marks) -> np.ndarray:
+        """The window's image with the PSF's tail (:meth:`rig.sim.Diffraction.apply_tail`) added to
+        ``image``, its render with the core.
+
+        The tail spreads, over the window widened by its reach (``around``), the first pass's
+        image: each marked pixel's mean over its ``first`` samples, every other pixel's first
+        sample (no silhouette touches it: any sample is its value).  One definition for every
+        pixel, so the window's values are those of any other window, the full frame's too; it is
+        known from the adaptive first pass (``first_pass``: its grid, mean, smallest and largest
+        sample) where that ran, traced elsewhere.  Beyond the sensor the outermost pixels repeat."""
+        x0, y0, w, h = window
+        ax0, ay0, aw, ah = around
+        (mx0, my0, _, _), marked = marks
+        marked = marked[ay0 - my0 : ay0 - my0 + ah, ax0 - mx0 : ax0 - mx0 + aw]
+        source = np.full((ah, aw), np.nan, np.float32)
+        if first_pass is not None:
+            (gx0, gy0, gw, gh), mean, low, high = first_pass
+            grid = (slice(gy0 - ay0, gy0 - ay0 + gh), slice(gx0 - ax0, gx0 - ax0 + gw))
+            source[grid] = np.where(marked[grid], mean, np.where(low == high, low, np.nan))
+        for samples, pick in ((first, marked), (first[:1], ~marked)):
+            v, u = np.nonzero(pick & np.isnan(source))
+            if len(v):
+                source[v, u] = self._trace_pixels(u + ax0, v + ay0, samples, seed)[0]
+        reach = self._tail_reach
+        source = np.pad(
+            source,
+            ((ay0 - (y0 - reach), y0 + h + reach - (ay0 + ah)), (ax0 - (x0 - reach), x0 + w + reach - (ax0 + aw))),
+            mode="edge",
+        )
+        return self.description.diffraction.apply_tail(image, source)
 
     def _silhouette_pixels(self, window) -> np.ndarray:
         """(h, w) bool: the window's pixels that a silhouette of the posed scene may touch.
@@ -655,8 +722,8 @@ class MitsubaRenderer:
         depths = [(e.reshape(-1, 3) @ to_camera[:3, :3].T + to_camera[:3, 3])[:, 2] for e in (ends, border)]
         if min(d.min() for d in depths if d.size) <= 1.0:  # behind the near plane: no projection, integrate all
             return np.ones((h, w), bool)
-        # a sample sees the scene within the blur radius plus, with diffraction, the PSF's truncation radius
-        reach_px = 0.0 if scene.diffraction is None else scene.diffraction.radius_px
+        # a sample sees the scene within the blur radius plus, with diffraction, the PSF core's radius
+        reach_px = 0.0 if scene.diffraction is None else scene.diffraction.core_radius_px
         grow, border_grow = (int(math.ceil(self._blur_px(d).max(initial=0.0) + reach_px)) for d in depths)
         # the backlight fills the view: its border, blurred, reaching the window is not expected
         reach = border_grow + 1
@@ -712,10 +779,10 @@ class MitsubaRenderer:
         focal_px = camera.focal_length_mm / camera.pixel_pitch_mm
         return focal_px * _aperture_radius_mm(scene) * np.abs(1 / depth_mm - 1 / scene.focus_distance_mm)
 
-    def _trace_pixels(self, u_px, v_px, samples, seed: int, reduce: str) -> tuple[np.ndarray, ...]:
+    def _trace_pixels(self, u_px, v_px, samples, seed: int, reduce=("mean",)) -> tuple[np.ndarray, ...]:
         """Trace the given samples (indices into the pixel's pattern) of pixels (u_px, v_px) (n,):
-        ``reduce`` ``mean`` gives (each pixel's mean over them, summed as :meth:`_render_band` sums),
-        ``range`` (their smallest, their largest), each (n,) float32."""
+        per name in ``reduce`` one (n,) float32 array: ``mean`` each pixel's mean over them (summed
+        as :meth:`_render_band` sums), ``min`` and ``max`` their smallest and largest."""
         mi = self._mi
         import drjit as dr  # deferred: with mitsuba, only a render needs it
 
@@ -736,10 +803,14 @@ class MitsubaRenderer:
                 seed,
             )
             self.rays_traced += len(us) * count
-            if reduce == "mean":
-                parts = [dr.block_sum(radiance, count) * (1.0 / count)]
-            else:
-                parts = [dr.block_reduce(op, radiance, count) for op in (dr.ReduceOp.Min, dr.ReduceOp.Max)]
+            if len(reduce) > 1:
+                dr.eval(radiance)  # traced once for all the reductions
+            parts = [
+                dr.block_sum(radiance, count) * (1.0 / count)
+                if name == "mean"
+                else dr.block_reduce(dr.ReduceOp.Min if name == "min" else dr.ReduceOp.Max, radiance, count)
+                for name in reduce
+            ]
             out.append([np.array(part, dtype=np.float32) for part in parts])
         return tuple(np.concatenate(column) for column in zip(*out))
 

@@ -12,14 +12,24 @@ EE(r) = 1 - J0(x)^2 - J1(x)^2.  A band of wavelengths (a flat spectrum) averages
 radius that holds :data:`PSF_ENCIRCLED_ENERGY` of the energy and renormalised (docs/specs.md
 says what that does to the edge-spread function).
 
-A pixel's value is the radiance convolved with the PSF and integrated over the pixel's box; the
-renderer integrates it by Monte Carlo, each sample's image-plane position drawn from the
-pixel's *kernel* K = box * PSF (:meth:`Diffraction.pixel_kernel`), tabulated on a grid of
-:data:`KERNEL_NODES_PER_LAMBDA_N` nodes per lambda N (and a whole, even number per pixel), and
-sampled by inversion (:meth:`Diffraction.sampling_tables`): x from the quantiles of its
-x-marginal, then y from the quantiles of its distribution in y at the x node nearest that x,
-both linear between quantiles.  The tables are symmetric about the pixel's centre
-in x and in y, so the sampled kernel is too: no edge is moved by the tabulation.
+A pixel's value is the radiance convolved with the PSF and integrated over the pixel's box.  The
+PSF is split at :attr:`Diffraction.core_radius_px` (its first dark ring) into a *core* and a
+*tail*, integrated differently:
+
+* the core, by Monte Carlo: each sample's image-plane position is drawn from the pixel's core
+  kernel box * core (:meth:`Diffraction.pixel_kernel`), tabulated on a grid of
+  :data:`KERNEL_NODES_PER_LAMBDA_N` nodes per lambda N (and a whole, even number per pixel), and
+  sampled by inversion (:meth:`Diffraction.sampling_tables`): x from the quantiles of its
+  x-marginal, then y from the quantiles of its distribution in y at the x node nearest that x,
+  both linear between quantiles;
+* the tail (the rings beyond, to the truncation radius), deterministically
+  (:meth:`Diffraction.apply_tail`): the rendered image is convolved with the tail integrated over
+  a pixel at each whole-pixel offset (:meth:`Diffraction.tail_weights`), in exact integer
+  arithmetic (weights in units of 2^-:data:`TAIL_WEIGHT_BITS`, the image in units of
+  2^-:data:`TAIL_SOURCE_BITS`), so a pixel's value does not depend on the window it is computed in.
+
+The core's tables and the tail's weights are symmetric about the pixel's centre in x and in y,
+so neither moves an isolated edge.
 
 *Illumination* (:func:`illuminate`), on the linear image before the sensor: the backlight's
 smooth radial fall-off and its diffuser's texture (a multiplicative field, where the chief ray
@@ -53,6 +63,9 @@ __all__ = [
     "KERNEL_NODES_PER_LAMBDA_N",
     "MARGINAL_QUANTILES",
     "CONDITIONAL_QUANTILES",
+    "TAIL_WEIGHT_BITS",
+    "TAIL_SOURCE_BITS",
+    "TAIL_SOURCE_LIMIT",
     "TEXTURE_MODES",
     "GLARE_GRID_PX",
     "airy_psf",
@@ -76,6 +89,12 @@ KERNEL_NODES_PER_LAMBDA_N = 16  # nodes of the tabulated pixel kernel per lambda
 MARGINAL_QUANTILES = 4096  # quantiles of the kernel's x-marginal in the renderer's sampling table
 
 CONDITIONAL_QUANTILES = 256  # quantiles of the kernel's y-distribution per x node
+
+TAIL_WEIGHT_BITS = 24  # the tail's weights are whole multiples of 2^-24
+
+TAIL_SOURCE_BITS = 15  # the image the tail spreads is rounded to whole multiples of 2^-15
+
+TAIL_SOURCE_LIMIT = 8.0  # the largest value it may hold: the FFT's round-off then stays far below half a unit
 
 TEXTURE_MODES = 256  # plane waves summed into the diffuser's texture
 
@@ -195,15 +214,30 @@ class Diffraction:
         top = 4 * 2 / (math.pi * (1 - PSF_ENCIRCLED_ENERGY)) * scale_px / math.pi + 10 * scale_px
         return float(brentq(lambda r: float(self.encircled_energy(r)) - PSF_ENCIRCLED_ENERGY, 1e-6, top, xtol=1e-9))
 
-    @functools.cache  # noqa: B019 - one table per (frozen, hashable) PSF, kept for the process
-    def pixel_kernel(self) -> tuple[np.ndarray, float]:
-        """The pixel's kernel K = box * PSF (truncated) on a square grid of nodes.
+    @property
+    def core_radius_px(self) -> float:
+        """Where the core ends and the tail begins: the first dark ring (:attr:`first_zero_px`), px.
+
+        The core holds about 84 % of the energy; the renderer samples it by rays, so adaptive
+        sampling widens its edge marks by this radius only."""
+        return self.first_zero_px
+
+    @functools.cache  # noqa: B019 - one table per (frozen, hashable) PSF and part, kept for the process
+    def pixel_kernel(self, part: str) -> tuple[np.ndarray, float]:
+        """A part of the pixel's kernel K = box * PSF (truncated) on a square grid of nodes.
+
+        Parameters
+        ----------
+        part : {"core", "tail"}
+            ``core``: the PSF within :attr:`core_radius_px`; ``tail``: beyond it, to
+            :attr:`radius_px`.  The two add up to the whole kernel, node for node.
 
         Returns
         -------
         table : (n, n) ndarray of float64
-            K at the nodes x_i = i / m px, i = -(n - 1) / 2 .. (n - 1) / 2, in y (rows) and x, about
-            the pixel's centre; unnormalised (its sum times 1 / m^2 is about 1).  Read-only.
+            The part of K at the nodes x_i = i / m px, i = -(n - 1) / 2 .. (n - 1) / 2, in y (rows)
+            and x, about the pixel's centre; unnormalised (the two parts' sums times 1 / m^2 add up
+            to about 0.995).  Read-only.
         half_extent_px : float
             The nodes' extent (n - 1) / (2 m), px: the table covers [-half, half]^2 about the centre.
 
@@ -211,17 +245,21 @@ class Diffraction:
         -----
         m is the least even number of nodes per pixel with at most lambda_min N /
         :data:`KERNEL_NODES_PER_LAMBDA_N` between nodes (and at least 4).  The PSF is taken at the
-        nodes (zero beyond :attr:`radius_px`) and the box by the trapezoidal rule over exactly one
+        nodes (zero beyond the part's radii) and the box by the trapezoidal rule over exactly one
         pixel (m + 1 nodes, the end ones at half weight), separably in x and y.
         """
+        if part not in ("core", "tail"):
+            raise ValueError(f"part must be core or tail, got {part!r}")
         scale_px = min(self.wavelengths_mm) * self.f_number / self.pixel_pitch_mm
         m = max(4, 2 * math.ceil(KERNEL_NODES_PER_LAMBDA_N / scale_px / 2))
-        half_nodes = math.ceil(self.radius_px * m) + m // 2 + 1
+        outer = self.core_radius_px if part == "core" else self.radius_px
+        half_nodes = math.ceil(outer * m) + m // 2 + 1
         x = np.arange(-half_nodes, half_nodes + 1) / m
         # the radial profile on a fine table, then interpolated: one Bessel evaluation per table entry
         r_table = np.linspace(0.0, self.radius_px, max(4096, int(self.radius_px * m * 8)))
         r = np.hypot(x[:, None], x[None, :])
-        psf = np.where(r <= self.radius_px, np.interp(r, r_table, self.psf(r_table)), 0.0)
+        inside = r <= self.core_radius_px if part == "core" else (r > self.core_radius_px) & (r <= self.radius_px)
+        psf = np.where(inside, np.interp(r, r_table, self.psf(r_table)), 0.0)
         box = np.ones(m + 1) / m
         box[[0, -1]] = 0.5 / m
         table = convolve1d(convolve1d(psf, box, axis=0, mode="constant"), box, axis=1, mode="constant")
@@ -229,8 +267,116 @@ class Diffraction:
         return table, half_nodes / m
 
     @functools.cache  # noqa: B019 - one table per (frozen, hashable) PSF, kept for the process
+    def tail_weights(self) -> tuple[np.ndarray, float]:
+        """The tail integrated over a pixel at every whole-pixel offset, and the core's share.
+
+        Returns
+        -------
+        weights : (2 n + 1, 2 n + 1) ndarray of float64
+            The tail part of the kernel (:meth:`pixel_kernel`) at offsets -n .. n px in y (rows) and
+            x: the share of a pixel's light that comes from the pixel that far away, as fractions
+            of the truncated PSF's energy, whole multiples of 2^-:data:`TAIL_WEIGHT_BITS`, exactly
+            symmetric in x, in y and under transposition.  n is the largest offset that holds any
+            weight (about the truncation radius).  Read-only.
+        core_share : float
+            1 - the weights' sum, exactly: the share of the core (about 0.84), so that a uniform
+            image stays the same.
+
+        Examples
+        --------
+        >>> from rig.sim import Diffraction
+        >>> weights, core = Diffraction((0.00055,), 8.0, 0.0048).tail_weights()
+        >>> weights.shape, round(core, 3), round(float(weights.sum()) + core, 12)
+        ((75, 75), 0.842, 1.0)
+        """
+        core, _ = self.pixel_kernel("core")
+        tail, half = self.pixel_kernel("tail")
+        m = round((tail.shape[0] - 1) / (2 * half))  # nodes per px
+        energy = (core.sum() + tail.sum()) / m**2
+        centre = (tail.shape[0] - 1) // 2
+        n = int(half)
+        nodes = centre + m * np.arange(-n, n + 1)
+        weights = tail[np.ix_(nodes, nodes)] / energy  # the table holds box integrals already
+        # exactly symmetric (the table's sums round differently from either side)
+        weights = (weights + weights[::-1]) / 2
+        weights = (weights + weights[:, ::-1]) / 2
+        weights = (weights + weights.T) / 2
+        weights = np.rint(weights * 2.0**TAIL_WEIGHT_BITS) / 2.0**TAIL_WEIGHT_BITS
+        reach = int(np.max(np.abs(np.flatnonzero(weights.any(axis=0)) - n)))
+        weights = weights[n - reach : n + reach + 1, n - reach : n + reach + 1]
+        weights.flags.writeable = False
+        return weights, 1.0 - float(weights.sum())
+
+    def apply_tail(self, core_image: np.ndarray, source: np.ndarray) -> np.ndarray:
+        """The whole PSF's image from the core's: ``core_share`` x ``core_image`` + the tail's
+        weights convolved with ``source``.
+
+        The sum is exact: the source is rounded to whole multiples of 2^-:data:`TAIL_SOURCE_BITS`
+        and the convolution of those integers with the weights' integers is computed by FFT and
+        rounded back to integers (its round-off is far below a half), so a pixel's value is the
+        same whatever window holds it.
+
+        Parameters
+        ----------
+        core_image : (h, w) ndarray
+            The render of the window with the core's blur (background 1, pin 0).
+        source : (h + 2 n, w + 2 n) ndarray
+            The image the tail spreads: the same window widened by the weights' reach n
+            (:meth:`tail_weights`) on every side, values within [-:data:`TAIL_SOURCE_LIMIT`,
+            :data:`TAIL_SOURCE_LIMIT`] (renders hold 0 to about 1).
+
+        Returns
+        -------
+        (h, w) ndarray of float32
+
+        Raises
+        ------
+        ValueError
+            A source of the wrong shape, or one too large for the exact sum.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rig.sim import Diffraction
+        >>> psf = Diffraction((0.00055,), 8.0, 0.0048)
+        >>> n = (psf.tail_weights()[0].shape[0] - 1) // 2
+        >>> source = np.ones((3 + 2 * n, 4 + 2 * n))
+        >>> psf.apply_tail(np.ones((3, 4)), source).tolist()[0]  # the backlight stays 1
+        [1.0, 1.0, 1.0, 1.0]
+        >>> source[n + 1, : n + 2] = 0.0  # a dark bar ending at the second pixel of the middle row
+        >>> blurred = psf.apply_tail(np.ones((3, 4)), source)
+        >>> bool(blurred[1, 0] < blurred[1, 1] < blurred[1, 3] < 1.0), bool(blurred[0, 0] == blurred[2, 0])
+        (True, True)
+        """
+        from scipy import fft  # deferred: only diffraction renders convolve
+
+        weights, core_share = self.tail_weights()
+        n = (weights.shape[0] - 1) // 2
+        h, w = np.shape(core_image)
+        if np.shape(source) != (h + 2 * n, w + 2 * n):
+            raise ValueError(
+                f"the tail's source must be the window widened by {n} px: {(h + 2 * n, w + 2 * n)}, "
+                f"got {np.shape(source)}"
+            )
+        values = np.rint(np.asarray(source, np.float64) * 2.0**TAIL_SOURCE_BITS)
+        if np.max(np.abs(values), initial=0.0) > TAIL_SOURCE_LIMIT * 2.0**TAIL_SOURCE_BITS:
+            raise ValueError(f"the tail's source holds values beyond +-{TAIL_SOURCE_LIMIT} (renders hold 0 to about 1)")
+        shape = tuple(fft.next_fast_len(a + 2 * n, real=True) for a in values.shape)
+        spread = fft.irfft2(fft.rfft2(values, shape) * self._weights_spectrum(shape), shape)
+        spread = np.rint(spread[2 * n : 2 * n + h, 2 * n : 2 * n + w])
+        tail = spread * 2.0 ** -(TAIL_SOURCE_BITS + TAIL_WEIGHT_BITS)
+        return (core_share * np.asarray(core_image, np.float64) + tail).astype(np.float32)
+
+    @functools.lru_cache(maxsize=8)  # noqa: B019 - a window size's spectrum, reused by its every view
+    def _weights_spectrum(self, shape: tuple[int, int]) -> np.ndarray:
+        """The FFT of the tail's weights (in whole units of 2^-TAIL_WEIGHT_BITS) on a grid of ``shape``."""
+        from scipy import fft  # deferred: only diffraction renders convolve
+
+        return fft.rfft2(self.tail_weights()[0] * 2.0**TAIL_WEIGHT_BITS, shape)
+
+    @functools.cache  # noqa: B019 - one table per (frozen, hashable) PSF, kept for the process
     def sampling_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """What the renderer samples the pixel's kernel from, by inversion.
+        """What the renderer samples the pixel's core kernel (:meth:`pixel_kernel` ``core``) from, by inversion.
 
         Returns
         -------
@@ -250,7 +396,7 @@ class Diffraction:
         >>> float(x_q[2048]), float(y_q[len(x_nodes) // 2, 128])  # the medians: the pixel's centre
         (0.0, 0.0)
         """
-        table, half = self.pixel_kernel()
+        table, half = self.pixel_kernel("core")
         nodes = (np.arange(table.shape[1]) - (table.shape[1] - 1) / 2) * (half / ((table.shape[1] - 1) / 2))
         columns = table.sum(axis=0)
         keep = np.flatnonzero(columns > 0)

@@ -78,7 +78,7 @@ def test_the_geometry_catches_a_pin_thinner_than_the_first_pass_spacing():
     reference = full.render(window, seed=2)
     touched = reference < 1.0
     assert touched.sum() >= 100  # the pin crosses every row
-    low, high = adaptive._trace_pixels(*_pixels(window), _first(adaptive), 2, reduce="range")
+    low, high = adaptive._trace_pixels(*_pixels(window), _first(adaptive), 2, reduce=("min", "max"))
     missed = touched.ravel() & (low == high)
     assert missed.sum() > touched.sum() / 2  # the first pass alone sees most of them as backlight
     assert np.array_equal(adaptive.render(window, seed=2), reference)

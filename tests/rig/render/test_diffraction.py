@@ -148,14 +148,33 @@ def test_a_horizontal_edge_has_the_airy_edge_spread_function_too():
 
 def test_an_isolated_edge_keeps_its_position(isolated_edges):
     """The dark area of each row of the 48 px windows (levels 0 and 1): over the 1000 rows of both
-    edges the mean is the silhouette to 0.005 px (the Monte Carlo spread of a row is about 0.07 px
-    at 64 spp, from the samples the PSF's tail throws far, so the mean's standard error is 0.002 px)."""
+    edges the mean is the silhouette to 0.005 px (the Monte Carlo spread of a row is about 0.03 px
+    at 64 spp, from the core's samples, so the mean's standard error is about 0.001 px)."""
     _, (left, right), (x_left, x_right), (image_left, image_right) = isolated_edges
     dark_left = (1.0 - image_left.astype(np.float64)).sum(axis=1)  # the pin fills the window's right
     dark_right = (1.0 - image_right.astype(np.float64)).sum(axis=1)  # ... and its left
     errors = np.concatenate((x_left + 48 - dark_left - left, x_right + dark_right - right))
     assert np.std(errors) / math.sqrt(len(errors)) < 0.0025
     assert abs(float(np.mean(errors))) <= 0.005
+
+
+def test_the_tail_adds_no_render_noise():
+    """Two seeds of an isolated edge's window: beyond the core's reach (the first dark ring, about
+    1.3 px) a pixel's value varies only by the edge pixels' own Monte Carlo spread that the tail
+    carries there (a few 1e-4 at 64 spp); sampled by rays, as the core is, the tail gave about
+    1e-2 at 2 to 10 px from the edge."""
+    radius, lz = 3.0, 121.0
+    rig = _rig(focus_mm=lz - radius**2 / lz)
+    component = _part([{"name": "E", "x_mm": 0.0, "z_mm": 0.0, "diameter_mm": 2 * radius, "length_mm": 20.0}])
+    edge = _silhouette_px(rig, 0.0, radius)[1]
+    x0 = int(edge) - 4
+    renderer, first = _render(component, rig, (x0, 300, 24, 200), seed=1)
+    second = renderer.render((x0, 300, 24, 200), 2)
+    distance = x0 + np.arange(24) + 0.5 - edge
+    spread = (second.astype(np.float64) - first).std(axis=0) / math.sqrt(2)
+    near = np.abs(distance) < 1.0
+    assert np.all(spread[near] > 0.005)  # the edge's pixels: the core's Monte Carlo spread
+    assert np.all(spread[(distance > 2.5) & (distance < 10)] < 0.002)
 
 
 def test_two_edges_a_few_pixels_apart_are_biased_as_the_convolution_predicts():
@@ -203,8 +222,25 @@ def test_adaptive_sampling_gives_the_full_image_with_diffraction():
     adaptive, image = _render(component, rig, window, spp=16, sampling="adaptive")
     full, reference = _render(component, rig, window, spp=16, sampling="full")
     assert np.array_equal(image, reference)
-    # a crop of the window is the same pixels
+    # a crop of the window is the same pixels; so is the same render again
     assert np.array_equal(adaptive.render((600, 600, 30, 20), 7), image[10:30, 40:70])
+    assert np.array_equal(adaptive.render(window, 7), image)
+
+
+def test_a_crop_with_diffraction_is_the_full_frame_on_the_crop():
+    """The tail reaches about 38 px: a window's pixels are still the full frame's, at the sensor's
+    corner (where the tail's source repeats the outermost pixels) and cutting through the part."""
+    rig = _rig(focus_mm=121.0)
+    component = _part(
+        [
+            {"name": "A", "x_mm": 0.0, "z_mm": 0.0, "diameter_mm": 2.0, "length_mm": 8.0},
+            {"name": "B", "x_mm": -21.0, "z_mm": 0.0, "diameter_mm": 2.0, "length_mm": 30.0},
+        ]
+    )
+    renderer, frame = _render(component, rig, None, spp=16, sampling="adaptive", seed=3)
+    assert np.any(frame[:30, :40] < 0.5)  # pin B reaches the sensor's top left corner
+    for x0, y0, w, h in ((0, 0, 40, 30), (20, 0, 100, 20), (600, 560, 101, 53), (1230, 930, 50, 30)):
+        assert np.array_equal(renderer.render((x0, y0, w, h), 3), frame[y0 : y0 + h, x0 : x0 + w])
 
 
 def test_diffraction_changes_nothing_when_off_and_needs_the_ray_method():

@@ -61,22 +61,82 @@ def test_the_truncation_radius_holds_the_stated_energy_and_a_band_spreads_it():
 
 
 def test_the_pixel_kernel_is_symmetric_and_holds_the_truncated_energy():
-    table, half = Diffraction((LAMBDA_MM,), N, 0.0048).pixel_kernel()
-    n = table.shape[0]
+    psf = Diffraction((LAMBDA_MM,), N, 0.0048)
+    tail, half = psf.pixel_kernel("tail")
+    core, core_half = psf.pixel_kernel("core")
+    n = tail.shape[0]
     per_px = (n - 1) / (2 * half)  # nodes per pixel
     assert per_px == round(per_px) and round(per_px) % 2 == 0
+    assert (core.shape[0] - 1) / (2 * core_half) == per_px
+    pad = (n - core.shape[0]) // 2
+    table = tail + np.pad(core, pad)  # the two parts on one grid: the whole kernel
     assert np.array_equal(table, table[::-1]) and np.allclose(table, table.T, atol=1e-15)
     assert table.sum() / per_px**2 == pytest.approx(0.995, abs=1e-3)
+    # the core is the Airy disc to its first dark ring
+    norm = _ring_integral(_airy, 2.0) + 8 * (LAMBDA_MM * N / math.pi) ** 3 / 2.0
+    assert core.sum() / per_px**2 == pytest.approx(_ring_integral(_airy, 1.2197 * LAMBDA_MM * N) / norm, abs=1e-3)
     # its x-marginal is the box (width 1 px) convolved with the line-spread function: its variance
     # is 1/12 plus the truncated pattern's (about half its mean squared radius)
     x = (np.arange(n) - (n - 1) / 2) / per_px
     marginal = table.sum(axis=0)
     var = float((marginal * x**2).sum() / marginal.sum())
-    r = np.linspace(0.0, Diffraction((LAMBDA_MM,), N, 0.0048).radius_px, 200001)
+    r = np.linspace(0.0, psf.radius_px, 200001)
     psf_r = np.array([_airy(s * 0.0048) for s in r[::50]])
     r_coarse = r[::50]
     second = np.trapezoid(psf_r * r_coarse**3, r_coarse) / np.trapezoid(psf_r * r_coarse, r_coarse) / 2
     assert var == pytest.approx(1 / 12 + second, rel=0.01)
+    with pytest.raises(ValueError, match="part must be core or tail"):
+        psf.pixel_kernel("all")
+
+
+def test_the_tail_weights_are_the_pattern_beyond_its_first_ring_integrated_over_a_pixel():
+    """Weights at whole-pixel offsets against the truncated Airy pattern integrated here over the
+    offset pixel's square (2-D quadrature, normalised by the truncated energy)."""
+    from scipy.integrate import dblquad
+
+    psf = Diffraction((LAMBDA_MM,), N, 0.0048)
+    weights, core_share = psf.tail_weights()
+    reach = (weights.shape[0] - 1) // 2
+    assert reach == math.floor(psf.radius_px + 0.5)
+    assert np.array_equal(weights, weights[::-1]) and np.array_equal(weights, weights.T)
+    assert core_share + float(weights.sum()) == 1.0 and weights[reach, reach] == 0.0
+    first_ring, outer = 1.2197 * LAMBDA_MM * N / 0.0048, psf.radius_px
+    norm = _ring_integral(_airy, outer * 0.0048) * 1e-3  # per mm^2 -> the same per px^2 units below
+
+    def ring_part(x, y):
+        r = math.hypot(x, y)
+        return _airy(r * 0.0048) * 0.0048**2 * 1e-3 if first_ring < r <= outer else 0.0
+
+    for dy, dx in ((0, 2), (1, 2), (0, 5), (3, 4), (0, 20), (7, 24)):
+        pixel, _ = dblquad(ring_part, dy - 0.5, dy + 0.5, dx - 0.5, dx + 0.5, epsabs=1e-12, epsrel=1e-6)
+        assert weights[reach + dy, reach + dx] == pytest.approx(pixel / norm, rel=0.01, abs=1e-7)
+    assert core_share == pytest.approx(_ring_integral(_airy, first_ring * 0.0048) / (norm * 1e3), abs=2e-3)
+
+
+def test_the_tail_is_added_exactly_whatever_the_window():
+    """apply_tail against the same sum in integer arithmetic (a direct convolution), on a random
+    source; a sub-window with its own source gives the same pixels."""
+    from scipy.signal import convolve2d
+
+    from rig.sim import TAIL_SOURCE_BITS, TAIL_WEIGHT_BITS
+
+    psf = Diffraction((LAMBDA_MM,), N, 0.0048)
+    weights, core_share = psf.tail_weights()
+    n = (weights.shape[0] - 1) // 2
+    rng = np.random.default_rng(3)
+    source = rng.random((30 + 2 * n, 40 + 2 * n)) * np.where(rng.random((30 + 2 * n, 40 + 2 * n)) < 0.5, 1.0, 8.0)
+    core = rng.random((30, 40)).astype(np.float32)
+    out = psf.apply_tail(core, source)
+    units = np.rint(source * 2.0**TAIL_SOURCE_BITS).astype(np.int64)
+    exact = convolve2d(units, np.rint(weights * 2.0**TAIL_WEIGHT_BITS).astype(np.int64), mode="valid")
+    expected = core_share * core.astype(np.float64) + exact * 2.0 ** -(TAIL_SOURCE_BITS + TAIL_WEIGHT_BITS)
+    assert out.dtype == np.float32 and np.array_equal(out, expected.astype(np.float32))
+    part = psf.apply_tail(core[5:12, 20:31], source[5 : 12 + 2 * n, 20 : 31 + 2 * n])
+    assert np.array_equal(part, out[5:12, 20:31])
+    with pytest.raises(ValueError, match="widened by"):
+        psf.apply_tail(core, source[1:])
+    with pytest.raises(ValueError, match="beyond"):
+        psf.apply_tail(core, source * 2)
 
 
 def test_the_working_f_number_is_the_sensor_distance_over_the_pupil():
@@ -184,7 +244,7 @@ def test_the_sampling_tables_invert_the_kernel_and_are_symmetric():
     """Draws through the tables (inverse-transform sampling, as the renderer does) have the
     kernel's marginals in x and y, to the quantiles' resolution."""
     psf = Diffraction((LAMBDA_MM,), N, 0.0048)
-    table, half = psf.pixel_kernel()
+    table, half = psf.pixel_kernel("core")
     x_q, y_q, x_nodes = psf.sampling_tables()
     assert np.array_equal(x_q, -x_q[::-1]) and np.array_equal(y_q, -y_q[:, ::-1])
     assert np.array_equal(y_q, y_q[::-1])
