@@ -730,14 +730,16 @@ class MitsubaRenderer:
         if len(_points_along(camera.project(border), (x0 - reach, y0 - reach, x0 + w + reach, y0 + h + reach))):
             return np.ones((h, w), bool)
         uv = camera.project(ends)  # (E, 2, 2) px
-        marks = np.zeros((h + 2 * grow, w + 2 * grow), bool)
         points = _points_along(uv, (x0 - grow - 1, y0 - grow - 1, x0 + w + grow + 1, y0 + h + grow + 1))
-        for du in (-0.5, 0.5):
-            for dv in (-0.5, 0.5):
-                col = np.floor(points[:, 0] + du * EDGE_STEP_PX).astype(np.int64) - (x0 - grow)
-                row = np.floor(points[:, 1] + dv * EDGE_STEP_PX).astype(np.int64) - (y0 - grow)
-                keep = (0 <= col) & (col < marks.shape[1]) & (0 <= row) & (row < marks.shape[0])
-                marks[row[keep], col[keep]] = True
+        # the points lie in that box to within a step: marked on a frame 3 px wider, then cut to size
+        pad = 3
+        wide = np.zeros((h + 2 * grow + 2 * pad, w + 2 * grow + 2 * pad), bool)
+        cols = [np.floor(points[:, 0] + du * EDGE_STEP_PX).astype(np.int64) - (x0 - grow - pad) for du in (-0.5, 0.5)]
+        rows = [np.floor(points[:, 1] + dv * EDGE_STEP_PX).astype(np.int64) - (y0 - grow - pad) for dv in (-0.5, 0.5)]
+        for row in rows:
+            for col in cols:
+                wide.flat[row * wide.shape[1] + col] = True
+        marks = wide[pad:-pad, pad:-pad]
         if grow == 0:
             return marks
         # the square dilation, separably: along the rows, then along the columns
@@ -976,6 +978,10 @@ def _points_along(uv: np.ndarray, box) -> np.ndarray:
     """(P, 2) points every :data:`EDGE_STEP_PX` or less along segments uv (E, 2, 2) px, at fractions
     k / n of each whole segment (n = its length over the step), only those near ``box`` (x0, y0, x1,
     y1) px: the same points for every window."""
+    # segments whose bounding box misses the box have no points there
+    near = (np.minimum(uv[:, 0, 0], uv[:, 1, 0]) <= box[2]) & (np.maximum(uv[:, 0, 0], uv[:, 1, 0]) >= box[0])
+    near &= (np.minimum(uv[:, 0, 1], uv[:, 1, 1]) <= box[3]) & (np.maximum(uv[:, 0, 1], uv[:, 1, 1]) >= box[1])
+    uv = uv[near]
     a, b = uv[:, 0], uv[:, 1]
     n = np.maximum(1, np.ceil(np.hypot(*(b - a).T) / EDGE_STEP_PX)).astype(np.int64)
     # the part of each segment inside the box (Liang-Barsky), as fractions of the segment

@@ -362,7 +362,8 @@ class Diffraction:
         if np.max(np.abs(values), initial=0.0) > TAIL_SOURCE_LIMIT * 2.0**TAIL_SOURCE_BITS:
             raise ValueError(f"the tail's source holds values beyond +-{TAIL_SOURCE_LIMIT} (renders hold 0 to about 1)")
         shape = tuple(fft.next_fast_len(a + 2 * n, real=True) for a in values.shape)
-        spread = fft.irfft2(fft.rfft2(values, shape) * self._weights_spectrum(shape), shape)
+        # every core (each 1-D transform is computed alone, as with one: the same numbers)
+        spread = fft.irfft2(fft.rfft2(values, shape, workers=-1) * self._weights_spectrum(shape), shape, workers=-1)
         spread = np.rint(spread[2 * n : 2 * n + h, 2 * n : 2 * n + w])
         tail = spread * 2.0 ** -(TAIL_SOURCE_BITS + TAIL_WEIGHT_BITS)
         return (core_share * np.asarray(core_image, np.float64) + tail).astype(np.float32)
