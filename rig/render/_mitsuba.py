@@ -523,7 +523,7 @@ class MitsubaRenderer:
         self._tail_reach = 0 if self._psf is None else (scene.diffraction.tail_weights()[0].shape[0] - 1) // 2
 
     def _psf_warp(self, scene: SceneDescription):
-        """The sampling tables of the pixel's kernel box * PSF (:meth:`rig.sim.Diffraction.sampling_tables`)
+        """The sampling tables of the pixel's core kernel box * core (:meth:`rig.sim.Diffraction.sampling_tables`)
         on the device: (x quantiles, y quantiles flat, first x node px, x node spacing px, x node
         count), or None without diffraction."""
         if scene.diffraction is None:
