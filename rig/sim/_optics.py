@@ -361,7 +361,8 @@ class Diffraction:
         values = np.rint(np.asarray(source, np.float64) * 2.0**TAIL_SOURCE_BITS)
         if np.max(np.abs(values), initial=0.0) > TAIL_SOURCE_LIMIT * 2.0**TAIL_SOURCE_BITS:
             raise ValueError(f"the tail's source holds values beyond +-{TAIL_SOURCE_LIMIT} (renders hold 0 to about 1)")
-        shape = tuple(fft.next_fast_len(a + 2 * n, real=True) for a in values.shape)
+        # a circular convolution as long as the source: what wraps round lands outside the h x w kept
+        shape = tuple(fft.next_fast_len(a, real=True) for a in values.shape)
         # every core (each 1-D transform is computed alone, as with one: the same numbers)
         spread = fft.irfft2(fft.rfft2(values, shape, workers=-1) * self._weights_spectrum(shape), shape, workers=-1)
         spread = np.rint(spread[2 * n : 2 * n + h, 2 * n : 2 * n + w])
