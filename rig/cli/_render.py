@@ -175,7 +175,7 @@ def add_commands(sub) -> None:
         choices=SAMPLINGS,
         default="adaptive",
         help="adaptive (default): the full spp only for pixels a silhouette may touch, the rest from a "
-        "4-sample first pass; full: every pixel gets the full spp",
+        "2-sample first pass; full: every pixel gets the full spp",
     )
     p.add_argument("--exr", action="store_true", help="also store the linear image of each view as EXR")
     p.add_argument(

@@ -119,7 +119,7 @@ SAMPLES_PER_BAND = 1 << 22  # ray samples per kernel launch (bounds memory)
 SAMPLINGS = ("adaptive", "full")
 
 
-FIRST_PASS_SPP = 4  # samples per pixel of the adaptive first pass
+FIRST_PASS_SPP = 2  # samples per pixel of the adaptive first pass
 
 
 # Tin's complex refractive index n + i k at the HeNe line, 632.8 nm (Filmetrics' refractive-index
@@ -914,9 +914,10 @@ def _tin(finish: str, roughness_alpha: float) -> dict:
 def first_pass_samples(settings: RenderSettings) -> np.ndarray:
     """Indices of the samples of each pixel that the adaptive first pass traces.
 
-    For the square patterns (``multijitter``, ``stratified``) the cells at a quarter and three
-    quarters of the grid in each direction, one near the centre of each quadrant of the pixel;
-    for ``independent`` the first :data:`FIRST_PASS_SPP`.
+    For the square patterns (``multijitter``, ``stratified``) the cells at a quarter and at three
+    quarters of the grid on its diagonal, near the centres of two opposite quadrants of the pixel
+    (the pattern's per-pixel shift moves both alike); for ``independent`` the first
+    :data:`FIRST_PASS_SPP`.
 
     Parameters
     ----------
@@ -931,10 +932,10 @@ def first_pass_samples(settings: RenderSettings) -> np.ndarray:
     --------
     >>> from rig.render import RenderSettings
     >>> from rig.render._mitsuba import first_pass_samples
-    >>> first_pass_samples(RenderSettings(spp=64)).tolist()  # cells (2, 2), (6, 2), (2, 6), (6, 6) of 8 x 8
-    [18, 22, 50, 54]
-    >>> first_pass_samples(RenderSettings(spp=4)).tolist()
-    [0, 1, 2, 3]
+    >>> first_pass_samples(RenderSettings(spp=64)).tolist()  # cells (2, 2) and (6, 6) of 8 x 8
+    [18, 54]
+    >>> first_pass_samples(RenderSettings(spp=4)).tolist()  # cells (0, 0) and (1, 1) of 2 x 2
+    [0, 3]
     """
     spp = settings.spp
     if spp <= FIRST_PASS_SPP:
@@ -943,7 +944,7 @@ def first_pass_samples(settings: RenderSettings) -> np.ndarray:
         return np.arange(FIRST_PASS_SPP)
     side = math.isqrt(spp)
     cells = (side // 4, (3 * side) // 4)
-    return np.array([line * side + col for line in cells for col in cells])
+    return np.array([cell * side + cell for cell in cells])
 
 
 def _edge_topology(meshes) -> tuple[np.ndarray, ...]:

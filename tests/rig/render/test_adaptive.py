@@ -46,7 +46,7 @@ def test_adaptive_gives_the_full_image_with_fewer_rays(pair_2pin, pose):
     assert np.array_equal(image, full.render(window, seed=5))
     assert 0.0 < image.mean() < 1.0 and np.any((image > 0) & (image < 1))
     assert full.rays_traced == window[2] * window[3] * 16
-    assert adaptive.rays_traced < full.rays_traced / 2.5  # 16 spp: the first pass is a quarter
+    assert adaptive.rays_traced < full.rays_traced / 2.5  # 16 spp: the first pass is an eighth
 
 
 def test_adaptive_crop_is_the_adaptive_full_frame_on_the_crop(pair_2pin):
