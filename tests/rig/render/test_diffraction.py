@@ -148,7 +148,7 @@ def test_a_horizontal_edge_has_the_airy_edge_spread_function_too():
 
 def test_an_isolated_edge_keeps_its_position(isolated_edges):
     """The dark area of each row of the 48 px windows (levels 0 and 1): over the 1000 rows of both
-    edges the mean is the silhouette to 0.005 px (the Monte Carlo spread of a row is about 0.03 px
+    edges the mean is the silhouette to 0.005 px (the Monte Carlo spread of a row is about 0.04 px
     at 64 spp, from the core's samples, so the mean's standard error is about 0.001 px)."""
     _, (left, right), (x_left, x_right), (image_left, image_right) = isolated_edges
     dark_left = (1.0 - image_left.astype(np.float64)).sum(axis=1)  # the pin fills the window's right
@@ -160,9 +160,9 @@ def test_an_isolated_edge_keeps_its_position(isolated_edges):
 
 def test_the_tail_adds_no_render_noise():
     """Two seeds of an isolated edge's window: beyond the core's reach (the first dark ring, about
-    1.3 px) a pixel's value varies only by the edge pixels' own Monte Carlo spread that the tail
-    carries there (a few 1e-4 at 64 spp); sampled by rays, as the core is, the tail gave about
-    1e-2 at 2 to 10 px from the edge."""
+    1.3 px) a pixel's value varies only by the edge pixels' first-pass spread that the tail carries
+    there (up to about 1.5e-3 at 64 spp); sampled by rays, as the core is, the tail gave about 1e-2
+    at 2.5 to 10 px from the edge."""
     radius, lz = 3.0, 121.0
     rig = _rig(focus_mm=lz - radius**2 / lz)
     component = _part([{"name": "E", "x_mm": 0.0, "z_mm": 0.0, "diameter_mm": 2 * radius, "length_mm": 20.0}])
