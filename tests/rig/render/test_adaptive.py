@@ -46,7 +46,7 @@ def test_adaptive_gives_the_full_image_with_fewer_rays(pair_2pin, pose):
     assert np.array_equal(image, full.render(window, seed=5))
     assert 0.0 < image.mean() < 1.0 and np.any((image > 0) & (image < 1))
     assert full.rays_traced == window[2] * window[3] * 16
-    assert adaptive.rays_traced < full.rays_traced / 2.5  # 16 spp: the first pass is a quarter
+    assert adaptive.rays_traced < full.rays_traced / 2.5  # 16 spp: the first pass is an eighth
 
 
 def test_adaptive_crop_is_the_adaptive_full_frame_on_the_crop(pair_2pin):
@@ -78,7 +78,7 @@ def test_the_geometry_catches_a_pin_thinner_than_the_first_pass_spacing():
     reference = full.render(window, seed=2)
     touched = reference < 1.0
     assert touched.sum() >= 100  # the pin crosses every row
-    low, high = adaptive._trace_pixels(*_pixels(window), _first(adaptive), 2, reduce="range")
+    low, high = adaptive._trace_pixels(*_pixels(window), _first(adaptive), 2, reduce=("min", "max"))
     missed = touched.ravel() & (low == high)
     assert missed.sum() > touched.sum() / 2  # the first pass alone sees most of them as backlight
     assert np.array_equal(adaptive.render(window, seed=2), reference)
