@@ -481,17 +481,24 @@ class MitsubaRenderer:
         )
         self._shiny = bool(scene.finishes)
         self._shiny_keys = [f"{name}.vertex_positions" for name in scene.finishes]
+        # the ray method keeps the meshes still in the component frame and the backlight in frame
+        # R, each in a scene of its own (see set_pose); native renders one scene whose meshes move
+        moving = settings.method == "native"
         scene_dict = {
             "type": "scene",
             # only the directly seen backlight, or also its reflections in tin
             "integrator": {"type": "path", "max_depth": 1 + SHINY_REFLECTIONS * self._shiny},
             "sensor": _sensor_dict(scene, settings),
-            "backlight": {
-                "type": "rectangle",
-                "to_world": mi.ScalarTransform4f(scene.backlight_to_axis.tolist()),
-                "emitter": {"type": "area", "radiance": radiance},
-            },
         }
+        backlight = {
+            "type": "rectangle",
+            "to_world": mi.ScalarTransform4f(scene.backlight_to_axis.tolist()),
+            "emitter": {"type": "area", "radiance": radiance},
+        }
+        if moving:
+            scene_dict["backlight"] = backlight
+        else:
+            self._backlight = mi.load_dict({"type": "scene", "backlight": backlight}, optimize=False)
         with tempfile.TemporaryDirectory(prefix="rig-meshes-") as tmp:
             for name, (vertices, faces) in scene.meshes.items():
                 path = Path(tmp) / f"{name}.ply"
@@ -503,8 +510,12 @@ class MitsubaRenderer:
         # the part frame positions as loaded (float32), kept in double for the per-view transform
         self._keys = [f"{name}.vertex_positions" for name in scene.meshes]
         self._base = {k: np.array(self.params[k], dtype=np.float64).reshape(-1, 3) for k in self._keys}
-        self.params.keep(self._keys)  # an update then looks at the vertices only
-        self._posed = dict(self._base)  # the positions the scene holds now (float32 values)
+        self.params.keep(self._keys if moving else [])  # an update then looks at the vertices only
+        self._posed = dict(self._base)  # the positions of the posed part (float32 values)
+        self._pose, self._ray_start_mm = np.eye(4), 0.0  # the component frame is frame R until set_pose
+        every = np.concatenate(list(self._base.values()))
+        self._centre = (every.min(axis=0) + every.max(axis=0)) / 2  # the part's bounding sphere, component frame
+        self._radius = float(np.linalg.norm(every - self._centre, axis=1).max())
         self._topology = _edge_topology(
             [(self._base[k], scene.meshes[name][1]) for name, k in zip(scene.meshes, self._keys)]
         )
@@ -563,8 +574,19 @@ class MitsubaRenderer:
         for key in self._keys:
             moved = (self._base[key] @ rot.T + shift).astype(np.float32)
             self._posed[key] = moved.astype(np.float64)
-            self.params[key] = type(self.params[key])(moved.ravel())  # Float on a JIT variant, ArrayXf on scalar
-        self.params.update()
+            if self.settings.method == "native":  # mi.render traces the scene as it stands
+                self.params[key] = type(self.params[key])(moved.ravel())  # Float on a JIT variant, ArrayXf on scalar
+        if self.settings.method == "native":
+            self.params.update()
+            return
+        # the ray method moves the rays instead (no rebuild of the scene's acceleration structure):
+        # each ray starts at the distance from the optical centre where the part's bounding sphere
+        # (widened by the aperture) may begin, so that its origin in the component frame lies near
+        # the part and float32 rounds it to within about 1e-6 mm, as it rounds the posed vertices
+        lens_mm = _aperture_radius_mm(self.description) if self.description.f_number > 0 else 0.0
+        centre = rot @ self._centre + shift
+        reach = np.linalg.norm(centre - self.description.camera_to_axis[:3, 3]) - self._radius - lens_mm
+        self._ray_start_mm = max(0.0, float(reach) - 1.0)
 
     def render(self, window: tuple[int, int, int, int] | None = None, seed: int = 0) -> np.ndarray:
         """Linear image (h, w) float32 of the window (x0, y0, w, h) px, default the full frame.
@@ -792,21 +814,50 @@ class MitsubaRenderer:
             du, dv = 0.5 + x, 0.5 + y
         position = mi.Point2f((mi.Float(u_px) + du) / width, (mi.Float(v_px) + dv) / height)
         ray, _ = self.scene.sensors()[0].sample_ray(0.0, 0.5, position, mi.Point2f(uniform(2), uniform(3)))
-        si = self.scene.ray_intersect(ray)
-        radiance = si.emitter(self.scene).eval(si, si.is_valid())[0]
+        si, on_part, radiance = self._nearest(*self._to_part(ray), ray, True)
         if self._shiny:
-            radiance += self._reflected(si, key, sample)
+            radiance += self._reflected(si, on_part, key, sample)
         return radiance
 
-    def _reflected(self, si, key, sample):
+    def _to_part(self, ray):
+        """A ray of frame R in the component frame of the posed part (double precision, then
+        float32), its origin moved ``_ray_start_mm`` along it: (that ray, the distance moved, mm)."""
+        mi = self._mi
+        import drjit as dr  # deferred: with mitsuba, only a render needs it
+
+        # opaque: the pose changes every view, the kernel stays the same
+        start = dr.opaque(mi.Float64, self._ray_start_mm)
+        inverse = [[dr.opaque(mi.Float64, x) for x in row] for row in np.linalg.inv(self._pose)[:3]]
+        point = [mi.Float64(ray.o[i]) + start * mi.Float64(ray.d[i]) for i in range(3)]
+        direction = [mi.Float64(ray.d[i]) for i in range(3)]
+
+        def turn(v, last):
+            return [sum((inverse[i][j] * v[j] for j in range(3)), inverse[i][3] if last else 0.0) for i in range(3)]
+
+        origin = mi.Point3f(*(mi.Float(c) for c in turn(point, True)))
+        start = mi.Float(start)
+        return mi.Ray3f(origin, mi.Vector3f(*(mi.Float(c) for c in turn(direction, False))), ray.maxt - start), start
+
+    def _nearest(self, part_ray, start_mm, axis_ray, active):
+        """The first thing a ray meets, given in the component frame (``part_ray``, whose origin lies
+        ``start_mm`` along it) and in frame R (``axis_ray``): (its hit on the part (component frame),
+        whether the part comes first, the backlight's radiance where the backlight does)."""
+        si = self.scene.ray_intersect(part_ray, active)
+        light = self._backlight.ray_intersect(axis_ray, active)
+        on_part = si.is_valid() & (~light.is_valid() | (si.t + start_mm < light.t))
+        return si, on_part, light.emitter(self._backlight).eval(light, light.is_valid() & ~on_part)[0]
+
+    def _reflected(self, si, on_part, key, sample):
         """The backlight's radiance seen in up to :data:`SHINY_REFLECTIONS` reflections from the
-        first hits ``si``, each reflection sampled from the BSDF (weight: BSDF x cosine / pdf) with
-        random numbers of their own (indices from 2^31 up, apart from the pixel position's)."""
+        first hits ``si`` (component frame; where ``on_part``), each reflection sampled from the BSDF
+        (weight: BSDF x cosine / pdf) with random numbers of their own (indices from 2^31 up, apart
+        from the pixel position's)."""
         mi = self._mi
         import drjit as dr  # deferred: with mitsuba, only a render needs it
 
         ctx = mi.BSDFContext()
-        active = si.is_valid() & ~si.shape.is_emitter()
+        to_axis = mi.Transform4f(dr.opaque(mi.Matrix4f, self._pose.tolist()))  # opaque: one kernel for every pose
+        active = mi.Bool(on_part)
         throughput = mi.Float(1.0)
         radiance = mi.Float(0.0)
         for bounce in range(SHINY_REFLECTIONS):
@@ -817,10 +868,10 @@ class MitsubaRenderer:
             bs, weight = si.bsdf().sample(ctx, si, uniform(0), mi.Point2f(uniform(1), uniform(2)), active)
             throughput = dr.select(active, throughput * weight[0], 0.0)
             active &= throughput > 0.0
-            si = self.scene.ray_intersect(si.spawn_ray(si.to_world(bs.wo)), active)
-            hit = active & si.is_valid()
-            radiance += throughput * si.emitter(self.scene).eval(si, hit)[0]
-            active = hit & ~si.shape.is_emitter()
+            ray = si.spawn_ray(si.to_world(bs.wo))
+            si, on_part, light = self._nearest(ray, 0.0, to_axis @ ray, active)
+            radiance += throughput * light
+            active &= on_part
         return radiance
 
     def _render_native(self, window, seed: int) -> np.ndarray:
