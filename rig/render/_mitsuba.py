@@ -841,8 +841,10 @@ class MitsubaRenderer:
     def _nearest(self, part_ray, start_mm, axis_ray, active):
         """The first thing a ray meets, given in the component frame (``part_ray``, whose origin lies
         ``start_mm`` along it) and in frame R (``axis_ray``): (its hit on the part (component frame),
-        whether the part comes first, the backlight's radiance where the backlight does)."""
-        si = self.scene.ray_intersect(part_ray, active)
+        whether the part comes first, the backlight's radiance where the backlight does); black pins
+        need only where the part is hit, tin pins the whole surface interaction."""
+        intersect = self.scene.ray_intersect if self._shiny else self.scene.ray_intersect_preliminary
+        si = intersect(part_ray, active)
         light = self._backlight.ray_intersect(axis_ray, active)
         on_part = si.is_valid() & (~light.is_valid() | (si.t + start_mm < light.t))
         return si, on_part, light.emitter(self._backlight).eval(light, light.is_valid() & ~on_part)[0]

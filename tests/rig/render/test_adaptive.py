@@ -170,3 +170,30 @@ def test_a_dp15_view_at_the_default_settings_is_the_full_render_with_an_eighth_o
         renderer.set_pose(part_to_axis(d.grip, d.true_angles_rad[1], d.runout_mm[1]))
     assert np.array_equal(adaptive.render(window, seed=1), full.render(window, seed=1))
     assert adaptive.rays_traced * 8 <= full.rays_traced
+
+
+def test_posing_moves_the_rays_and_gives_the_image_of_the_posed_meshes(pair_2pin):
+    """The ray method poses the part by turning the rays into the component frame; a scene whose
+    meshes are posed beforehand (in double, as loaded: float32), imaged at the identity pose, is the
+    same image up to round-off: a pixel differs by at most one of its samples, and few do."""
+    import dataclasses
+
+    from rig.render import MitsubaRenderer, RenderSettings
+
+    component, rig, (adaptive, full) = pair_2pin
+    pose = part_to_axis(GripPose(0.2, -0.3, 0.01), math.radians(37.0), (0.002, 0.001))
+    scene = describe_scene(component, rig)
+    posed = {name: (v.astype(np.float32) @ pose[:3, :3].T + pose[:3, 3], f) for name, (v, f) in scene.meshes.items()}
+    reference = MitsubaRenderer(dataclasses.replace(scene, meshes=posed), RenderSettings(16), verbose=False)
+    reference.set_pose(np.eye(4))
+    window = crop_window(component, rig)
+    loaded = [np.array(shape.vertex_positions_buffer()) for shape in full.scene.shapes()]
+    full.set_pose(pose)
+    image, expected = full.render(window, seed=5), reference.render(window, seed=5)
+    still = [np.array(shape.vertex_positions_buffer()) for shape in full.scene.shapes()]
+    assert len(still) == len(component.pins) + 1 and all(map(np.array_equal, loaded, still))  # the meshes stay
+    partial = np.count_nonzero((expected > 0) & (expected < 1))
+    assert partial > 400
+    differ = image != expected
+    assert np.count_nonzero(differ) * 100 < partial
+    assert np.all(np.abs(image - expected) <= 1 / 16 + 1e-6)
