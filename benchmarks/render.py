@@ -27,6 +27,13 @@ with the scalar background level as the pipeline does (``pipeline.edges.normalis
 found with the pipeline's default operator (``area``, 4 px half window) on every row; residuals
 against the analytic silhouettes.
 
+    .venv/bin/python benchmarks/render.py --regression-set
+
+renders the committed regression set tests/data/regress-4pin (every trial and view, 64 spp,
+adaptive, its noise-free sensor) and counts, per view, the pixels whose digital number differs
+from the set's PNGs and the largest difference: round-off of the renderer's geometry shows as
+single samples (1/64 of the background's DN) flipping at a silhouette.
+
     .venv/bin/python benchmarks/render.py --truth-only [--repeats N]
 
 times the analytic truth of one DP15 trial (``rig.data.truth_payload``) alone; it uses only what
@@ -59,8 +66,12 @@ def main() -> None:
     parser.add_argument("--truth-only", action="store_true", help="time the truth of one DP15 trial only")
     parser.add_argument("--psf", action="store_true", help="renders with vs without diffraction (issue 14)")
     parser.add_argument("--backlight", action="store_true", help="edge bias of backlight non-uniformity (issue 14)")
+    parser.add_argument("--regression-set", action="store_true", help="re-render regress-4pin, count DN changes")
     parser.add_argument("--repeats", type=int, default=3, help="alternating repeats of --compare-sampling/--truth-only")
     args = parser.parse_args()
+    if args.regression_set:
+        regression_set()
+        return
     if args.psf or args.backlight:
         (compare_psf if args.psf else backlight_bias)(args)
         return
@@ -108,6 +119,39 @@ def time_truth(args) -> None:
         truth_payload(component, rig, commanded, r, 1)
         times.append(time.perf_counter() - start)
     print(f"truth of one DP15 trial: best {min(times):.4f} s, median {np.median(times):.4f} s over {repeats}")
+
+
+def regression_set() -> None:
+    """The committed regression set re-rendered against its PNGs: pixels and DN that differ."""
+    from pathlib import Path
+
+    from rig.core import ComponentSpec, round_trip
+    from rig.data import check_manifest, image_path, read_png
+    from rig.render import render_view
+    from rig.sim import Camera
+
+    folder = Path(__file__).resolve().parent.parent / "tests/data/regress-4pin"
+    settings = check_manifest(folder)["settings"]
+    component = ComponentSpec.model_validate(settings["component"])
+    rig = load_rig(folder.parent / "regress-4pin.rig.toml")
+    renderer = MitsubaRenderer(describe_scene(component, rig), RenderSettings(64))
+    commanded = np.deg2rad(settings["commanded_deg"])
+    truth = round_trip(truth_payload(component, rig, commanded, settings["seed"], settings["trials"]))
+    camera, window, seed = Camera.from_spec(rig), tuple(settings["window_px"]), settings["seed"]
+    pixels, differing, worst, partial = 0, 0, 0, 0
+    for trial in range(settings["trials"]):
+        for view in range(len(commanded)):
+            dn, _ = render_view(renderer, rig, camera, truth["trials"][trial], window, seed, trial, view)
+            stored = read_png(folder / image_path(trial, view)).astype(np.int64)
+            change = np.abs(dn.astype(np.int64) - stored)
+            pixels, differing = pixels + change.size, differing + int(np.count_nonzero(change))
+            partial += int(np.count_nonzero((stored > 0) & (stored < stored.max())))
+            worst = max(worst, int(change.max()))
+            print(f"trial {trial} view {view}: {np.count_nonzero(change)} pixels differ, max |DN| {change.max()}")
+    print(
+        f"regression set: {differing} of {pixels} pixels differ ({partial} partly covered), max |DN| {worst}; "
+        f"one sample of 64 at the background is {stored.max() / 64:.0f} DN"
+    )
 
 
 def _quiet(rig):

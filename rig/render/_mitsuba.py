@@ -1,8 +1,16 @@
 """Rendering the backlit rig with Mitsuba 3.  The only module that imports mitsuba.
 
 The scene (:class:`rig.sim.SceneDescription`) is loaded once per part with ``optimize=False``
-(each pin keeps its own shape and name); between views only the meshes' vertex positions are
-replaced through ``mi.traverse`` (no reload, no recompilation).  Pins and body are black
+(each pin keeps its own shape and name).  The ``ray`` method never moves the meshes: they stay in
+the component frame, the backlight in frame R in a scene of its own, and a view's pose turns each
+camera ray into the component frame (in double precision, its origin first moved along it to the
+part's bounding sphere, so that float32 holds it to about 1e-6 mm); a ray sees the part when the
+part's hit comes before the backlight's.  Moving the vertices instead would rebuild the scene's
+whole acceleration structure every view (about 0.1 s for a DP15).  Rounding differs from that of
+posed meshes: a sample within about 1e-6 mm of a silhouette (some 3e-5 px) may land on the other
+side (one sample of about one pixel per view of the 4-pin regression set, of some 1100 partly
+covered pixels).  The ``native`` method, which images the scene as it stands, replaces the
+meshes' vertex positions through ``mi.traverse``.  Pins and body are black
 (reflectance 0) in front of a uniform emitting rectangle of radiance 1, so the linear image is
 the fraction of each pixel through which the backlight is seen: background 1, pin 0.
 
@@ -561,7 +569,8 @@ class MitsubaRenderer:
         return x, y
 
     def set_pose(self, part_to_axis_m: np.ndarray) -> None:
-        """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``.
+        """Place the part: vertices (component frame) -> frame R by the 4x4 ``part_to_axis_m``
+        (the ``ray`` method turns the rays by its inverse instead; ``native`` moves the vertices).
 
         Parameters
         ----------
