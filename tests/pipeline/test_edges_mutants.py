@@ -15,7 +15,7 @@ def test_normalise_by_a_scalar_background_below_one():
 def test_normalise_of_an_integer_image_is_float32_as_of_its_float_copy():
     rng = np.random.default_rng(5)
     image = rng.integers(150, 220, (24, 40)).astype(np.uint16)
-    image[:, 15:22] = 30
+    image[:, 15:22] = 12  # the pin: dark noise below the black level, as a sensor gives
     got = normalise(image, black_level=20)
     assert got.dtype == np.float32
     assert np.array_equal(got, normalise(image.astype(np.float32), black_level=20))
