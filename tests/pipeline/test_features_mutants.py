@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from pipeline.camera import Calibration
-from pipeline.features import FeatureOptions, PartModel, _nanmean_rows, edges_on_line_L, extract_view
+from pipeline.features import (
+    FeatureOptions,
+    PartModel,
+    _nanmean_rows,
+    axis_lean,
+    edges_on_line_L,
+    extract_view,
+    line_L,
+)
 
 MODEL = PartModel(np.array([[6.0, 8.0], [-4.5, 8.0]]), np.full(2, 0.6), -5.0, ("P1", "P2"))
 
@@ -57,3 +65,21 @@ def test_line_L_on_the_crop_s_top_or_bottom_edge_is_inside(y0):
     # L (v = 480) exactly on the first row's top or the last row's bottom: still in the crop
     points, _ = edges_on_line_L(_bar_image(), CAL, (ORIGIN[0], y0), band_rows=0)
     assert points.shape == (2, 2)
+
+
+def test_line_L_band_carries_a_leaning_side_to_L():
+    # a tilted axis: L slopes and an axis-parallel side leans; a straight dark bar whose left
+    # side runs along the lean through (U_STAR, L) gives that crossing from every band row
+    cal = Calibration(16.0, 0.0048, (640.0, 480.0), 121.0, (np.deg2rad(3.0), np.deg2rad(-2.0)))
+    v0, slope = line_L(cal)
+    u_star = 560.3
+    v_star = v0 + slope * (u_star - 640.0)
+    lean = float(axis_lean(cal, np.array([[u_star, v_star]]))[0])
+    assert abs(lean) > 0.01 and abs(slope) > 0.01  # both effects present: the test can fail
+    x0, y0 = 300, int(v_star) - 10
+    rows_v = y0 + np.arange(SHAPE[0]) + 0.5
+    left = u_star + lean * (rows_v - v_star) - x0  # the side in each row, crop px
+    u = np.arange(SHAPE[1])
+    image = 1.0 - np.clip(np.minimum(left[:, None] + 12.0, u + 1) - np.maximum(left[:, None], u), 0.0, 1.0)
+    points, polarity = edges_on_line_L(image, cal, (x0, y0), band_rows=4)
+    assert points[0, polarity == -1] == pytest.approx([u_star], abs=2e-3)
