@@ -604,6 +604,14 @@ def _circles(points_xz: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np
     normal[:, diag, diag] = weights.sum(axis=1)
     rhs = np.concatenate((np.einsum("tkia,tki->ta", points_xz * w, target), (weights * target).sum(axis=1)), axis=1)
     sol, singular = _solve(normal, rhs)
+    # the centre is fixed only by each pin's spread about its own mean position (the 2 x 2 Schur
+    # complement of the radii): no spread, or spread along one direction only, leaves it free, yet
+    # round-off lets the solve return an arbitrary point
+    counts = weights.sum(axis=1)
+    scatter = normal[:, :2, :2] - np.einsum("tia,tib,ti->tab", cross, cross, 1 / np.where(counts > 0, counts, np.inf))
+    spread = scatter[:, 0, 0] + scatter[:, 1, 1]
+    det = scatter[:, 0, 0] * scatter[:, 1, 1] - scatter[:, 0, 1] ** 2
+    singular |= (spread <= 1e-12 * (normal[:, 0, 0] + normal[:, 1, 1])) | (det <= 1e-12 * spread**2)
     centre = sol[:, :2] / 2
     radii_sq = (centre**2).sum(axis=1)[:, None] + sol[:, 2:]
     flat = ~singular & (radii_sq <= 0).any(axis=1)

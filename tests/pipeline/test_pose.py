@@ -91,6 +91,27 @@ def test_shared_centre_circle_fit():
     assert got_centre == pytest.approx(centre) and got_radii == pytest.approx(radii)
 
 
+@pytest.mark.parametrize(
+    "motion",
+    [
+        pytest.param(np.zeros((5, 1, 2)), id="pins-still"),
+        pytest.param(np.linspace(0, 2, 5)[:, None, None] * [0.6, 0.8], id="pins-moved-along-one-line"),
+    ],
+)
+def test_shared_centre_circles_need_positions_that_fix_a_centre(motion):
+    # any centre on the normal of a common line of motion (or any at all, for still pins) fits the
+    # same: a degenerate fit, never an arbitrary centre
+    points = np.array([[1.0, 2.0], [3.0, -1.0]]) + motion
+    with pytest.raises(ValueError, match="degenerate"):
+        fit_shared_centre_circles(points, np.ones((5, 2)))
+    # a small turn about the centre fixes it
+    angles = np.deg2rad(np.linspace(0.0, 4.0, 5))[:, None]
+    r, a0 = np.hypot(*points[0].T), np.arctan2(points[0, :, 1], points[0, :, 0])
+    turned = np.stack((r * np.cos(a0 + angles), r * np.sin(a0 + angles)), axis=-1)
+    centre, _ = fit_shared_centre_circles(turned, np.ones((5, 2)))
+    assert centre == pytest.approx([0.0, 0.0], abs=1e-6)
+
+
 ESTIMATORS = {
     "noniterative": lambda cal, obs, cmd: fit_noniterative(cal, obs, cmd),
     "iterative": lambda cal, obs, cmd: fit_iterative(cal, obs, cmd),
