@@ -267,7 +267,12 @@ def test_a_checkpoint_of_other_settings_is_never_reused(tmp_path, reference):
         return Checkpoint(
             out,
             "estimates-joint",
-            {"method": "joint", "options": asdict(FeatureOptions(**options)), "outer_iterations": 10},
+            {
+                "method": "joint",
+                "options": asdict(FeatureOptions(**options)),
+                "outer_iterations": 10,
+                "pin_sections": "round",
+            },
         )
 
     other = checkpoint(band_rows=10)
