@@ -137,6 +137,11 @@ class PinSpec(_Model):
         Bent pin: per part the pin leans from its root by a direction drawn uniformly over the
         cone of this half-angle about +Y (docs/specs.md, "Bent pins"), deg, in [0, 10]; 0 (the
         default) keeps it straight.
+    bend_tolerance_deg : float, optional
+        The drawing's bend tolerance: the lean up to which the machine accepts a lead, deg, in
+        [0, 10] (the plausibility check's allowance, :func:`rig.evaluate.volume_limits_mm`); None
+        (the default): ``tilt_bound_deg``.  Stated apart from the drawn bound, so that a study
+        that draws straight pins of the same part (``rig budget``) checks them as the part.
     diameter_tolerance_mm : float, optional
         Per part the pin's true diameter is ``diameter_mm`` + U[-tol, tol], mm, in [0, 0.2]
         and below a quarter of the diameter; 0 (the default) keeps the nominal one.
@@ -166,8 +171,9 @@ class PinSpec(_Model):
     >>> from rig.core import PinSpec, load_component
     >>> load_component("table1-2pin").pins[0]  # doctest: +NORMALIZE_WHITESPACE
     PinSpec(name='P1', x_mm=6.0, z_mm=8.0, diameter_mm=0.6, length_mm=8.0, tip='flat', tip_size_mm=0.0,
-            finish='black', roughness_alpha=0.0, tilt_bound_deg=0.0, diameter_tolerance_mm=0.0,
-            out_of_round_ratio=1.0, section='round', side_mm=None, section_rotation_deg=0.0)
+            finish='black', roughness_alpha=0.0, tilt_bound_deg=0.0, bend_tolerance_deg=None,
+            diameter_tolerance_mm=0.0, out_of_round_ratio=1.0, section='round', side_mm=None,
+            section_rotation_deg=0.0)
     >>> square = PinSpec(name="S", x_mm=0.0, z_mm=0.0, length_mm=6.0, section="rect", side_mm=(0.64, 0.64))
     >>> square.diameter_mm, round(square.reach_mm, 6)  # the inscribed and the circumscribed radius
     (0.64, 0.452548)
@@ -187,6 +193,10 @@ class PinSpec(_Model):
     tilt_bound_deg: Annotated[
         FiniteFloat, _within(0, 10, "incoming inspection rejects a lead bent beyond 10 deg (radians?)")
     ] = 0.0
+    bend_tolerance_deg: (
+        Annotated[FiniteFloat, _within(0, 10, "incoming inspection rejects a lead bent beyond 10 deg (radians?)")]
+        | None
+    ) = None
     diameter_tolerance_mm: Annotated[
         FiniteFloat, _within(0, 0.2, "lead tolerances are tens of micrometres (um given as mm?)")
     ] = 0.0
@@ -230,6 +240,11 @@ class PinSpec(_Model):
         if self.section == "rect":
             return math.hypot(*self.side_mm) / 2
         return self.diameter_mm / 2
+
+    @property
+    def stated_bend_deg(self) -> float:
+        """The bend the machine accepts, deg: ``bend_tolerance_deg``, else ``tilt_bound_deg``."""
+        return self.tilt_bound_deg if self.bend_tolerance_deg is None else self.bend_tolerance_deg
 
     @property
     def deviates(self) -> bool:
@@ -651,6 +666,11 @@ class ShaftSpec(_Model):
         A, deg, in [0, 90] (default 0.5).
     belt : BeltSpec, optional
         The belt model's terms, each a fraction of A (``[shaft.belt]``).
+    tolerance_deg : float, optional
+        The drive's stated amplitude, deg, in [0, 90]: the model at this amplitude is what the
+        plausibility check of the fitted angles assumes (:func:`rig.evaluate.angle_check`); None
+        (the default): ``amplitude_deg``.  Stated apart from the drawn amplitude, so that a study
+        that draws an exact shaft (``rig budget``) checks it as the machine would.
 
     Raises
     ------
@@ -675,6 +695,20 @@ class ShaftSpec(_Model):
         ),
     ] = 0.5
     belt: BeltSpec = BeltSpec()
+    tolerance_deg: (
+        Annotated[
+            NonNegFloat,
+            _within(
+                None, 90, "a shaft angle error beyond a quarter turn has no physical meaning (arcminutes for degrees?)"
+            ),
+        ]
+        | None
+    ) = None
+
+    @property
+    def stated_deg(self) -> float:
+        """The amplitude the machine states for its drive, deg: ``tolerance_deg``, else ``amplitude_deg``."""
+        return self.amplitude_deg if self.tolerance_deg is None else self.tolerance_deg
 
 
 class RunoutSpec(_Model):
@@ -697,11 +731,21 @@ class RunoutSpec(_Model):
     >>> load_rig("default").runout.amplitude_um
     5.0
     >>> RunoutSpec(amplitude_um=0.0)
-    RunoutSpec(amplitude_um=0.0)
+    RunoutSpec(amplitude_um=0.0, tolerance_um=None)
+    >>> RunoutSpec(amplitude_um=0.0, tolerance_um=10.0).stated_um
+    10.0
     """
 
     # per view the centre moves by U[0, A] in a random direction
     amplitude_um: Annotated[NonNegFloat, _within(None, 1000, "a runout over 1 mm is a loose part, not a bearing")] = 5.0
+    tolerance_um: (
+        Annotated[NonNegFloat, _within(None, 1000, "a runout over 1 mm is a loose part, not a bearing")] | None
+    ) = None
+
+    @property
+    def stated_um(self) -> float:
+        """The runout the machine states, µm: ``tolerance_um``, else ``amplitude_um``."""
+        return self.amplitude_um if self.tolerance_um is None else self.tolerance_um
 
 
 class GripSpec(_Model):
@@ -717,6 +761,12 @@ class GripSpec(_Model):
         ``normal``: bound x N(0, 1/3) as in paper 000; ``uniform``: on [-bound, bound].
     tip_y_mm : float, optional
         Height of the pin tips relative to plane A along +Y, mm (default -5: below it).
+    placement_tolerance_mm, placement_tolerance_deg : float, optional
+        The gripper's stated placement tolerance: the x and z offsets, mm, and the rotation about
+        the axis, deg, up to which the machine accepts a part as gripped (the plausibility
+        check's allowance, :func:`rig.evaluate.volume_limits_mm`); None (the default): the drawn
+        bounds ``offset_mm``, ``rotation_deg``.  Stated apart from the drawn error, so that a study
+        that grips the part exactly (``rig budget``) checks it as the machine would.
 
     Raises
     ------
@@ -727,9 +777,12 @@ class GripSpec(_Model):
     --------
     >>> from rig.core import GripSpec, load_rig
     >>> load_rig("default").grip
-    GripSpec(offset_mm=1.0, rotation_deg=1.0, model='normal', tip_y_mm=-5.0)
+    GripSpec(offset_mm=1.0, rotation_deg=1.0, model='normal', tip_y_mm=-5.0, placement_tolerance_mm=None,
+             placement_tolerance_deg=None)
     >>> GripSpec(model="uniform").tip_y_mm
     -5.0
+    >>> GripSpec(offset_mm=0.0, rotation_deg=0.0, placement_tolerance_mm=1.0).stated_tolerance
+    (1.0, 0.0)
     """
 
     # bound on the x and z offsets
@@ -740,6 +793,22 @@ class GripSpec(_Model):
     ] = 1.0
     model: Literal["normal", "uniform"] = "normal"  # normal: bound x N(0, 1/3) as in paper 000
     tip_y_mm: Annotated[FiniteFloat, _PLACE_MM] = -5.0  # height of the pin tips relative to plane A
+    placement_tolerance_mm: (
+        Annotated[NonNegFloat, _within(None, 20, "a part 20 mm off the gripper's axis is not gripped")] | None
+    ) = None
+    placement_tolerance_deg: (
+        Annotated[NonNegFloat, _within(None, 180, "beyond half a turn a rotation bound wraps round to a smaller one")]
+        | None
+    ) = None
+
+    @property
+    def stated_tolerance(self) -> tuple[float, float]:
+        """The placement tolerance the machine states, (mm, deg): the ``placement_tolerance_*``
+        fields, else the drawn bounds."""
+        return (
+            self.offset_mm if self.placement_tolerance_mm is None else self.placement_tolerance_mm,
+            self.rotation_deg if self.placement_tolerance_deg is None else self.placement_tolerance_deg,
+        )
 
 
 class ImageSpec(_Model):

@@ -30,7 +30,7 @@ from ._estimate import (
     without_timings,
 )
 from ._estimators import ESTIMATORS, run_estimator
-from ._failures import REASONS, angle_check, volume_check
+from ._failures import REASONS, angle_check, volume_check, volume_limits_mm
 from ._model import layout_of, part_model
 from ._score import abs_stats, max_error_statistic, nan_bounds, pitch_errors
 from ._score_dataset import score_dataset
@@ -62,6 +62,7 @@ __all__ = [
     "REASONS",
     "angle_check",
     "volume_check",
+    "volume_limits_mm",
     "part_model",
     "layout_of",
     "max_error_statistic",

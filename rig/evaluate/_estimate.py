@@ -580,13 +580,13 @@ def assess_fit(
     angles = record.get("view_angles_rad") if method != "noniterative" else None
     if angles is None and method != "joint":
         angles = fit_trial("joint", scenario, obs, valid, commanded_deg, calibration, model).get("view_angles_rad")
-    beyond = failures.angle_check(angles, commanded_deg, scenario.rig) if angles is not None else None
+    beyond = None if angles is None else failures.angle_check(angles, commanded_deg, scenario.component, scenario.rig)
     if record["tips_mm"] is None:
         out["reason"], out["error"] = failures.unfittable(valid, hidden, merged, model.names, record["error"])
         if out["reason"] == "fit_failed" and beyond:  # the views are there, the shaft was not where commanded
             out["reason"], out["error"] = beyond[0], f"{beyond[1]} ({record['error']})"
     else:
-        found = beyond or failures.volume_check(record["tips_mm"], model, commanded_deg, scenario.rig)
+        found = beyond or failures.volume_check(record["tips_mm"], commanded_deg, scenario.component, scenario.rig)
         if found:
             out.update(reason=found[0], error=found[1], tips_mm=None, rejected_tips_mm=record["tips_mm"])
     out["check_ms"] = (time.perf_counter() - start) * 1e3

@@ -10,6 +10,17 @@ them (the MAP fit's image-noise prior is ``[image] noise_um`` in rendered mode t
 own disjoint spec fields; a field no source owns (the geometry, the exposure, the bit depth, the
 samples per pixel) stays at the rig's value in every cell.  Adding a source is adding an entry.
 
+The plausibility checks of the fits (:func:`rig.evaluate.angle_check`,
+:func:`rig.evaluate.volume_check`) read the machine's stated tolerances, not the drawn levels: the
+gripper's placement tolerance, the bearing's runout, the drive's amplitude, the leads' bend
+tolerance.  A source's ``off`` zeroes only its drawn fields; :func:`stated_specs` first writes
+every stated tolerance out at its value in the pair as given (a field left at None takes the
+drawn level's), so every cell, the ideal and all-together ones too, is checked by the same limits
+(an exact grip's cell does not refuse a bent lead its tolerance allows).  A source whose effect a
+check allows for must keep such a twin apart from its drawn level; the other sources (the axis,
+the distortion, the sensor, the optics, the backlight, the lead sections and finish) are read by
+no check.
+
 :func:`run_budget` writes the cells' specs as TOML into ``DIR/specs/`` and a sweep file
 ``DIR/sweep.toml`` (one ``[[cells]]`` per source that is not already ideal in the rig, plus
 ``ideal`` and ``all``, drawn with ``draws = "sweep"`` so every cell sees trial t of the budget's
@@ -51,6 +62,7 @@ from ._spec import load_sweep
 __all__ = [
     "Source",
     "SOURCES",
+    "stated_specs",
     "ideal_specs",
     "source_specs",
     "toml_text",
@@ -233,8 +245,43 @@ def _in(mode: str | None) -> list[Source]:
     return [s for s in SOURCES if mode is None or mode in s.modes]
 
 
+def stated_specs(component: ComponentSpec, rig: RigSpec) -> Specs:
+    """The pair with every stated tolerance the plausibility checks read written out (None: the
+    drawn level's value), so that turning a source off leaves the checks' limits as they are.
+
+    Parameters
+    ----------
+    component : rig.core.ComponentSpec
+    rig : rig.core.RigSpec
+
+    Returns
+    -------
+    (ComponentSpec, RigSpec)
+        The pins' ``bend_tolerance_deg``; the rig's ``[grip] placement_tolerance_mm``,
+        ``placement_tolerance_deg``, ``[runout] tolerance_um`` and ``[shaft] tolerance_deg``.
+
+    Examples
+    --------
+    >>> from rig.core import load_component, load_rig
+    >>> from rig.sweep import stated_specs
+    >>> part, rig = stated_specs(load_component("table1-2pin"), load_rig("default"))
+    >>> rig.grip.placement_tolerance_mm, rig.runout.tolerance_um, rig.shaft.tolerance_deg
+    (1.0, 5.0, 0.5)
+    >>> part.pins[0].bend_tolerance_deg
+    0.0
+    """
+    offset_mm, rotation_deg = rig.grip.stated_tolerance
+    rig = _set(rig, "grip", placement_tolerance_mm=offset_mm, placement_tolerance_deg=rotation_deg)
+    rig = _set(_set(rig, "runout", tolerance_um=rig.runout.stated_um), "shaft", tolerance_deg=rig.shaft.stated_deg)
+    data = component.model_dump()
+    for pin, spec in zip(data["pins"], component.pins):
+        pin["bend_tolerance_deg"] = spec.stated_bend_deg
+    return ComponentSpec.model_validate(data), rig
+
+
 def ideal_specs(component: ComponentSpec, rig: RigSpec, mode: str | None = None) -> Specs:
-    """The pair with every error source of :data:`SOURCES` at its ideal (off or zero).
+    """The pair with every error source of :data:`SOURCES` at its ideal (off or zero), its
+    stated tolerances as in the pair given (:func:`stated_specs`).
 
     Parameters
     ----------
@@ -258,14 +305,18 @@ def ideal_specs(component: ComponentSpec, rig: RigSpec, mode: str | None = None)
     (0.0, 0.0, 0.0, False)
     >>> rig.camera == load_rig("default").camera  # what no source owns stays as it is
     True
+    >>> rig.grip.stated_tolerance  # what the checks allow stays the rig's
+    (1.0, 1.0)
     """
+    component, rig = stated_specs(component, rig)
     for s in _in(mode):
         component, rig = s.off(component, rig)
     return component, rig
 
 
 def source_specs(name: str, component: ComponentSpec, rig: RigSpec, mode: str | None = None) -> Specs:
-    """The pair with source ``name`` alone at its level in ``rig`` and every other source ideal.
+    """The pair with source ``name`` alone at its level in ``rig`` and every other source ideal,
+    its stated tolerances as in the pair given (:func:`stated_specs`).
 
     Parameters
     ----------
@@ -294,6 +345,7 @@ def source_specs(name: str, component: ComponentSpec, rig: RigSpec, mode: str | 
     (5.0, 0.0, 0.0)
     """
     _source(name)
+    component, rig = stated_specs(component, rig)
     for s in _in(mode):
         if s.name != name:
             component, rig = s.off(component, rig)
@@ -596,6 +648,7 @@ def run_budget(
             raise UsageError("spp: only rendered budgets render")
         rig = _set(rig, "render", spp=spp)
     check_fits(component, rig)
+    component, rig = stated_specs(component, rig)  # the all-together cell is checked as the others
     methods = [*ESTIMATORS, "envelope"] if mode == "rendered" else list(ESTIMATORS)
     metrics = budget_metrics(methods)
     rank_by = rank_by or "joint.max_error_mm"

@@ -69,8 +69,9 @@ def test_source_specs_by_hand():
     """The shaft's cell on the default rig, written out field by field."""
     rig = load_rig("default")
     data = rig.model_dump()
-    data["runout"]["amplitude_um"] = 0.0
-    data["grip"].update(offset_mm=0.0, rotation_deg=0.0)
+    data["runout"].update(amplitude_um=0.0, tolerance_um=5.0)  # the checks keep the rig's stated tolerances
+    data["grip"].update(offset_mm=0.0, rotation_deg=0.0, placement_tolerance_mm=1.0, placement_tolerance_deg=1.0)
+    data["shaft"]["tolerance_deg"] = 0.5
     data["image"].update(noise_um=0.0, quantisation_px=0.0)
     data["sensor"].update(shot_noise=False, read_noise_e=0.0)
     assert source_specs("shaft", load_component("dp15"), rig)[1] == RigSpec.model_validate(data)
@@ -79,6 +80,28 @@ def test_source_specs_by_hand():
     assert source_specs("shaft", load_component("dp15"), rig, "rendered")[1] == RigSpec.model_validate(data)
     with pytest.raises(UsageError, match="no error source 'belt'"):
         source_specs("belt", load_component("dp15"), rig)
+
+
+def test_every_cell_is_checked_by_the_rigs_limits():
+    """Every source's cell, the ideal one and the rig itself give the same limits to the fits'
+    plausibility checks: the same tip allowances, and the same verdict on the same fitted angles."""
+    from rig.evaluate import angle_check, volume_limits_mm
+
+    part, rig = _every_pin_deviation_on(), _every_source_on()
+    commanded = np.asarray(rig.shooting.angles_deg)
+    across, along = volume_limits_mm(part, rig)
+    # the bent lead's lean, 8 sin(1 deg), and the grip's 2 (sqrt(2) + r pi/180) mm, with 5 um of runout
+    radius = np.hypot(*np.asarray(part.layout_xz_mm).T)
+    assert across == pytest.approx(2 * (math.sqrt(2) + radius * math.pi / 180) + 8 * math.sin(math.pi / 180) + 0.055)
+    fitted = np.deg2rad(commanded - commanded[0] + np.r_[0.0, 2.0, [0.0] * (len(commanded) - 2)])
+    verdict = angle_check(fitted, commanded, part, rig)
+    assert verdict is not None and "allow 1.5" in verdict[1]  # the uniform 0.5 deg model's 1.49 deg and the runout's
+    for label, (c, r) in [("ideal", ideal_specs(part, rig))] + [
+        (s.name, source_specs(s.name, part, rig)) for s in SOURCES
+    ]:
+        a, b = volume_limits_mm(c, r)
+        assert np.array_equal(a, across) and np.array_equal(b, along), label
+        assert angle_check(fitted, commanded, c, r) == verdict, label
 
 
 def test_toml_text_loads_back(tmp_path):
@@ -185,6 +208,9 @@ def test_rendered_single_sources_are_rig_validate(tmp_path):
     base = re.sub(r"amplitude_um = 5.0", "amplitude_um = 0.0", text)
     base = re.sub(r"offset_mm = 1.0", "offset_mm = 0.0", base)
     base = re.sub(r"rotation_deg = 1.0", "rotation_deg = 0.0", base).replace("spp = 64", "spp = 4")
+    # the fits' checks keep the default rig's stated tolerances
+    base = base.replace("[runout]", "[runout]\ntolerance_um = 5.0").replace("[shaft]", "[shaft]\ntolerance_deg = 0.5")
+    base = base.replace("[grip]", "[grip]\nplacement_tolerance_mm = 1.0\nplacement_tolerance_deg = 1.0")
     (tmp_path / "base.toml").write_text(base)
     shaft_only = base.replace("shot_noise = true", "shot_noise = false").replace(
         "read_noise_e = 5.0", "read_noise_e = 0.0"
