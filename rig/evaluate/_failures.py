@@ -25,9 +25,10 @@ the grip's worst case with room for its normal draws, the lean of a lead bent wi
 first view (a hard bound), and the fit's own error; along the axis DEPTH_LIMIT_MM + L_p (1 - cos
 b_p).  A lead's diameter tolerance and out-of-round section move its silhouette's edges, not its
 axis: they add nothing to the tip's place (their effect on the estimate, micrometres, is the
-fit's).  The shaft's angle errors and the axis calibration move the estimate by the fit's error
-(the non-iterative fit, which takes the commanded angles, by up to r_p times the angle error):
-within the margin at a typical rig, and otherwise what the check is for.
+fit's).  The shaft's angle errors and the axis calibration move the estimate only by the fit's
+error (the non-iterative fit, which takes the commanded angles, by up to r_p times the angle
+error, 0.09 mm at 10 mm and 0.5 deg): well inside the grip's allowance at a gripper's usual
+tolerance; with a precise fixture stated, an estimate that far off is what the check is for.
 
 A fitted view angle's allowance (:func:`angle_check`): the stated shaft model's mean, and
 ANGLE_LIMIT_SIGMAS of its standard deviations plus ANGLE_MARGIN_DEG about it, plus what the
@@ -177,7 +178,7 @@ def _runout_angle_rad(component: ComponentSpec, rig: RigSpec, commanded_deg: np.
     depth = np.array([rotate_about_axis(nominal, np.deg2rad(float(a)))[:, 2] for a in commanded_deg])
     rms = np.sqrt(np.mean(depth**2, axis=1))
     shift = 2 * rig.runout.stated_um * 1e-3
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # no depth spread at a view: nothing to check
         return np.where(shift > 0, shift / rms, 0.0)
 
 
