@@ -242,14 +242,14 @@ class PinSpec(_Model):
         return self.diameter_mm / 2
 
     @property
-    def stated_bend_deg(self) -> float:
-        """The bend the machine accepts, deg: ``bend_tolerance_deg``, else ``tilt_bound_deg``."""
-        return self.tilt_bound_deg if self.bend_tolerance_deg is None else self.bend_tolerance_deg
-
-    @property
     def deviates(self) -> bool:
         """Whether a part's draw gives this pin a tilt, a diameter or an ellipse of its own."""
         return self.tilt_bound_deg > 0 or self.diameter_tolerance_mm > 0 or self.out_of_round_ratio > 1
+
+    @property
+    def stated_bend_deg(self) -> float:
+        """The bend the machine accepts, deg: ``bend_tolerance_deg``, else ``tilt_bound_deg``."""
+        return self.tilt_bound_deg if self.bend_tolerance_deg is None else self.bend_tolerance_deg
 
     @model_validator(mode="after")
     def _tip_fits(self) -> PinSpec:
