@@ -48,6 +48,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft
 from scipy.ndimage import convolve1d
 from scipy.optimize import brentq
 from scipy.special import j0, j1
@@ -348,7 +349,6 @@ class Diffraction:
         >>> bool(blurred[1, 0] < blurred[1, 1] < blurred[1, 3] < 1.0), bool(blurred[0, 0] == blurred[2, 0])
         (True, True)
         """
-        from scipy import fft  # deferred: only diffraction renders convolve
 
         weights, core_share = self.tail_weights()
         n = (weights.shape[0] - 1) // 2
@@ -372,7 +372,6 @@ class Diffraction:
     @functools.lru_cache(maxsize=8)  # noqa: B019 - a window size's spectrum, reused by its every view
     def _weights_spectrum(self, shape: tuple[int, int]) -> np.ndarray:
         """The FFT of the tail's weights (in whole units of 2^-TAIL_WEIGHT_BITS) on a grid of ``shape``."""
-        from scipy import fft  # deferred: only diffraction renders convolve
 
         return fft.rfft2(self.tail_weights()[0] * 2.0**TAIL_WEIGHT_BITS, shape)
 
