@@ -11,6 +11,15 @@ compares adaptive and full sampling (issue 16) side by side, alternating: per 8-
 and the digital numbers of a noise-free 12-bit sensor); a view's adaptive crop against its
 adaptive full frame; and ``rig check-render``'s bias and spread of each on the check set.
 
+    .venv/bin/python benchmarks/render.py --launch-cost [--repeats N]
+
+splits an adaptive 8-view DP15 trial (crop windows) into its launches (issue 16): records every
+``_trace_pixels`` call of a trial (per view a first pass at the first-pass samples, then the
+marked pixels at the full count), then replays them, median of N: as recorded (one launch per
+pass and view) and concatenated (one launch per pass for all 8 views, same pixels and samples,
+the last view's pose), each view's edge marks, an empty launch, and the cost per ray of the
+first pass against the full count on the same number of rays.
+
     .venv/bin/python benchmarks/render.py --psf [--trials N] [--repeats N]
 
 compares renders with and without diffraction (issue 14) side by side, alternating: the default
@@ -46,6 +55,7 @@ main has too, so running it with PYTHONPATH at a worktree of main times the old 
 from __future__ import annotations
 
 import argparse
+import collections
 import resource
 import sys
 import time
@@ -66,6 +76,7 @@ def main() -> None:
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--variant", default=None)
     parser.add_argument("--compare-sampling", action="store_true", help="adaptive vs full sampling (issue 16)")
+    parser.add_argument("--launch-cost", action="store_true", help="an adaptive trial's launches (issue 16)")
     parser.add_argument("--truth-only", action="store_true", help="time the truth of one DP15 trial only")
     parser.add_argument("--psf", action="store_true", help="renders with vs without diffraction (issue 14)")
     parser.add_argument("--rig", default=None, help="--psf: this rig with and without its diffraction")
@@ -79,6 +90,9 @@ def main() -> None:
         return
     if args.psf or args.backlight:
         (compare_psf if args.psf else backlight_bias)(args)
+        return
+    if args.launch_cost:
+        launch_cost(args)
         return
     if args.truth_only or args.compare_sampling:
         (time_truth if args.truth_only else compare_sampling)(args)
@@ -241,6 +255,89 @@ def compare_sampling(args) -> None:
             f"R {result['bias_px'].get('right', float('nan')):+.5f} px, std {result['std_px']:.5f} px, "
             f"{result['rays']:,} rays, {result['render_s']:.2f} s"
         )
+
+
+def launch_cost(args) -> None:
+    """An adaptive 8-view DP15 trial's ray launches: one per pass and view, or one per pass."""
+    import drjit as dr  # deferred: the trial's kernel history (drjit comes with mitsuba)
+
+    from rig.render._mitsuba import first_pass_samples  # the first pass's samples (not on the face)
+
+    component, rig = load_component("dp15"), load_rig("default")
+    window = crop_window(component, rig)
+    renderer = MitsubaRenderer(
+        describe_scene(component, rig), RenderSettings(args.spp, sampling="adaptive"), args.variant
+    )
+    renderer.set_pose(part_to_axis(GripPose(0, 0, 0), 0.0))
+    renderer.render(window, 0)  # compile
+    calls, trace = [], renderer._trace_pixels
+    renderer._trace_pixels = lambda *call: calls.append(call) or trace(*call)  # record, then trace
+    d = draw_trial(component, rig, np.deg2rad(rig.shooting.angles_deg), trial_rng(0, 0))
+    poses = [part_to_axis(d.grip, angle, d.runout_mm[k]) for k, angle in enumerate(d.true_angles_rad)]
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()  # (empties it)
+    start = time.perf_counter()
+    for k, pose in enumerate(poses):
+        renderer.set_pose(pose)
+        renderer.render(window, k)
+    seconds = time.perf_counter() - start
+    kernels = dr.kernel_history()
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    print(f"adaptive trial (crop {window}): {seconds:.3f} s, {len(calls)} calls of _trace_pixels")
+    jit = [k for k in kernels if "hash" in k]  # the traced kernels (the rest: memsets, reductions, uploads)
+    compiled = [k for k in jit if not k["cache_hit"]]
+    build_ms = sum(k["codegen_time"] + k["backend_time"] for k in compiled)
+    types = collections.Counter(str(k["type"]).split(".")[-1] for k in kernels)
+    print(
+        f"  drjit launches: {dict(types)}, {len({k['hash'] for k in jit})} distinct JIT "
+        f"kernels, {len(compiled)} compiled ({build_ms:.1f} ms), codegen of the cached "
+        f"{sum(k['codegen_time'] for k in jit if k['cache_hit']):.1f} ms, "
+        f"execution {sum(k.get('execution_time', 0.0) for k in kernels):.1f} ms"
+    )
+    renderer._trace_pixels = trace
+
+    def median_s(run) -> float:
+        seconds = []
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            run()
+            seconds.append(time.perf_counter() - start)
+        return float(np.median(seconds))
+
+    def separate(group):
+        for u, v, samples, seed, *reduce in group:
+            trace(u, v, samples, seed, *reduce)
+
+    def together(group):
+        u, v = (np.concatenate([call[i] for call in group]) for i in (0, 1))
+        trace(u, v, *group[0][2:])
+
+    for name, group in (("first pass", calls[0::2]), ("second pass", calls[1::2])):
+        rays = sum(len(call[0]) * len(call[2]) for call in group)
+        apart, joined = median_s(lambda g=group: separate(g)), median_s(lambda g=group: together(g))
+        print(
+            f"{name:>12}: {rays:,} rays; 8 launches {apart:.3f} s, 1 launch {joined:.3f} s "
+            f"({joined / apart:.2f}); {apart / rays * 1e9:.0f} ns a ray"
+        )
+
+    def mark_all():
+        for pose in poses:
+            renderer.set_pose(pose)
+            renderer._marks(renderer._widened(window, 1))  # as render marks a crop without diffraction
+
+    print(f"edge marks: {median_s(mark_all):.3f} s a trial")
+    empty = median_s(lambda: trace(np.array([window[0]]), np.array([window[1]]), np.arange(2), 0))
+    print(f"empty launch (1 pixel, 2 samples): {empty * 1e3:.2f} ms")
+    u, v = calls[0][0], calls[0][1]
+    first = first_pass_samples(renderer.settings)
+    every = slice(None, None, args.spp // len(first))  # as many rays at the full count as in the first pass
+    for name, pixels, samples in (
+        ("first-pass samples", slice(None), first),
+        ("full count", every, np.arange(args.spp)),
+    ):
+        rays = len(u[pixels]) * len(samples)
+        seconds = median_s(lambda p=pixels, s=samples: trace(u[p], v[p], s, 0))
+        print(f"{name:>20} on view 0's grid: {seconds / rays * 1e9:.0f} ns a ray ({rays:,} rays)")
 
 
 def compare_psf(args) -> None:
