@@ -261,8 +261,6 @@ def launch_cost(args) -> None:
     """An adaptive 8-view DP15 trial's ray launches: one per pass and view, or one per pass."""
     import drjit as dr  # deferred: the trial's kernel history (drjit comes with mitsuba)
 
-    from rig.render._mitsuba import first_pass_samples  # the first pass's samples (not on the face)
-
     component, rig = load_component("dp15"), load_rig("default")
     window = crop_window(component, rig)
     renderer = MitsubaRenderer(
@@ -328,8 +326,7 @@ def launch_cost(args) -> None:
     print(f"edge marks: {median_s(mark_all):.3f} s a trial")
     empty = median_s(lambda: trace(np.array([window[0]]), np.array([window[1]]), np.arange(2), 0))
     print(f"empty launch (1 pixel, 2 samples): {empty * 1e3:.2f} ms")
-    u, v = calls[0][0], calls[0][1]
-    first = first_pass_samples(renderer.settings)
+    u, v, first = calls[0][:3]  # view 0's first pass: its grid and the first-pass samples
     every = slice(None, None, args.spp // len(first))  # as many rays at the full count as in the first pass
     for name, pixels, samples in (
         ("first-pass samples", slice(None), first),
