@@ -193,12 +193,11 @@ class PinSpec(_Model):
     tip_size_mm: NonNegFloat = 0.0  # chamfer leg or fillet radius
     finish: Literal["black", "tin"] = "black"
     roughness_alpha: Annotated[NonNegFloat, _within(None, 1, "GGX alpha 1 is already a matte surface")] = 0.0
-    tilt_bound_deg: Annotated[
-        FiniteFloat, _within(0, 10, "incoming inspection rejects a lead bent beyond 10 deg (radians?)")
-    ] = 0.0
+    tilt_bound_deg: Annotated[FiniteFloat, _within(0, 10, "incoming inspection rejects a lead bent beyond 10 deg")] = (
+        0.0
+    )
     bend_tolerance_deg: (
-        Annotated[FiniteFloat, _within(0, 10, "incoming inspection rejects a lead bent beyond 10 deg (radians?)")]
-        | None
+        Annotated[FiniteFloat, _within(0, 10, "incoming inspection rejects a lead bent beyond 10 deg")] | None
     ) = None
     diameter_tolerance_mm: Annotated[
         FiniteFloat, _within(0, 0.2, "lead tolerances are tens of micrometres (um given as mm?)")
